@@ -1,0 +1,160 @@
+//! The computational box: an axis-aligned box with per-axis periodicity.
+
+use crate::{GeometryError, Vector};
+
+/// An axis-aligned box `[lower, lower + length)` with per-axis periodicity.
+///
+/// On a periodic axis the box is a torus: positions are wrapped into `[lower, lower + length)` and
+/// displacements use the minimum image, `r^α − L^α round(r^α / L^α)`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Domain<V: Vector> {
+    lower: V,
+    length: V,
+    periodic: [bool; 3],
+}
+
+impl<V: Vector> Domain<V> {
+    /// A box with corner `lower`, edge lengths `length` and per-axis periodicity
+    /// (only the first d flags are read).
+    ///
+    /// # Errors
+    /// [`GeometryError::InvalidDomain`] when an edge length is not finite and positive or a corner
+    /// coordinate is not finite.
+    pub fn new(lower: V, length: V, periodic: [bool; 3]) -> Result<Self, GeometryError> {
+        for axis in 0..V::DIM {
+            let (lo, len) = (lower.get(axis), length.get(axis));
+            if !lo.is_finite() || !len.is_finite() || len <= 0.0 {
+                return Err(GeometryError::InvalidDomain(format!(
+                    "axis {axis}: lower = {lo}, length = {len} (need a finite corner and a finite length > 0)"
+                )));
+            }
+        }
+        Ok(Self {
+            lower,
+            length,
+            periodic,
+        })
+    }
+
+    /// The unit box `[0, 1)^d`, periodic on every axis.
+    pub fn unit_periodic() -> Self {
+        Self {
+            lower: V::ZERO,
+            length: V::splat(1.0),
+            periodic: [true; 3],
+        }
+    }
+
+    /// Lower corner.
+    pub fn lower(&self) -> V {
+        self.lower
+    }
+    /// Edge lengths.
+    pub fn length(&self) -> V {
+        self.length
+    }
+    /// Upper corner `lower + length`.
+    pub fn upper(&self) -> V {
+        self.lower + self.length
+    }
+    /// Whether `axis` is periodic.
+    pub fn is_periodic(&self, axis: usize) -> bool {
+        self.periodic[axis]
+    }
+    /// The periodicity flags (the first d are meaningful).
+    pub fn periodicity(&self) -> [bool; 3] {
+        self.periodic
+    }
+    /// Volume `Π_α L^α`.
+    pub fn volume(&self) -> f64 {
+        (0..V::DIM).map(|a| self.length.get(a)).product()
+    }
+
+    /// Minimum-image displacement: on periodic axes `r^α − L^α round(r^α / L^α)`, so that
+    /// `|r^α| ≤ L^α / 2`; other axes are left as they are.
+    #[inline]
+    pub fn minimum_image(&self, mut r: V) -> V {
+        for axis in 0..V::DIM {
+            if self.periodic[axis] {
+                let l = self.length.get(axis);
+                let c = r.get(axis);
+                r.set(axis, c - l * (c / l).round());
+            }
+        }
+        r
+    }
+
+    /// Displacement `x − y`, minimum image on periodic axes.
+    #[inline]
+    pub fn displacement(&self, x: V, y: V) -> V {
+        self.minimum_image(x - y)
+    }
+
+    /// Wraps a position into the box on periodic axes (`[lower, lower + L)`); other axes are
+    /// left as they are.
+    #[inline]
+    pub fn wrap(&self, mut x: V) -> V {
+        for axis in 0..V::DIM {
+            if self.periodic[axis] {
+                let (lo, l) = (self.lower.get(axis), self.length.get(axis));
+                let mut s = (x.get(axis) - lo).rem_euclid(l);
+                // rem_euclid can return l itself for tiny negative inputs.
+                if s >= l {
+                    s = 0.0;
+                }
+                x.set(axis, lo + s);
+            }
+        }
+        x
+    }
+
+    /// Midpoint of `x` and `y` along the minimum-image segment, wrapped into the box.
+    #[inline]
+    pub fn midpoint(&self, x: V, y: V) -> V {
+        self.wrap(y + self.displacement(x, y) * 0.5)
+    }
+
+    /// Whether `x` lies in the closed box on every non-periodic axis (periodic axes always contain
+    /// the wrapped point).
+    pub fn contains(&self, x: V) -> bool {
+        (0..V::DIM).all(|a| {
+            let c = x.get(a);
+            c.is_finite()
+                && (self.periodic[a]
+                    || (c >= self.lower.get(a) && c <= self.lower.get(a) + self.length.get(a)))
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::DVec2;
+
+    #[test]
+    fn minimum_image_and_wrap() {
+        let d = Domain::new(
+            DVec2::new(-1.0, 0.0),
+            DVec2::new(2.0, 3.0),
+            [true, false, false],
+        )
+        .unwrap();
+        // x periodic with L = 2: 1.7 → −0.3; y not periodic: unchanged.
+        let r = d.minimum_image(DVec2::new(1.7, 2.9));
+        assert!((r.x + 0.3).abs() < 1e-15 && r.y == 2.9);
+        let w = d.wrap(DVec2::new(1.5, 7.0));
+        assert!((w.x + 0.5).abs() < 1e-15 && w.y == 7.0);
+        assert_eq!(d.wrap(DVec2::new(-1.0 - 1e-18, 0.0)).x, -1.0);
+        assert_eq!(d.volume(), 6.0);
+        let m = d.midpoint(DVec2::new(0.9, 1.0), DVec2::new(-0.9, 2.0));
+        assert!((m.x - 1.0).abs() < 1e-15 || (m.x + 1.0).abs() < 1e-15);
+        assert!((m.y - 1.5).abs() < 1e-15);
+    }
+
+    #[test]
+    fn rejects_bad_boxes() {
+        assert!(Domain::new(0.0, 0.0, [true; 3]).is_err());
+        assert!(Domain::new(0.0, f64::NAN, [true; 3]).is_err());
+        assert!(Domain::new(f64::INFINITY, 1.0, [true; 3]).is_err());
+    }
+}

@@ -1,0 +1,59 @@
+//! Dimension-generic geometry for rsph: the [`Vector`]/[`Matrix`] abstraction over d = 1, 2, 3,
+//! the periodic [`Domain`], [`ParticleSet`]s and their generators ([`Distribution`]), and the
+//! fixed-radius neighbour search ([`NeighborList`], [`CellGrid`]) of the hot loop.
+//!
+//! Spec reference: `docs/theory.md` §2 (particles) and §3 (kernel support and neighbours).
+//!
+//! ```
+//! use rsph_geometry::{Distribution, Domain, NeighborList};
+//! use glam::DVec2;
+//!
+//! // A 32 × 32 lattice on the periodic unit square, neighbours within 3h.
+//! let domain = Domain::<DVec2>::unit_periodic();
+//! let set = Distribution::Lattice.generate(&domain, &[32, 32])?;
+//! let h = set.spacing();
+//! let list = NeighborList::build(&domain, set.positions(), 3.0 * h * (1.0 - 1e-12))?;
+//! assert_eq!(list.neighbors(0).len(), 24); // lattice points strictly inside radius 3h
+//! assert!((set.total_volume() - 1.0).abs() < 1e-12);
+//! # Ok::<(), rsph_geometry::GeometryError>(())
+//! ```
+
+mod domain;
+mod locate;
+mod neighbors;
+mod particles;
+mod vector;
+
+pub use domain::Domain;
+pub use glam::{DMat2, DMat3, DVec2, DVec3};
+pub use locate::PointLocator;
+pub use neighbors::{CellGrid, NeighborList};
+pub use particles::{Distribution, ParticleSet};
+pub use vector::{Matrix, Vector};
+
+/// Errors of the geometry layer.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum GeometryError {
+    /// A box with a non-finite corner or a non-positive edge.
+    #[error("invalid domain: {0}")]
+    InvalidDomain(String),
+    /// Bad particle data (the message names the particle).
+    #[error("invalid particle set: {0}")]
+    InvalidParticles(String),
+    /// Bad generator parameters.
+    #[error("invalid particle distribution: {0}")]
+    InvalidDistribution(String),
+    /// A search radius of half the periodic box or more: the minimum image is not unique.
+    #[error(
+        "search radius {radius} is at least half the periodic box length {length} on axis {axis}: \
+         use more particles, a smaller kernel, or a larger box"
+    )]
+    RadiusTooLarge {
+        /// The axis at fault.
+        axis: usize,
+        /// The requested radius.
+        radius: f64,
+        /// The box length on that axis.
+        length: f64,
+    },
+}
