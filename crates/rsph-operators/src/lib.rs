@@ -1,0 +1,138 @@
+//! The renormalized particle operators of Lanson & Vila (2005): the correction matrices
+//! `E_i`, `B_i = E_i^{-1}` and `B_ij = (B_i + B_j)/2`, the antisymmetric pair vectors `A_ij`, the
+//! plain SPH derivative `D^{h,ε}`, the renormalized derivative `D_h` and its adjoint `D*_h`
+//! (`docs/theory.md` §3–4).
+//!
+//! Everything is dimension-generic (d = 1, 2, 3 through [`rsph_geometry::Vector`]), works on
+//! scalar and p-component fields ([`Field`]), runs in parallel in gather form (bitwise identical
+//! results for any thread count) and writes into caller-provided buffers.
+//!
+//! ```
+//! use rsph_geometry::{DVec2, Distribution, Domain, NeighborList};
+//! use rsph_kernels::{Kernel, KernelKind};
+//! use rsph_operators::{Particles, Renormalization, Renormalized, derivative};
+//!
+//! // A jittered 24 × 24 set on the periodic unit square, ε = 1.5 h, Wendland C2.
+//! let domain = Domain::<DVec2>::unit_periodic();
+//! let set = Distribution::Jittered { amplitude: 0.3, seed: 1 }.generate(&domain, &[24, 24])?;
+//! let kernel = Kernel::new(KernelKind::WendlandC2, 2, 1.5 * set.spacing())?;
+//! let neighbors = NeighborList::build(&domain, set.positions(), kernel.support_radius())?;
+//! let p = Particles::new(&domain, set.positions(), set.volumes(), &neighbors, &kernel);
+//! let b = Renormalization::compute(&p, Default::default())?;
+//!
+//! // D_h with B_i differentiates f(x, y) = 3x − 2y exactly, even on a jittered set
+//! // (away from the periodic seam where the linear function jumps).
+//! let f: Vec<f64> = set.positions().iter().map(|x| 3.0 * x.x - 2.0 * x.y).collect();
+//! let mut grad = vec![DVec2::ZERO; set.len()];
+//! derivative(&p, &b, Renormalized::PerParticle, &f, &mut grad);
+//! let centre = set.positions().iter().position(|x| (x.x - 0.5).abs() < 0.05 && (x.y - 0.5).abs() < 0.05).unwrap();
+//! assert!((grad[centre] - DVec2::new(3.0, -2.0)).length() < 1e-12);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+mod derivative;
+mod field;
+mod pair;
+mod renormalization;
+
+pub use derivative::{
+    Renormalized, adjoint, derivative, pair_derivative, sph_derivative, zero_order_defect,
+};
+pub use field::Field;
+pub use pair::PairGeometry;
+pub use renormalization::{
+    Renormalization, RenormalizationOptions, RenormalizationReport, SingularPolicy,
+    correction_matrix,
+};
+
+use rsph_geometry::{Domain, NeighborList, Vector};
+use rsph_kernels::Kernel;
+
+/// Everything the operators read about a particle set, borrowed: the box, positions `x_i`,
+/// volumes `w_i`, the neighbour lists (radius ≥ the kernel support) and the kernel `ζ^ε`.
+#[derive(Clone, Copy, Debug)]
+pub struct Particles<'a, V: Vector> {
+    /// The box (minimum image on periodic axes).
+    pub domain: &'a Domain<V>,
+    /// Positions.
+    pub positions: &'a [V],
+    /// Volumes (weights).
+    pub volumes: &'a [f64],
+    /// Neighbour lists.
+    pub neighbors: &'a NeighborList,
+    /// The kernel.
+    pub kernel: &'a Kernel,
+}
+
+impl<'a, V: Vector> Particles<'a, V> {
+    /// Bundles the borrowed parts.
+    ///
+    /// # Panics
+    /// If the slices and the neighbour list disagree on the particle count, or the neighbour
+    /// radius is smaller than the kernel support (pairs inside the support would be missed).
+    pub fn new(
+        domain: &'a Domain<V>,
+        positions: &'a [V],
+        volumes: &'a [f64],
+        neighbors: &'a NeighborList,
+        kernel: &'a Kernel,
+    ) -> Self {
+        assert!(
+            positions.len() == volumes.len() && positions.len() == neighbors.len(),
+            "{} positions, {} volumes, neighbour lists for {} particles",
+            positions.len(),
+            volumes.len(),
+            neighbors.len()
+        );
+        assert!(
+            neighbors.radius() >= kernel.support_radius() * (1.0 - 1e-12) || positions.len() <= 1,
+            "neighbour radius {} below the kernel support {}",
+            neighbors.radius(),
+            kernel.support_radius()
+        );
+        Self {
+            domain,
+            positions,
+            volumes,
+            neighbors,
+            kernel,
+        }
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.positions.len()
+    }
+    /// Whether there are no particles.
+    pub fn is_empty(&self) -> bool {
+        self.positions.is_empty()
+    }
+}
+
+/// Errors of the operator layer.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum OperatorError {
+    /// `E_i` singular or ill-conditioned under [`SingularPolicy::Error`].
+    #[error(
+        "renormalization matrix E_i of particle {particle} at {position} ({neighbors} neighbours) is singular or \
+         ill-conditioned: rcond = {rcond:e} < {threshold:e} ({count} particle(s) in all); use more neighbours \
+         (a larger eta), or choose the 'identity' or 'regularize' policy"
+    )]
+    SingularRenormalization {
+        /// The first particle at fault.
+        particle: usize,
+        /// Its position.
+        position: String,
+        /// Its neighbour count.
+        neighbors: usize,
+        /// Its reciprocal condition number.
+        rcond: f64,
+        /// The threshold.
+        threshold: f64,
+        /// How many particles fail.
+        count: usize,
+    },
+    /// An out-of-range option.
+    #[error("invalid operator option: {0}")]
+    InvalidOption(String),
+}
