@@ -1,0 +1,176 @@
+//! The stabilised renormalized weak particle scheme of Lanson & Vila (2005) for Friedrichs
+//! systems: the centred `D*_h` flux with coefficients at the pair midpoints, the upwind numerical
+//! viscosity `|M_ij| (u_j − u_i)`, damping and sources, the CFL time step, Lagrangian transport of
+//! positions and weights, and explicit Euler (the paper's integrator) or SSP Runge–Kutta 2/3.
+//! `docs/theory.md` §5–8 states the scheme with the two corrections rsph makes to the paper's
+//! eq. (8).
+//!
+//! ```
+//! use rsph_geometry::{Distribution, Domain};
+//! use rsph_kernels::{Kernel, KernelKind};
+//! use rsph_models::{Model, Mat, Variable, VariableKind};
+//! use rsph_solver::{Simulation, SolverOptions};
+//!
+//! /// 1D advection `∂t u + ∂x u = 0` written directly against the model trait.
+//! struct Advection;
+//! impl Model<f64, 1> for Advection {
+//!     fn name(&self) -> &'static str { "advection" }
+//!     fn variables(&self) -> Vec<Variable> {
+//!         vec![Variable { name: "u", offset: 0, len: 1, kind: VariableKind::Scalar }]
+//!     }
+//!     fn flux_matrix(&self, _axis: usize, _x: f64, _t: f64) -> Mat<1> { [[1.0]] }
+//!     fn normal_flux_abs(&self, _x: f64, _t: f64, n: f64, u: &[f64; 1]) -> [f64; 1] { [n.abs() * u[0]] }
+//!     fn max_speed(&self, _x: f64, _t: f64, n: f64) -> f64 { n.abs() }
+//! }
+//!
+//! let domain = Domain::<f64>::unit_periodic();
+//! let set = Distribution::Lattice.generate(&domain, &[200])?;
+//! let kernel = Kernel::new(KernelKind::WendlandC2, 1, 1.5 * set.spacing())?;
+//! let tau = std::f64::consts::TAU;
+//! let mut sim = Simulation::new(Advection, domain, kernel, set, |x| [(tau * x).sin()], SolverOptions::default())?
+//!     .with_exact_solution(Box::new(move |x, t| [(tau * (x - t)).sin()]));
+//! sim.advance_to(1.0, |_| {})?;
+//! let d = sim.diagnostics();
+//! assert!(d.l2_error.unwrap() < 0.2);            // first order, diffusive
+//! assert!((d.mass[0] - 0.0).abs() < 1e-13);      // conservation
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+mod diagnostics;
+mod scheme;
+mod simulation;
+
+pub use diagnostics::{Diagnostics, ExactFn};
+pub use rsph_operators::{RenormalizationOptions, SingularPolicy};
+pub use simulation::{ExactSolutionFn, Simulation};
+
+use std::fmt;
+use std::str::FromStr;
+
+/// The time integrator.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Integrator {
+    /// Explicit Euler: the paper's scheme (Lanson & Vila 2005, eq. (8)).
+    #[default]
+    Euler,
+    /// Two-stage strong-stability-preserving Runge–Kutta (convex combination of Euler steps).
+    SspRk2,
+    /// Three-stage strong-stability-preserving Runge–Kutta.
+    SspRk3,
+}
+
+impl Integrator {
+    /// The configuration name: `euler`, `ssp-rk2`, `ssp-rk3`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Integrator::Euler => "euler",
+            Integrator::SspRk2 => "ssp-rk2",
+            Integrator::SspRk3 => "ssp-rk3",
+        }
+    }
+}
+
+impl fmt::Display for Integrator {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Integrator {
+    type Err = SolverError;
+    fn from_str(s: &str) -> Result<Self, SolverError> {
+        [Integrator::Euler, Integrator::SspRk2, Integrator::SspRk3]
+            .into_iter()
+            .find(|i| i.name() == s)
+            .ok_or_else(|| {
+                SolverError::InvalidOption(format!(
+                    "unknown integrator '{s}' (known: euler, ssp-rk2, ssp-rk3)"
+                ))
+            })
+    }
+}
+
+/// Options of a run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SolverOptions {
+    /// The CFL number `1 − β` of Lanson & Vila 2005, eq. (9), in (0, 1]. Default 0.5: the largest
+    /// value measured stable on lattices and disordered sets with a margin (`docs/theory.md` §7).
+    pub cfl: f64,
+    /// The time integrator.
+    pub integrator: Integrator,
+    /// Renormalize the kernel gradient (`B_i = E_i^{-1}`); `false` uses `B_i = I`, the plain
+    /// difference-form SPH gradient, for comparisons.
+    pub renormalize: bool,
+    /// Criterion and policy for singular `E_i`.
+    pub renormalization: RenormalizationOptions,
+    /// Verlet skin for moving particles, as a fraction of the kernel support: neighbour lists are
+    /// built with radius `(1 + skin) κ ε` and rebuilt once a particle has moved half the skin.
+    pub skin: f64,
+    /// An upper bound on the time step (for runs where nothing propagates). Default: infinite.
+    pub max_dt: f64,
+}
+
+impl Default for SolverOptions {
+    fn default() -> Self {
+        Self {
+            cfl: 0.5,
+            integrator: Integrator::Euler,
+            renormalize: true,
+            renormalization: RenormalizationOptions::default(),
+            skin: 0.2,
+            max_dt: f64::INFINITY,
+        }
+    }
+}
+
+impl SolverOptions {
+    /// Checks the ranges.
+    ///
+    /// # Errors
+    /// [`SolverError::InvalidOption`] naming the option.
+    pub fn validate(&self) -> Result<(), SolverError> {
+        let bad = |m: String| Err(SolverError::InvalidOption(m));
+        if !(self.cfl.is_finite() && self.cfl > 0.0 && self.cfl <= 1.0) {
+            return bad(format!("cfl = {} must lie in (0, 1]", self.cfl));
+        }
+        if !(self.skin.is_finite() && self.skin >= 0.0) {
+            return bad(format!("skin = {} must be finite and ≥ 0", self.skin));
+        }
+        if !(self.max_dt > 0.0) {
+            return bad(format!("max_dt = {} must be > 0", self.max_dt));
+        }
+        Ok(())
+    }
+}
+
+/// Errors of the solver.
+#[derive(Debug, thiserror::Error)]
+pub enum SolverError {
+    /// An out-of-range option.
+    #[error("invalid solver option: {0}")]
+    InvalidOption(String),
+    /// Bad initial data.
+    #[error("invalid initial state: {0}")]
+    InvalidInitialState(String),
+    /// A NaN or an infinity appeared; the state is left at the last good step.
+    #[error(
+        "non-finite state after step {step} (from t = {time}) at particle {particle} ({position}); \
+         the state is kept at the last good step — try a smaller CFL number"
+    )]
+    NonFinite {
+        /// The step that failed.
+        step: usize,
+        /// Its start time.
+        time: f64,
+        /// The first bad particle.
+        particle: usize,
+        /// Its position before the step.
+        position: String,
+    },
+    /// Neighbour search.
+    #[error(transparent)]
+    Geometry(#[from] rsph_geometry::GeometryError),
+    /// Renormalization.
+    #[error(transparent)]
+    Operator(#[from] rsph_operators::OperatorError),
+}

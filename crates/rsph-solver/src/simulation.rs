@@ -1,0 +1,526 @@
+//! The particle state and its time evolution (`docs/theory.md` §2, §5–7).
+
+use crate::diagnostics::{self, Diagnostics};
+use crate::scheme::{self, Frame, MIN_LEN};
+use crate::{Integrator, SolverError, SolverOptions};
+use rayon::prelude::*;
+use rsph_geometry::{CellGrid, Domain, NeighborList, ParticleSet, Vector};
+use rsph_kernels::Kernel;
+use rsph_models::{Model, State};
+use rsph_operators::{Particles, Renormalization};
+
+/// An exact solution `u(x, t)` owned by a simulation (for error norms).
+pub type ExactSolutionFn<V, const P: usize> = Box<dyn Fn(V, f64) -> State<P> + Send + Sync>;
+
+/// Positions, weights and states of all particles at one stage.
+#[derive(Clone, Debug)]
+struct Stage<V: Vector, const P: usize> {
+    x: Vec<V>,
+    w: Vec<f64>,
+    u: Vec<State<P>>,
+}
+
+/// The neighbour lists and renormalization of the current particle positions.
+#[derive(Clone, Debug)]
+struct Geometry<V: Vector> {
+    neighbors: NeighborList,
+    grid: CellGrid,
+    renorm: Renormalization<V>,
+    /// Positions at the last neighbour build (Verlet skin).
+    reference: Vec<V>,
+    /// Neighbour search radius: the kernel support times `1 + skin`.
+    radius: f64,
+}
+
+/// A run of the scheme on one particle set: the model, the kernel, the particles and their
+/// states, with the time integrator and the diagnostics.
+///
+/// Fixed particles (`a = 0`): neighbours and `B_i` are computed once, and so is the CFL time step
+/// when the coefficients are constant. Moving particles: positions and weights follow
+/// `dx/dt = a`, `dw/dt = w div a` (Lanson & Vila 2005, eq. (5)); `B_i` is recomputed at every
+/// stage, the neighbour lists only when a particle has moved more than half the Verlet skin.
+pub struct Simulation<V: Vector, M: Model<V, P>, const P: usize> {
+    model: M,
+    domain: Domain<V>,
+    kernel: Kernel,
+    options: SolverOptions,
+    state: Stage<V, P>,
+    time: f64,
+    step: usize,
+    geometry: Geometry<V>,
+    moving: bool,
+    /// `(min Δx_i, max ρ(M_ij))` when it cannot change (fixed particles, constant coefficients).
+    cached_cfl: Option<(f64, f64)>,
+    rhs: Vec<State<P>>,
+    stages: [Stage<V, P>; 2],
+    exact: Option<ExactSolutionFn<V, P>>,
+    spacetime_error_squared: f64,
+    last: Diagnostics<P>,
+    initial: Diagnostics<P>,
+}
+
+impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
+    /// Sets up a run at `t = 0` with `u_i = u0(x_i)`.
+    ///
+    /// # Errors
+    /// [`SolverError::InvalidOption`] for out-of-range options or a kernel of another dimension;
+    /// [`SolverError::InvalidInitialState`] when `u0` is not finite at some particle;
+    /// geometry and renormalization errors (search radius too large for the box, singular `E_i`).
+    pub fn new(
+        model: M,
+        domain: Domain<V>,
+        kernel: Kernel,
+        particles: ParticleSet<V>,
+        u0: impl Fn(V) -> State<P> + Sync,
+        options: SolverOptions,
+    ) -> Result<Self, SolverError> {
+        options.validate()?;
+        if kernel.dim() != V::DIM {
+            return Err(SolverError::InvalidOption(format!(
+                "kernel dimension {} does not match the {}D domain",
+                kernel.dim(),
+                V::DIM
+            )));
+        }
+        let (x, w) = particles.into_parts();
+        if let Some(i) = x.iter().position(|&xi| !domain.contains(xi)) {
+            return Err(SolverError::InvalidInitialState(format!(
+                "particle {i} at {:?} lies outside the box",
+                x[i]
+            )));
+        }
+        let x: Vec<V> = x.into_iter().map(|xi| domain.wrap(xi)).collect();
+        let u: Vec<State<P>> = x
+            .par_iter()
+            .with_min_len(MIN_LEN)
+            .map(|&xi| u0(xi))
+            .collect();
+        if let Some(i) = u.iter().position(|ui| !ui.iter().all(|c| c.is_finite())) {
+            return Err(SolverError::InvalidInitialState(format!(
+                "initial state {:?} at particle {i} ({:?}) is not finite",
+                u[i], x[i]
+            )));
+        }
+        let moving = model.has_transport();
+        let skin = if moving { options.skin } else { 0.0 };
+        let radius = kernel.support_radius() * (1.0 + skin);
+        let n = x.len();
+        let mut geometry = Geometry {
+            neighbors: NeighborList::default(),
+            grid: CellGrid::default(),
+            renorm: Renormalization::identity(n),
+            reference: x.clone(),
+            radius,
+        };
+        geometry
+            .grid
+            .build(&domain, &x, radius, &mut geometry.neighbors)?;
+        update_renormalization(&domain, &kernel, &x, &w, &mut geometry, &options)?;
+        let state = Stage { x, w, u };
+        let (first, _) = diagnostics::compute(0, 0.0, &state.x, &state.w, &state.u, None);
+        let mut sim = Self {
+            model,
+            domain,
+            kernel,
+            options,
+            stages: [state.clone(), state.clone()],
+            rhs: vec![[0.0; P]; n],
+            state,
+            time: 0.0,
+            step: 0,
+            geometry,
+            moving,
+            cached_cfl: None,
+            exact: None,
+            spacetime_error_squared: 0.0,
+            last: first.clone(),
+            initial: first,
+        };
+        if !moving && sim.model.constant_flux() {
+            sim.cached_cfl = Some(sim.cfl_quantities());
+        }
+        Ok(sim)
+    }
+
+    /// Attaches an exact solution: diagnostics then include the L2 error at every step and the
+    /// space–time L2 error (`docs/theory.md` §8).
+    pub fn with_exact_solution(mut self, exact: ExactSolutionFn<V, P>) -> Self {
+        self.exact = Some(exact);
+        self.refresh_diagnostics();
+        self.initial = self.last.clone();
+        self
+    }
+
+    /// The model.
+    pub fn model(&self) -> &M {
+        &self.model
+    }
+    /// The box.
+    pub fn domain(&self) -> &Domain<V> {
+        &self.domain
+    }
+    /// The kernel.
+    pub fn kernel(&self) -> &Kernel {
+        &self.kernel
+    }
+    /// The options.
+    pub fn options(&self) -> &SolverOptions {
+        &self.options
+    }
+    /// Positions `x_i`.
+    pub fn positions(&self) -> &[V] {
+        &self.state.x
+    }
+    /// Weights `w_i`.
+    pub fn volumes(&self) -> &[f64] {
+        &self.state.w
+    }
+    /// States `u_i`.
+    pub fn states(&self) -> &[State<P>] {
+        &self.state.u
+    }
+    /// Current time.
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+    /// Steps taken.
+    pub fn steps(&self) -> usize {
+        self.step
+    }
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.state.x.len()
+    }
+    /// Whether there are no particles.
+    pub fn is_empty(&self) -> bool {
+        self.state.x.is_empty()
+    }
+    /// The neighbour lists in use.
+    pub fn neighbors(&self) -> &NeighborList {
+        &self.geometry.neighbors
+    }
+    /// The renormalization in use.
+    pub fn renormalization(&self) -> &Renormalization<V> {
+        &self.geometry.renorm
+    }
+    /// Diagnostics of the current state.
+    pub fn diagnostics(&self) -> &Diagnostics<P> {
+        &self.last
+    }
+    /// Diagnostics of the initial state.
+    pub fn initial_diagnostics(&self) -> &Diagnostics<P> {
+        &self.initial
+    }
+    /// The space–time L2 error `sqrt(Σ_n Δt_n Σ_i w_i |u_i^n − u(x_i^n, t^n)|²)` over the steps
+    /// taken so far (left end point of each step; `docs/theory.md` §8). `None` without an exact
+    /// solution.
+    pub fn spacetime_l2_error(&self) -> Option<f64> {
+        self.exact
+            .as_ref()
+            .map(|_| self.spacetime_error_squared.sqrt())
+    }
+
+    /// Heap memory held by the simulation, in bytes (states, stage buffers, neighbour lists,
+    /// renormalization matrices).
+    pub fn memory_bytes(&self) -> usize {
+        let stage = |s: &Stage<V, P>| {
+            s.x.capacity() * std::mem::size_of::<V>() + s.w.capacity() * 8 + s.u.capacity() * 8 * P
+        };
+        stage(&self.state)
+            + self.stages.iter().map(stage).sum::<usize>()
+            + self.rhs.capacity() * 8 * P
+            + self.geometry.neighbors.memory_bytes()
+            + self.geometry.renorm.matrices().len() * std::mem::size_of::<V::Matrix>()
+            + self.geometry.reference.capacity() * std::mem::size_of::<V>()
+    }
+
+    /// `(min_i Δx_i, max_ij ρ(M_ij))` of Lanson & Vila 2005, eq. (9), at the current state.
+    fn cfl_quantities(&self) -> (f64, f64) {
+        let frame = frame(&self.domain, &self.kernel, &self.state, &self.geometry);
+        scheme::cfl_quantities(&frame, &self.model, self.time)
+    }
+
+    /// The CFL time step `Δt_cfl = CFL · min_i Δx_i / max_ij ρ(M_ij)` (Lanson & Vila 2005,
+    /// eq. (9) with `CFL = 1 − β`; `docs/theory.md` §7). Infinite when nothing propagates
+    /// (e.g. `F̃ = 0`).
+    pub fn stable_time_step(&self) -> f64 {
+        let (dx, speed) = self.cached_cfl.unwrap_or_else(|| self.cfl_quantities());
+        if speed > 0.0 {
+            self.options.cfl * dx / speed
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// Advances to `t_end` with `Δt = (t_end − t) / ceil((t_end − t) / Δt_cfl)` re-evaluated at
+    /// each step, so the final time is hit exactly; `on_step` runs after every step.
+    /// Models where nothing propagates and nothing moves need a `max_dt` from the options.
+    ///
+    /// # Errors
+    /// [`SolverError::NonFinite`] when a step produces a NaN or infinity (the state is left at
+    /// the last good step), geometry errors for moving particles, and
+    /// [`SolverError::InvalidOption`] for `t_end` before the current time.
+    pub fn advance_to(
+        &mut self,
+        t_end: f64,
+        mut on_step: impl FnMut(&Self),
+    ) -> Result<(), SolverError> {
+        if !(t_end.is_finite() && t_end >= self.time) {
+            return Err(SolverError::InvalidOption(format!(
+                "final time {t_end} is before the current time {}",
+                self.time
+            )));
+        }
+        while self.time < t_end {
+            let remaining = t_end - self.time;
+            let dt_cfl = self.stable_time_step().min(self.options.max_dt);
+            if !(dt_cfl.is_finite() && dt_cfl > 0.0) {
+                return Err(SolverError::InvalidOption(format!(
+                    "no finite time step at t = {}: nothing propagates; set a maximum time step",
+                    self.time
+                )));
+            }
+            // Tolerance 1e-9 so that round-off in `remaining` never adds a step.
+            let steps_left = ((remaining / dt_cfl) - 1e-9).ceil().max(1.0);
+            let dt = remaining / steps_left;
+            self.step(dt)?;
+            if steps_left <= 1.0 {
+                self.time = t_end;
+                self.last.time = t_end;
+            }
+            on_step(self);
+        }
+        Ok(())
+    }
+
+    /// One step of size `dt` of the chosen integrator.
+    ///
+    /// # Errors
+    /// [`SolverError::NonFinite`] (the state stays at the last good step); geometry and
+    /// renormalization errors when particles move.
+    pub fn step(&mut self, dt: f64) -> Result<(), SolverError> {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(SolverError::InvalidOption(format!(
+                "time step {dt} is not finite and positive"
+            )));
+        }
+        let t = self.time;
+        let err2_now = self.last.l2_error_squared;
+        match self.options.integrator {
+            Integrator::Euler => {
+                self.euler(Src::State, t, dt)?;
+                self.commit()?;
+            }
+            Integrator::SspRk2 => {
+                // u1 = E(u^n); u^{n+1} = ½ u^n + ½ E(u1)   (Shu & Osher's SSP-RK2).
+                self.euler(Src::State, t, dt)?;
+                self.stages.swap(0, 1);
+                self.euler(Src::Stage1, t + dt, dt)?;
+                self.combine(0.5)?;
+            }
+            Integrator::SspRk3 => {
+                // u1 = E(u^n); u2 = ¾ u^n + ¼ E(u1); u^{n+1} = ⅓ u^n + ⅔ E(u2)   (SSP-RK3).
+                self.euler(Src::State, t, dt)?;
+                self.stages.swap(0, 1);
+                self.euler(Src::Stage1, t + dt, dt)?;
+                self.combine_into_stage1(0.75);
+                self.euler(Src::Stage1, t + 0.5 * dt, dt)?;
+                self.combine(1.0 / 3.0)?;
+            }
+        }
+        if let Some(e2) = err2_now {
+            self.spacetime_error_squared += dt * e2;
+        }
+        self.time = t + dt;
+        self.step += 1;
+        self.refresh_diagnostics();
+        Ok(())
+    }
+
+    /// One explicit Euler step of the full scheme from `src` at time `t`, written to
+    /// `stages[0]` (Lanson & Vila 2005, eq. (8), corrected as in `docs/theory.md` §6):
+    /// `x' = x + Δt a`, `w' = w (1 + Δt div a)`, `w' u' = w u + Δt w (−R + S − B0 u)`.
+    fn euler(&mut self, src: Src, t: f64, dt: f64) -> Result<(), SolverError> {
+        let from = match src {
+            Src::State => &self.state,
+            Src::Stage1 => &self.stages[1],
+        };
+        if self.moving {
+            refresh_geometry(
+                &self.domain,
+                &self.kernel,
+                from,
+                &mut self.geometry,
+                &self.options,
+            )?;
+        }
+        let fr = frame(&self.domain, &self.kernel, from, &self.geometry);
+        scheme::rhs(&fr, &self.model, t, &from.u, &mut self.rhs);
+        let (from, out) = match src {
+            Src::State => (&self.state, &mut self.stages[0]),
+            Src::Stage1 => {
+                let [a, b] = &mut self.stages;
+                (&*b, a)
+            }
+        };
+        let model = &self.model;
+        let domain = &self.domain;
+        let rhs = &self.rhs;
+        let moving = self.moving;
+        out.u
+            .par_iter_mut()
+            .zip(out.x.par_iter_mut())
+            .zip(out.w.par_iter_mut())
+            .with_min_len(MIN_LEN)
+            .enumerate()
+            .for_each(|(i, ((u, x), w))| {
+                let (xi, wi, ui) = (from.x[i], from.w[i], from.u[i]);
+                let l = rhs[i];
+                let mut factor = 1.0;
+                if moving && let Some((a, div)) = model.transport(xi, t) {
+                    *x = domain.wrap(xi + a * dt);
+                    factor = 1.0 + dt * div;
+                } else {
+                    *x = xi;
+                }
+                *w = wi * factor;
+                // w' u' = w (u + Δt L)  ⇒  u' = (u + Δt L) / (1 + Δt div a).
+                *u = std::array::from_fn(|k| (ui[k] + dt * l[k]) / factor);
+            });
+        Ok(())
+    }
+
+    /// `stages[1] ← c state + (1 − c) stages[0]` in the conserved variables `(x, w, w u)`.
+    fn combine_into_stage1(&mut self, c: f64) {
+        let [s0, s1] = &mut self.stages;
+        convex(&self.domain, c, &self.state, s0, s1);
+    }
+
+    /// `state ← c state + (1 − c) stages[0]`, checked for finiteness.
+    fn combine(&mut self, c: f64) -> Result<(), SolverError> {
+        let [s0, s1] = &mut self.stages;
+        convex(&self.domain, c, &self.state, s0, s1);
+        self.stages.swap(0, 1);
+        self.commit()
+    }
+
+    /// Makes `stages[0]` the current state after checking it is finite.
+    fn commit(&mut self) -> Result<(), SolverError> {
+        let s = &self.stages[0];
+        if let Some(i) =
+            s.u.iter()
+                .position(|ui| !ui.iter().all(|c| c.is_finite()))
+                .or_else(|| s.w.iter().position(|w| !(w.is_finite() && *w > 0.0)))
+        {
+            return Err(SolverError::NonFinite {
+                step: self.step + 1,
+                time: self.time,
+                particle: i,
+                position: format!("{:?}", self.state.x[i]),
+            });
+        }
+        std::mem::swap(&mut self.state, &mut self.stages[0]);
+        Ok(())
+    }
+
+    fn refresh_diagnostics(&mut self) {
+        let exact = self
+            .exact
+            .as_deref()
+            .map(|f| f as diagnostics::ExactFn<'_, V, P>);
+        let (d, _) = diagnostics::compute(
+            self.step,
+            self.time,
+            &self.state.x,
+            &self.state.w,
+            &self.state.u,
+            exact,
+        );
+        self.last = d;
+    }
+}
+
+/// Which buffer an Euler stage starts from.
+#[derive(Clone, Copy)]
+enum Src {
+    State,
+    Stage1,
+}
+
+/// `out ← c a + (1 − c) b` in `(x, w, w u)`; positions along the minimum image from `a`.
+fn convex<V: Vector, const P: usize>(
+    domain: &Domain<V>,
+    c: f64,
+    a: &Stage<V, P>,
+    b: &Stage<V, P>,
+    out: &mut Stage<V, P>,
+) {
+    out.u
+        .par_iter_mut()
+        .zip(out.x.par_iter_mut())
+        .zip(out.w.par_iter_mut())
+        .with_min_len(MIN_LEN)
+        .enumerate()
+        .for_each(|(i, ((u, x), w))| {
+            let (wa, wb) = (a.w[i], b.w[i]);
+            let wn = c * wa + (1.0 - c) * wb;
+            *x = domain.wrap(a.x[i] + domain.displacement(b.x[i], a.x[i]) * (1.0 - c));
+            *u = std::array::from_fn(|k| (c * wa * a.u[i][k] + (1.0 - c) * wb * b.u[i][k]) / wn);
+            *w = wn;
+        });
+}
+
+fn frame<'a, V: Vector, const P: usize>(
+    domain: &'a Domain<V>,
+    kernel: &'a Kernel,
+    s: &'a Stage<V, P>,
+    g: &'a Geometry<V>,
+) -> Frame<'a, V> {
+    Frame {
+        domain,
+        kernel,
+        positions: &s.x,
+        volumes: &s.w,
+        neighbors: &g.neighbors,
+        renorm: &g.renorm,
+    }
+}
+
+/// Rebuilds the neighbour lists when a particle moved more than half the skin since the last
+/// build, then recomputes `B_i`.
+fn refresh_geometry<V: Vector, const P: usize>(
+    domain: &Domain<V>,
+    kernel: &Kernel,
+    s: &Stage<V, P>,
+    g: &mut Geometry<V>,
+    options: &SolverOptions,
+) -> Result<(), SolverError> {
+    let max_move =
+        s.x.par_iter()
+            .zip(g.reference.par_iter())
+            .map(|(&x, &r)| domain.displacement(x, r).norm())
+            .reduce(|| 0.0, f64::max);
+    let skin = g.radius - kernel.support_radius();
+    if 2.0 * max_move >= skin {
+        g.grid.build(domain, &s.x, g.radius, &mut g.neighbors)?;
+        g.reference.clone_from(&s.x);
+    }
+    update_renormalization(domain, kernel, &s.x, &s.w, g, options)
+}
+
+fn update_renormalization<V: Vector>(
+    domain: &Domain<V>,
+    kernel: &Kernel,
+    x: &[V],
+    w: &[f64],
+    g: &mut Geometry<V>,
+    options: &SolverOptions,
+) -> Result<(), SolverError> {
+    if !options.renormalize {
+        g.renorm = Renormalization::identity(x.len());
+        return Ok(());
+    }
+    let p = Particles::new(domain, x, w, &g.neighbors, kernel);
+    g.renorm.recompute(&p, options.renormalization)?;
+    Ok(())
+}
