@@ -10,6 +10,7 @@ use crate::{GeometryError, Vector};
 pub struct Domain<V: Vector> {
     lower: V,
     length: V,
+    inv_length: V,
     periodic: [bool; 3],
 }
 
@@ -32,6 +33,7 @@ impl<V: Vector> Domain<V> {
         Ok(Self {
             lower,
             length,
+            inv_length: V::from_fn(|a| 1.0 / length.get(a)),
             periodic,
         })
     }
@@ -41,6 +43,7 @@ impl<V: Vector> Domain<V> {
         Self {
             lower: V::ZERO,
             length: V::splat(1.0),
+            inv_length: V::splat(1.0),
             periodic: [true; 3],
         }
     }
@@ -71,14 +74,14 @@ impl<V: Vector> Domain<V> {
     }
 
     /// Minimum-image displacement: on periodic axes `r^α − L^α round(r^α / L^α)`, so that
-    /// `|r^α| ≤ L^α / 2`; other axes are left as they are.
+    /// `|r^α| ≤ L^α / 2`; other axes are left as they are. The result is odd in `r` bitwise
+    /// (`round` is symmetric), which keeps pair quantities exactly antisymmetric.
     #[inline]
     pub fn minimum_image(&self, mut r: V) -> V {
         for axis in 0..V::DIM {
             if self.periodic[axis] {
-                let l = self.length.get(axis);
                 let c = r.get(axis);
-                r.set(axis, c - l * (c / l).round());
+                r.set(axis, c - self.length.get(axis) * (c * self.inv_length.get(axis)).round());
             }
         }
         r
