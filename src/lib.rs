@@ -1,3 +1,24 @@
 //! rsph: the renormalized weak particle scheme of Lanson & Vila (2005) for Friedrichs systems.
+//!
+//! This package re-exports the crates of the workspace and holds the application layer: the run
+//! configuration ([`config`]), the driver that turns a configuration into a run ([`driver`]) and
+//! the `rsph` command line.
+//!
+//! | crate | re-exported as | job |
+//! |---|---|---|
+//! | `rsph-geometry` | [`geometry`] | vectors over d = 1, 2, 3, boxes, particle sets, neighbour search |
+//! | `rsph-kernels` | [`kernels`] | smoothing kernels |
+//! | `rsph-operators` | [`operators`] | `E_i`, `B_i`, `A_ij`, `D_h`, `D*_h` |
+//! | `rsph-models` | [`models`] | Friedrichs systems and exact solutions |
+//! | `rsph-solver` | [`solver`] | the stabilised scheme and its time integration |
+//! | `rsph-io` | [`io`] | VTK, CSV, particle files, checkpoints |
+
+pub mod config;
+pub mod driver;
+
 pub use rsph_geometry as geometry;
+pub use rsph_io as io;
 pub use rsph_kernels as kernels;
+pub use rsph_models as models;
+pub use rsph_operators as operators;
+pub use rsph_solver as solver;

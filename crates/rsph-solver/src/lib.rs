@@ -42,7 +42,7 @@ mod simulation;
 
 pub use diagnostics::{Diagnostics, ExactFn};
 pub use rsph_operators::{RenormalizationOptions, SingularPolicy};
-pub use simulation::{ExactSolutionFn, Simulation};
+pub use simulation::{ExactSolutionFn, Simulation, Snapshot};
 
 use std::fmt;
 use std::str::FromStr;

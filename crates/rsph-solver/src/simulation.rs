@@ -12,6 +12,28 @@ use rsph_operators::{Particles, Renormalization};
 /// An exact solution `u(x, t)` owned by a simulation (for error norms).
 pub type ExactSolutionFn<V, const P: usize> = Box<dyn Fn(V, f64) -> State<P> + Send + Sync>;
 
+/// Everything needed to continue a run bitwise: the particle state, the time and step, the
+/// positions at the last neighbour build (the neighbour order depends on them) and the running
+/// space–time error. Written into checkpoints; see [`Simulation::snapshot`] and
+/// [`Simulation::restore`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct Snapshot<V: Vector, const P: usize> {
+    /// Time.
+    pub time: f64,
+    /// Steps taken.
+    pub step: usize,
+    /// Positions.
+    pub positions: Vec<V>,
+    /// Weights.
+    pub volumes: Vec<f64>,
+    /// States.
+    pub states: Vec<State<P>>,
+    /// Positions at the last neighbour-list build.
+    pub reference_positions: Vec<V>,
+    /// `Σ_n Δt_n Σ_i w_i |u_i^n − u(x_i^n, t^n)|²` so far.
+    pub spacetime_error_squared: f64,
+}
+
 /// Positions, weights and states of all particles at one stage.
 #[derive(Clone, Debug)]
 struct Stage<V: Vector, const P: usize> {
@@ -234,6 +256,90 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             + self.geometry.reference.capacity() * std::mem::size_of::<V>()
     }
 
+    /// The state needed to continue this run bitwise.
+    pub fn snapshot(&self) -> Snapshot<V, P> {
+        Snapshot {
+            time: self.time,
+            step: self.step,
+            positions: self.state.x.clone(),
+            volumes: self.state.w.clone(),
+            states: self.state.u.clone(),
+            reference_positions: self.geometry.reference.clone(),
+            spacetime_error_squared: self.spacetime_error_squared,
+        }
+    }
+
+    /// Continues from a snapshot of a run with the same model, kernel, particle count and
+    /// options: rebuilds the neighbour lists from the snapshot's reference positions and the
+    /// renormalization from its positions, so the continued run is bitwise the uninterrupted one.
+    ///
+    /// # Errors
+    /// [`SolverError::InvalidInitialState`] when the sizes differ or a value is not finite.
+    pub fn restore(&mut self, snap: Snapshot<V, P>) -> Result<(), SolverError> {
+        let n = self.len();
+        let sizes = [
+            snap.positions.len(),
+            snap.volumes.len(),
+            snap.states.len(),
+            snap.reference_positions.len(),
+        ];
+        if sizes.iter().any(|&s| s != n) {
+            return Err(SolverError::InvalidInitialState(format!(
+                "snapshot sizes {sizes:?} do not match the {n} particles of this run"
+            )));
+        }
+        let bad = snap
+            .positions
+            .iter()
+            .chain(&snap.reference_positions)
+            .position(|x| !x.is_finite_vector());
+        let bad = bad.or_else(|| {
+            snap.volumes
+                .iter()
+                .position(|w| !(w.is_finite() && *w > 0.0))
+        });
+        let bad = bad.or_else(|| {
+            snap.states
+                .iter()
+                .position(|u| !u.iter().all(|c| c.is_finite()))
+        });
+        if let Some(i) = bad {
+            return Err(SolverError::InvalidInitialState(format!(
+                "snapshot value {i} is not finite (or a weight ≤ 0)"
+            )));
+        }
+        if !(snap.time.is_finite() && snap.spacetime_error_squared.is_finite()) {
+            return Err(SolverError::InvalidInitialState(
+                "snapshot time or error is not finite".to_owned(),
+            ));
+        }
+        self.geometry.reference = snap.reference_positions;
+        let g = &mut self.geometry;
+        g.grid
+            .build(&self.domain, &g.reference, g.radius, &mut g.neighbors)?;
+        self.state = Stage {
+            x: snap.positions,
+            w: snap.volumes,
+            u: snap.states,
+        };
+        update_renormalization(
+            &self.domain,
+            &self.kernel,
+            &self.state.x,
+            &self.state.w,
+            &mut self.geometry,
+            &self.options,
+        )?;
+        self.time = snap.time;
+        self.step = snap.step;
+        self.spacetime_error_squared = snap.spacetime_error_squared;
+        if !self.moving && self.model.constant_flux() {
+            self.cached_cfl = Some(self.cfl_quantities());
+        }
+        self.refresh_diagnostics();
+        Ok(())
+    }
+
     /// `(min_i Δx_i, max_ij ρ(M_ij))` of Lanson & Vila 2005, eq. (9), at the current state.
     fn cfl_quantities(&self) -> (f64, f64) {
         let frame = frame(&self.domain, &self.kernel, &self.state, &self.geometry);
@@ -254,7 +360,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
 
     /// Advances to `t_end` with `Δt = (t_end − t) / ceil((t_end − t) / Δt_cfl)` re-evaluated at
     /// each step, so the final time is hit exactly; `on_step` runs after every step.
-    /// Models where nothing propagates and nothing moves need a `max_dt` from the options.
+    /// Models where nothing propagates and nothing moves need [`SolverOptions::max_dt`].
     ///
     /// # Errors
     /// [`SolverError::NonFinite`] when a step produces a NaN or infinity (the state is left at
@@ -263,15 +369,30 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
     pub fn advance_to(
         &mut self,
         t_end: f64,
-        mut on_step: impl FnMut(&Self),
+        on_step: impl FnMut(&Self),
     ) -> Result<(), SolverError> {
+        self.advance_steps(t_end, usize::MAX, on_step).map(|_| ())
+    }
+
+    /// As [`Simulation::advance_to`], but takes at most `max_steps` steps; returns the number
+    /// taken. The step sizes are the same as those of an uninterrupted `advance_to`.
+    ///
+    /// # Errors
+    /// As [`Simulation::advance_to`].
+    pub fn advance_steps(
+        &mut self,
+        t_end: f64,
+        max_steps: usize,
+        mut on_step: impl FnMut(&Self),
+    ) -> Result<usize, SolverError> {
         if !(t_end.is_finite() && t_end >= self.time) {
             return Err(SolverError::InvalidOption(format!(
                 "final time {t_end} is before the current time {}",
                 self.time
             )));
         }
-        while self.time < t_end {
+        let mut taken = 0;
+        while self.time < t_end && taken < max_steps {
             let remaining = t_end - self.time;
             let dt_cfl = self.stable_time_step().min(self.options.max_dt);
             if !(dt_cfl.is_finite() && dt_cfl > 0.0) {
@@ -288,9 +409,15 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
                 self.time = t_end;
                 self.last.time = t_end;
             }
+            taken += 1;
             on_step(self);
         }
-        Ok(())
+        Ok(taken)
+    }
+
+    /// The exact solution attached with [`Simulation::with_exact_solution`].
+    pub fn exact_solution(&self) -> Option<&(dyn Fn(V, f64) -> State<P> + Send + Sync)> {
+        self.exact.as_deref()
     }
 
     /// One step of size `dt` of the chosen integrator.

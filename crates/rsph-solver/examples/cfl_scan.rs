@@ -1,0 +1,105 @@
+//! Measures the largest stable CFL number of the scheme on lattices and disordered sets:
+//! 2D acoustics (plane wave, wave vector 2π(1, 2)) on 48² particles, Wendland C2, ε = 1.5h,
+//! explicit Euler and SSP-RK3, 4000 steps per run. A run counts as stable when the energy
+//! `Σ w |u|²` never exceeds its initial value by more than 1 % and stays finite.
+//!
+//! `cargo run --release -p rsph-solver --example cfl_scan`
+
+use rsph_geometry::{DVec2, Distribution, Domain};
+use rsph_kernels::{Kernel, KernelKind};
+use rsph_models::Acoustics;
+use rsph_solver::{Integrator, Simulation, SolverOptions};
+use std::f64::consts::TAU;
+
+fn main() {
+    let sets = [
+        ("lattice", Distribution::Lattice),
+        (
+            "jittered-0.2",
+            Distribution::Jittered {
+                amplitude: 0.2,
+                seed: 1,
+            },
+        ),
+        (
+            "jittered-0.4",
+            Distribution::Jittered {
+                amplitude: 0.4,
+                seed: 1,
+            },
+        ),
+        ("random", Distribution::Random { seed: 1 }),
+    ];
+    let cfls = [0.5, 0.7, 0.8, 0.9, 1.0];
+    println!(
+        "| set | integrator | {} |",
+        cfls.map(|c| format!("CFL {c}")).join(" | ")
+    );
+    println!("|---|---|{}", "---|".repeat(cfls.len()));
+    for (name, dist) in sets {
+        for integrator in [Integrator::Euler, Integrator::SspRk3] {
+            let cells: Vec<String> = cfls
+                .iter()
+                .map(|&cfl| {
+                    let ratio = max_energy_ratio(dist, integrator, cfl, 4000);
+                    if ratio.is_finite() && ratio <= 1.01 {
+                        format!("stable ({ratio:.3})")
+                    } else {
+                        format!("**unstable** ({ratio:.2e})")
+                    }
+                })
+                .collect();
+            println!("| {name} | {integrator} | {} |", cells.join(" | "));
+        }
+    }
+}
+
+/// `max_n E(t^n) / E(0)` over `steps` steps (infinite once the state blows up).
+fn max_energy_ratio(dist: Distribution, integrator: Integrator, cfl: f64, steps: usize) -> f64 {
+    let domain = Domain::<DVec2>::unit_periodic();
+    let per_axis = if matches!(dist, Distribution::Random { .. }) {
+        [48 * 48, 1]
+    } else {
+        [48, 48]
+    };
+    let set = dist.generate(&domain, &per_axis).expect("valid set");
+    // Random sets get a wider kernel so every particle has neighbours spanning the plane.
+    let eta = if matches!(dist, Distribution::Random { .. }) {
+        2.0
+    } else {
+        1.5
+    };
+    let kernel = Kernel::new(KernelKind::WendlandC2, 2, eta * set.spacing()).expect("valid kernel");
+    let options = SolverOptions {
+        cfl,
+        integrator,
+        ..SolverOptions::default()
+    };
+    let u0 = |x: DVec2| {
+        let s = (TAU * (x.x + 2.0 * x.y)).sin();
+        [s, s / 5f64.sqrt(), 2.0 * s / 5f64.sqrt()]
+    };
+    let mut sim = Simulation::new(
+        Acoustics::new(1.0).expect("c0 > 0"),
+        domain,
+        kernel,
+        set,
+        u0,
+        options,
+    )
+    .expect("valid setup");
+    let e0 = sim.diagnostics().energy;
+    let dt = sim.stable_time_step();
+    let mut worst: f64 = 1.0;
+    for _ in 0..steps {
+        if sim.step(dt).is_err() {
+            return f64::INFINITY;
+        }
+        let e = sim.diagnostics().energy / e0;
+        if !e.is_finite() || e > 1e6 {
+            return f64::INFINITY;
+        }
+        worst = worst.max(e);
+    }
+    worst
+}

@@ -1,0 +1,162 @@
+//! The `rsph` command line: `rsph run`, `rsph check`, `rsph models`.
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use rsph::config::RunConfig;
+use rsph::driver::{self, RunOptions};
+use std::path::PathBuf;
+
+/// The renormalized weak particle scheme (Lanson & Vila 2005) for Friedrichs systems.
+#[derive(Parser)]
+#[command(name = "rsph", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a configuration: frames (.vtu + .pvd), diagnostics.csv, summary.json, checkpoint.
+    Run {
+        /// The TOML configuration.
+        config: PathBuf,
+        /// Output directory (default: out/<config name>/).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Number of threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Override a key, e.g. --set kernel.eta=2 --set particles.per_side=256.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        overrides: Vec<String>,
+        /// Continue from a checkpoint written by an earlier run of the same configuration.
+        #[arg(long)]
+        restart: Option<PathBuf>,
+        /// Stop after this many steps, writing a checkpoint (for restarts).
+        #[arg(long, value_name = "N")]
+        stop_after: Option<usize>,
+    },
+    /// Validate a configuration and build its particles, neighbours and model without running.
+    Check {
+        /// The TOML configuration.
+        config: PathBuf,
+        /// Override a key.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        overrides: Vec<String>,
+    },
+    /// List the built-in models, their parameters and exact solutions.
+    Models,
+}
+
+fn main() {
+    if let Err(e) = real_main() {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn real_main() -> Result<()> {
+    match Cli::parse().command {
+        Command::Run {
+            config,
+            out,
+            threads,
+            overrides,
+            restart,
+            stop_after,
+        } => {
+            if let Some(n) = threads {
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(n)
+                    .build_global()
+                    .with_context(|| format!("--threads {n}"))?;
+            }
+            let cfg = RunConfig::from_file(&config, &overrides)?;
+            let stem = config
+                .file_stem()
+                .map_or_else(|| "run".into(), |s| s.to_string_lossy().into_owned());
+            let out = out.unwrap_or_else(|| PathBuf::from("out").join(stem));
+            let options = RunOptions {
+                out_dir: Some(out.clone()),
+                restart,
+                stop_after_steps: stop_after,
+                progress: true,
+            };
+            let r = driver::run(&cfg, &options)
+                .with_context(|| format!("running {}", config.display()))?;
+            let s = &r.summary;
+            println!(
+                "{} {}D: {} particles, {} steps to t = {}, {:.2} s ({:.3e} particle-steps/s)",
+                s.model,
+                s.dimension,
+                s.particles,
+                s.steps,
+                s.final_time,
+                s.wall_seconds,
+                s.particle_steps_per_second
+            );
+            println!(
+                "mass drift {:.3e}, energy ratio {:.6}",
+                s.mass_relative_drift, s.energy_ratio
+            );
+            if let Some(e) = s.l2_error {
+                println!(
+                    "L2 error at T: {e:.6e}; space-time L2 error: {:.6e}",
+                    s.spacetime_l2_error.unwrap_or(f64::NAN)
+                );
+            }
+            println!("output in {}", out.display());
+        }
+        Command::Check { config, overrides } => {
+            let cfg = RunConfig::from_file(&config, &overrides)?;
+            let msg =
+                driver::check(&cfg).with_context(|| format!("checking {}", config.display()))?;
+            println!("{}: ok\n{msg}", config.display());
+        }
+        Command::Models => print!("{}", models_text()),
+    }
+    Ok(())
+}
+
+fn models_text() -> String {
+    use rsph::models::catalogue::{ParameterDefault, catalogue};
+    let mut s = String::new();
+    for m in catalogue() {
+        s.push_str(&format!(
+            "{}  ({}D)\n  {}\n  unknowns: {}\n",
+            m.name,
+            dims(m.dimensions),
+            m.pde,
+            m.unknowns
+        ));
+        for p in m.parameters {
+            let default = match p.default {
+                ParameterDefault::Scalar(v) => format!("{v}"),
+                ParameterDefault::Vector(v) => format!("{v:?} (first d entries)"),
+                ParameterDefault::Choice { default, options } => {
+                    format!("{default} (one of {})", options.join(", "))
+                }
+                ParameterDefault::Required => "required".to_owned(),
+                ParameterDefault::Optional => "optional".to_owned(),
+            };
+            s.push_str(&format!(
+                "  model.{} = {default}\n      {}\n",
+                p.name, p.meaning
+            ));
+        }
+        let exact: Vec<&str> = m.exact_solutions.iter().map(|e| e.name).collect();
+        s.push_str(&format!(
+            "  exact solutions (initial.solution): {}\n\n",
+            exact.join(", ")
+        ));
+    }
+    s.push_str("Any model also accepts initial.solution = \"formula\" with initial.formula = [\"...\", ...].\n");
+    s
+}
+
+fn dims(d: &[usize]) -> String {
+    d.iter()
+        .map(|x| x.to_string())
+        .collect::<Vec<_>>()
+        .join("/")
+}
