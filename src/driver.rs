@@ -89,6 +89,8 @@ pub struct RunResult {
     pub states: Vec<f64>,
     /// The L2 error at each output time `(t, error)`, when an exact solution exists.
     pub errors: Vec<(f64, f64)>,
+    /// The unknowns as `(name, offset, components)`, in state order.
+    pub variables: Vec<(String, usize, usize)>,
 }
 
 /// Runs a configuration.
@@ -98,7 +100,7 @@ pub struct RunResult {
 /// step or particle at fault.
 pub fn run(config: &RunConfig, options: &RunOptions) -> Result<RunResult> {
     match dispatch(config, options, Mode::Run)? {
-        Outcome::Ran(r) => Ok(r),
+        Outcome::Ran(r) => Ok(*r),
         Outcome::Checked(_) => bail!("internal error: a run was only checked"),
     }
 }
@@ -122,7 +124,7 @@ enum Mode {
 }
 
 enum Outcome {
-    Ran(RunResult),
+    Ran(Box<RunResult>),
     Checked(String),
 }
 
@@ -891,12 +893,16 @@ fn execute<V: Vector, M: Model<V, P> + 'static, const P: usize>(
         .flat_map(|x| (0..V::DIM).map(move |a| x.get(a)))
         .collect();
     let states = sim.states().iter().flatten().copied().collect();
-    Ok(Outcome::Ran(RunResult {
+    Ok(Outcome::Ran(Box::new(RunResult {
         summary,
         positions,
         states,
         errors,
-    }))
+        variables: variables
+            .iter()
+            .map(|v| (v.name.to_owned(), v.offset, v.len))
+            .collect(),
+    })))
 }
 
 /// Advances to `t` (or until the step limit); returns whether `t` was reached.
@@ -976,7 +982,7 @@ fn open_output<const P: usize>(
                 .filter(|(k, _)| dir.join(frame_name(*k)).exists())
                 .map(|(k, t)| rsph_io::PvdEntry {
                     time: t,
-                    file: frame_name(k).into(),
+                    file: frame_name(k),
                 })
                 .collect()
         } else {

@@ -7,7 +7,12 @@ use std::hint::black_box;
 
 fn bench_case<V: Vector>(c: &mut Criterion, name: &str, per_side: usize) {
     let domain = Domain::<V>::unit_periodic();
-    let set = Distribution::Jittered { amplitude: 0.2, seed: 1 }.generate(&domain, &vec![per_side; V::DIM]).unwrap();
+    let set = Distribution::Jittered {
+        amplitude: 0.2,
+        seed: 1,
+    }
+    .generate(&domain, &vec![per_side; V::DIM])
+    .unwrap();
     let radius = 3.0 * set.spacing();
     let mut grid = CellGrid::default();
     let mut list = NeighborList::default();
@@ -15,12 +20,17 @@ fn bench_case<V: Vector>(c: &mut Criterion, name: &str, per_side: usize) {
     group.sample_size(10);
     group.bench_function(name, |b| {
         b.iter(|| {
-            grid.build(&domain, black_box(set.positions()), radius, &mut list).unwrap();
+            grid.build(&domain, black_box(set.positions()), radius, &mut list)
+                .unwrap();
             black_box(list.num_pairs())
         })
     });
     group.finish();
-    eprintln!("{name}: {} particles, {:.1} neighbours per particle", set.len(), list.num_pairs() as f64 / set.len() as f64);
+    eprintln!(
+        "{name}: {} particles, {:.1} neighbours per particle",
+        set.len(),
+        list.num_pairs() as f64 / set.len() as f64
+    );
 }
 
 fn neighbors(c: &mut Criterion) {

@@ -81,7 +81,10 @@ impl<V: Vector> Domain<V> {
         for axis in 0..V::DIM {
             if self.periodic[axis] {
                 let c = r.get(axis);
-                r.set(axis, c - self.length.get(axis) * (c * self.inv_length.get(axis)).round());
+                r.set(
+                    axis,
+                    c - self.length.get(axis) * (c * self.inv_length.get(axis)).round(),
+                );
             }
         }
         r

@@ -172,7 +172,7 @@ impl CellGrid {
                 let ax = &axes[a];
                 let c = x.get(a);
                 let s = (c - ax.lower) / ax.size;
-                if !ax.periodic && !(c >= ax.lower && c <= ax.lower + ax.length) || !s.is_finite() {
+                if !(ax.periodic || c >= ax.lower && c <= ax.lower + ax.length) || !s.is_finite() {
                     return Err(GeometryError::InvalidParticles(format!(
                         "particle {i} at {x:?} lies outside the box on non-periodic axis {a}"
                     )));

@@ -657,11 +657,15 @@ struct RawPiece {
 pub fn read_vtu(path: impl AsRef<Path>) -> Result<VtuData> {
     use vtkio::model::{DataSet, Piece};
     let path = path.as_ref();
-    let bytes = std::fs::read(path).map_err(|e| IoError::io(path, "open", e))?;
+    let mut bytes = std::fs::read(path).map_err(|e| IoError::io(path, "open", e))?;
     let parse_error = |message: String| IoError::vtu(path, VtuProblem::Parse { message });
     // vtkio leaves out point-data arrays it cannot decode, and does not check that binary
     // arrays are complete: a first pass over the XML records the declared arrays and checks.
-    let declared = declared_point_arrays(&bytes).map_err(|problem| IoError::vtu(path, problem))?;
+    let (declared, patches) =
+        declared_point_arrays(&bytes).map_err(|problem| IoError::vtu(path, problem))?;
+    for (offset, text) in patches {
+        bytes[offset..offset + text.len()].copy_from_slice(&text);
+    }
     // The parser is third-party code fed with untrusted bytes: a panic inside it on a malformed
     // file is turned into an ordinary error.
     let parsed = std::panic::catch_unwind(|| vtkio::Vtk::parse_xml(bytes.as_slice()));
@@ -770,10 +774,41 @@ fn binary_text_is_complete(text: &[u8], size: usize, compressed: bool) -> bool {
         .is_some_and(|need| text.len() >= need)
 }
 
+/// For a compressed array whose header gives 0 as the size of its last block — the convention of
+/// VTK for "the last block is full", which vtkio reads as "the last block is empty" — the
+/// base64 text of the same header with the true size, of the same length; `None` otherwise.
+fn full_last_block_header(text: &[u8], size: usize) -> Option<Vec<u8>> {
+    let blocks = usize::try_from(header_numbers(text, 1, size)?[0]).ok()?;
+    let count = blocks.checked_add(3)?;
+    let mut header = header_numbers(text, count, size)?;
+    if blocks == 0 || header[2] != 0 {
+        return None;
+    }
+    let encode = |numbers: &[u64]| {
+        let raw: Vec<u8> = numbers
+            .iter()
+            .flat_map(|v| v.to_le_bytes()[..size].to_vec())
+            .collect();
+        BASE64.encode(raw).into_bytes()
+    };
+    // Only a header encoded on its own (with padding), as VTK writes it, can be replaced in place.
+    let original = encode(&header);
+    if text.get(..original.len()) != Some(&original[..]) {
+        return None;
+    }
+    header[2] = header[1];
+    Some(encode(&header))
+}
+
+/// What the scan of a file found: the point-data array names of each `<Piece>`, and header
+/// replacements (byte offset, new text) for compressed arrays with a full last block.
+type Scan = (Vec<Vec<String>>, Vec<(usize, Vec<u8>)>);
+
 /// A scan of the XML text before it is handed to vtkio: the names of the point-data arrays of
-/// each `<Piece>`, and a check that every inline binary array holds as many bytes as its header
-/// announces (vtkio does not check this itself).
-fn declared_point_arrays(bytes: &[u8]) -> std::result::Result<Vec<Vec<String>>, VtuProblem> {
+/// each `<Piece>`, a check that every inline binary array holds as many bytes as its header
+/// announces (vtkio does not check this itself), and the header fixes of
+/// [`full_last_block_header`].
+fn declared_point_arrays(bytes: &[u8]) -> std::result::Result<Scan, VtuProblem> {
     use quick_xml::events::{BytesStart, Event};
     let parse = |message: String| VtuProblem::Parse { message };
     let attribute =
@@ -786,6 +821,7 @@ fn declared_point_arrays(bytes: &[u8]) -> std::result::Result<Vec<Vec<String>>, 
         };
     let mut reader = quick_xml::Reader::from_reader(bytes);
     let mut pieces: Vec<Vec<String>> = Vec::new();
+    let mut patches = Vec::new();
     let mut in_point_data = false;
     let mut header_size = 4;
     let mut compressed = false;
@@ -809,6 +845,16 @@ fn declared_point_arrays(bytes: &[u8]) -> std::result::Result<Vec<Vec<String>>, 
                             return Err(VtuProblem::Undecodable {
                                 array: std::mem::take(name),
                             });
+                        }
+                        let fix = (little_endian && compressed)
+                            .then(|| full_last_block_header(text, header_size))
+                            .flatten();
+                        // The text is borrowed from `bytes`: its offset follows from the address.
+                        let offset = (text.as_ptr() as usize).checked_sub(bytes.as_ptr() as usize);
+                        if let (Some(fix), Some(offset)) = (fix, offset) {
+                            if bytes.get(offset..offset + text.len()) == Some(text) {
+                                patches.push((offset, fix));
+                            }
                         }
                     }
                 }
@@ -858,7 +904,7 @@ fn declared_point_arrays(bytes: &[u8]) -> std::result::Result<Vec<Vec<String>>, 
             _ => {}
         }
     }
-    Ok(pieces)
+    Ok((pieces, patches))
 }
 
 /// Converts and concatenates the pieces of a file.

@@ -288,6 +288,18 @@ fn vtu_particle_sets_from_meshio_files() {
     );
 }
 
+/// Written by VTK 9.7 (`vtkXMLUnstructuredGridWriter`, zlib, inline binary): 64 × 64 points, so
+/// every array fills its zlib blocks exactly and VTK marks the last block size as 0.
+#[test]
+fn vtu_particle_sets_from_vtk_files_with_whole_zlib_blocks() {
+    let set = read_particles_vtu(fixture("vtk-zlib-whole-blocks.vtu"), Some(2)).unwrap();
+    assert_eq!(set.len(), 4096);
+    for (i, p) in set.positions.iter().enumerate() {
+        assert_eq!(*p, [(i % 64) as f64 / 64.0, (i / 64) as f64 / 64.0, 0.0]);
+    }
+    assert!(set.volumes.iter().all(|&v| v == 1.0 / 4096.0));
+}
+
 #[test]
 fn vtu_particle_sets_reject_bad_arrays() {
     let dir = scratch("vtu_bad");

@@ -5,12 +5,19 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use rsph_geometry::{DVec2, Distribution, Domain, NeighborList};
 use rsph_kernels::{Kernel, KernelKind};
-use rsph_operators::{PairGeometry, Particles, Renormalization, Renormalized, derivative, pair_derivative};
+use rsph_operators::{
+    PairGeometry, Particles, Renormalization, Renormalized, derivative, pair_derivative,
+};
 use std::hint::black_box;
 
 fn operators(c: &mut Criterion) {
     let domain = Domain::<DVec2>::unit_periodic();
-    let set = Distribution::Jittered { amplitude: 0.2, seed: 1 }.generate(&domain, &[1000, 1000]).unwrap();
+    let set = Distribution::Jittered {
+        amplitude: 0.2,
+        seed: 1,
+    }
+    .generate(&domain, &[1000, 1000])
+    .unwrap();
     let kernel = Kernel::new(KernelKind::WendlandC2, 2, 1.5 * set.spacing()).unwrap();
     let neighbors = NeighborList::build(&domain, set.positions(), kernel.support_radius()).unwrap();
     let p = Particles::new(&domain, set.positions(), set.volumes(), &neighbors, &kernel);
@@ -23,7 +30,11 @@ fn operators(c: &mut Criterion) {
         g.memory_bytes() as f64 / p.len() as f64,
         neighbors.memory_bytes() as f64 / p.len() as f64
     );
-    let f: Vec<[f64; 3]> = set.positions().iter().map(|x| [x.x.sin(), x.y.cos(), x.x * x.y]).collect();
+    let f: Vec<[f64; 3]> = set
+        .positions()
+        .iter()
+        .map(|x| [x.x.sin(), x.y.cos(), x.x * x.y])
+        .collect();
     let mut out = vec![[DVec2::ZERO; 3]; p.len()];
 
     let mut group = c.benchmark_group("operators_2d_1e6");
@@ -32,7 +43,9 @@ fn operators(c: &mut Criterion) {
     group.bench_function("renormalization_E_B", |bench| {
         bench.iter(|| bm.recompute(black_box(&p), Default::default()).unwrap())
     });
-    group.bench_function("pair_geometry", |bench| bench.iter(|| g.recompute(black_box(&p), &b)));
+    group.bench_function("pair_geometry", |bench| {
+        bench.iter(|| g.recompute(black_box(&p), &b))
+    });
     group.bench_function("D_h_3_components_on_the_fly", |bench| {
         bench.iter(|| derivative(black_box(&p), &b, Renormalized::Pair, &f, &mut out))
     });

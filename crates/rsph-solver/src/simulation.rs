@@ -252,7 +252,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             + self.stages.iter().map(stage).sum::<usize>()
             + self.rhs.capacity() * 8 * P
             + self.geometry.neighbors.memory_bytes()
-            + self.geometry.renorm.matrices().len() * std::mem::size_of::<V::Matrix>()
+            + std::mem::size_of_val(self.geometry.renorm.matrices())
             + self.geometry.reference.capacity() * std::mem::size_of::<V>()
     }
 

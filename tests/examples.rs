@@ -1,0 +1,299 @@
+//! End-to-end: every file of `examples/` runs as a user would run it, and its output is read back
+//! and checked against independent numbers (the exact solution evaluated here, conservation,
+//! the L2 error recomputed from the written arrays). A restart from a checkpoint reproduces the
+//! uninterrupted run bitwise.
+
+use rsph::config::RunConfig;
+use rsph::driver::{RunOptions, run};
+use std::f64::consts::TAU;
+use std::path::{Path, PathBuf};
+
+fn examples() -> Vec<PathBuf> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .expect("examples directory")
+        .map(|e| e.expect("entry").path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    files.sort();
+    files
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join("e2e")
+        .join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+#[test]
+fn every_example_runs_and_its_output_reads_back() {
+    let files = examples();
+    assert!(files.len() >= 7, "examples missing: {files:?}");
+    for file in files {
+        let name = file.file_stem().unwrap().to_string_lossy().into_owned();
+        let cfg = RunConfig::from_file(&file, &[]).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let out = scratch(&name);
+        let result = run(
+            &cfg,
+            &RunOptions {
+                out_dir: Some(out.clone()),
+                ..Default::default()
+            },
+        )
+        .unwrap_or_else(|e| panic!("{name}: {e:#}"));
+        let s = &result.summary;
+        assert_eq!(s.final_time, cfg.time.final_time, "{name}");
+        assert!(s.steps > 0, "{name}");
+
+        // summary.json has the documented keys.
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        for key in [
+            "particles",
+            "steps",
+            "final_time",
+            "wall_seconds",
+            "particle_steps_per_second",
+            "mass_relative_drift",
+            "energy_ratio",
+            "l2_error",
+        ] {
+            assert!(json.get(key).is_some(), "{name}: summary.json lacks {key}");
+        }
+        assert_eq!(json["particles"].as_u64().unwrap() as usize, s.particles);
+
+        // The last frame holds the final state; its error arrays reproduce the L2 error.
+        let pvd = std::fs::read_to_string(out.join("frames.pvd")).unwrap();
+        let last = pvd
+            .rsplit("file=\"")
+            .next()
+            .unwrap()
+            .split('"')
+            .next()
+            .unwrap();
+        let frame = rsph::io::read_vtu(out.join(last)).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(frame.len(), s.particles, "{name}");
+        let volume = &frame.array("volume").expect("volume array").values;
+        assert!(frame.array("id").is_some(), "{name}: id array");
+        let p = result.states.len() / s.particles;
+        let errors: Vec<&rsph::io::VtuArray> = frame
+            .arrays
+            .iter()
+            .filter(|a| a.name.starts_with("error_"))
+            .collect();
+        // Every unknown is written under its name, vectors padded to 3 components with zeros:
+        // the written values are the final states bitwise.
+        assert_eq!(
+            result.variables.iter().map(|v| v.2).sum::<usize>(),
+            p,
+            "{name}"
+        );
+        for (var, offset, len) in &result.variables {
+            let a = frame
+                .array(var)
+                .unwrap_or_else(|| panic!("{name}: no array {var}"));
+            assert!(a.components >= *len, "{name}: {var}");
+            for i in 0..s.particles {
+                for c in 0..a.components {
+                    let expected = if c < *len {
+                        result.states[i * p + offset + c]
+                    } else {
+                        0.0
+                    };
+                    assert_eq!(
+                        a.values[i * a.components + c],
+                        expected,
+                        "{name}: {var}[{c}] of particle {i}"
+                    );
+                }
+            }
+        }
+        if let Some(l2) = s.l2_error {
+            assert!(
+                !errors.is_empty(),
+                "{name}: no error arrays despite an exact solution"
+            );
+            let sum: f64 = (0..s.particles)
+                .map(|i| {
+                    volume[i]
+                        * errors
+                            .iter()
+                            .map(|a| {
+                                (0..a.components)
+                                    .map(|c| a.values[i * a.components + c].powi(2))
+                                    .sum::<f64>()
+                            })
+                            .sum::<f64>()
+                })
+                .sum();
+            // Same sum in another order: agreement to round-off.
+            assert!(
+                (sum.sqrt() - l2).abs() <= 1e-12 * l2.max(1e-300),
+                "{name}: {} vs {l2}",
+                sum.sqrt()
+            );
+            assert!(l2.is_finite() && l2 < 1.0, "{name}: L2 error {l2}");
+        }
+        // Conservation (no example but the manufactured one has sources or damping).
+        if cfg.model.name != "variable-acoustics" {
+            assert!(
+                s.mass_relative_drift < 1e-12,
+                "{name}: mass drift {}",
+                s.mass_relative_drift
+            );
+            assert!(
+                s.energy_ratio <= 1.0 + 1e-12,
+                "{name}: energy ratio {}",
+                s.energy_ratio
+            );
+        }
+        let csv = std::fs::read_to_string(out.join("diagnostics.csv")).unwrap();
+        assert_eq!(
+            csv.lines().count(),
+            s.steps + 2,
+            "{name}: header + initial row + one row per step"
+        );
+    }
+}
+
+#[test]
+fn advection_example_matches_the_exact_solution_written_here() {
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/advection-1d.toml");
+    let cfg = RunConfig::from_file(&file, &[]).unwrap();
+    let out = scratch("advection-exact");
+    let r = run(
+        &cfg,
+        &RunOptions {
+            out_dir: Some(out.clone()),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let frame = rsph::io::read_vtu(out.join("frame_00004.vtu")).unwrap();
+    let u = &frame.array("u").unwrap().values;
+    let err = &frame.array("error_u").unwrap().values;
+    for (i, x) in frame.points.iter().enumerate() {
+        // u(x, 1) = sin(2π(x − 1)) for speed 1: the written error is u_i − that.
+        let exact = (TAU * (x[0] - 1.0)).sin();
+        assert!((err[i] - (u[i] - exact)).abs() < 1e-14, "particle {i}");
+        assert_eq!(u[i], r.states[i], "the frame holds the final state bitwise");
+    }
+    // First-order upwind-like diffusion on 200 particles: the error is a few percent
+    // (docs/convergence.md); a broken scheme gives O(1).
+    let l2 = r.summary.l2_error.unwrap();
+    assert!(l2 > 1e-3 && l2 < 0.1, "L2 error {l2}");
+}
+
+fn restart_matches(example: &str, stop: usize) {
+    let file = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("examples")
+        .join(example);
+    let cfg = RunConfig::from_file(&file, &[]).unwrap();
+    let whole = run(&cfg, &RunOptions::default()).unwrap();
+    let out = scratch(&format!("restart-{example}"));
+    let part = run(
+        &cfg,
+        &RunOptions {
+            out_dir: Some(out.clone()),
+            stop_after_steps: Some(stop),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(part.summary.steps, stop);
+    let rest = run(
+        &cfg,
+        &RunOptions {
+            out_dir: Some(out.clone()),
+            restart: Some(out.join("checkpoint.rsphck")),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(rest.summary.steps, whole.summary.steps);
+    assert_eq!(
+        rest.states, whole.states,
+        "{example}: restarted states differ"
+    );
+    assert_eq!(
+        rest.positions, whole.positions,
+        "{example}: restarted positions differ"
+    );
+    assert_eq!(rest.summary.l2_error, whole.summary.l2_error);
+    assert_eq!(
+        rest.summary.spacetime_l2_error,
+        whole.summary.spacetime_l2_error
+    );
+}
+
+#[test]
+fn restart_from_a_checkpoint_is_bitwise_the_uninterrupted_run() {
+    restart_matches("acoustics-2d.toml", 37);
+    // Moving particles: the neighbour lists are rebuilt from the checkpointed reference positions.
+    restart_matches("moving-particles-2d.toml", 13);
+}
+
+#[test]
+fn a_bad_configuration_names_the_key() {
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/acoustics-2d.toml");
+    let e = RunConfig::from_file(&file, &["kernel.eta=-1".into()])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("kernel.eta"), "{e}");
+    let cfg = RunConfig::from_file(&file, &["model.speed=2".into()]).unwrap();
+    let e = format!("{:#}", run(&cfg, &RunOptions::default()).unwrap_err());
+    assert!(e.contains("model.speed") && e.contains("c0"), "{e}");
+    let cfg = RunConfig::from_file(&file, &["model.name=maxwell".into()]).unwrap();
+    let e = format!("{:#}", run(&cfg, &RunOptions::default()).unwrap_err());
+    assert!(e.contains("model.name") && e.contains("3"), "{e}");
+    let cfg = RunConfig::from_file(
+        &file,
+        &[
+            "initial.formula=[\"sin(w*x)\", \"0\", \"0\"]".into(),
+            "initial.solution=formula".into(),
+        ],
+    )
+    .unwrap();
+    let e = format!("{:#}", run(&cfg, &RunOptions::default()).unwrap_err());
+    assert!(e.contains("initial.formula[0]") && e.contains("'w'"), "{e}");
+    let e = RunConfig::from_file(Path::new("no/such/file.toml"), &[])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("no/such/file.toml"), "{e}");
+}
+
+#[test]
+fn formula_with_t_is_an_exact_solution() {
+    // A square wave advected at speed 1: signum(sin(2π(x − t))) is exact; the scheme smears it,
+    // so only the first-order L1-type decay of its error is asserted loosely here.
+    let text = r#"
+[domain]
+dimension = 1
+[particles]
+distribution = "lattice"
+per_side = 100
+[model]
+name = "advection"
+velocity = [1.0]
+[initial]
+solution = "formula"
+formula = ["signum(sin(2*PI*(x - t)))"]
+[time]
+final = 0.5
+"#;
+    let cfg = RunConfig::from_toml(text, "square", &[]).unwrap();
+    let r = run(&cfg, &RunOptions::default()).unwrap();
+    let l2 = r
+        .summary
+        .l2_error
+        .expect("t in the formula makes it the exact solution");
+    // The exact initial error is zero, the final one O(1e-1) for a smeared discontinuity.
+    assert!(
+        r.errors[0].1 == 0.0 && l2 > 0.05 && l2 < 0.6,
+        "errors {:?}",
+        r.errors
+    );
+}
