@@ -258,7 +258,7 @@ pub enum Encoding {
     #[default]
     Binary,
     /// Like `Binary`, but each array is zlib-compressed in 32 KiB blocks (level 1, the fastest;
-    /// higher levels gain about 1 % on simulation data at twice the cost) before encoding, the
+    /// level 6 gains under 2 % on simulation data at twice the cost) before encoding, the
     /// blocks in parallel. Smaller, slower to write, exact. A frame without points is written
     /// uncompressed.
     Zlib,
@@ -644,8 +644,9 @@ struct RawPiece {
 }
 
 /// Reads the points and the point-data arrays of a serial `.vtu` file (an unstructured grid; a
-/// `.vtp` poly-data file is accepted too), in any encoding vtkio understands: ASCII, base64
-/// binary, appended base64, zlib or lz4 compression. Cells are ignored. Several pieces are
+/// `.vtp` poly-data file is accepted too) as written by rsph, ParaView/VTK or meshio: ASCII,
+/// inline or appended base64 binary, uncompressed or zlib/LZ4 compressed (not LZMA), `UInt32`
+/// or `UInt64` headers. Cells are ignored. Several pieces are
 /// concatenated; an array is kept only if every piece has it with the same component count.
 ///
 /// # Errors
@@ -828,15 +829,22 @@ fn declared_point_arrays(bytes: &[u8]) -> std::result::Result<Scan, VtuProblem> 
     let mut little_endian = true;
     // The binary inline array being read: its name and whether text was seen.
     let mut open_binary: Option<(String, bool)> = None;
+    // Element nesting depth, and the depth of the content of the open binary array (VTK puts
+    // `<InformationKey>` elements with text of their own inside some arrays).
+    let mut depth = 0usize;
+    let mut binary_depth = 0usize;
     loop {
         let event = reader
             .read_event()
             .map_err(|e| parse(format!("{e} (at byte {})", reader.error_position())))?;
         let (element, is_start) = match &event {
-            Event::Start(e) => (e, true),
+            Event::Start(e) => {
+                depth += 1;
+                (e, true)
+            }
             Event::Empty(e) => (e, false),
             Event::Text(t) => {
-                if let Some((name, seen)) = open_binary.as_mut() {
+                if let Some((name, seen)) = open_binary.as_mut().filter(|_| depth == binary_depth) {
                     let text = t.as_ref().trim_ascii();
                     if !text.is_empty() {
                         *seen = true;
@@ -861,6 +869,7 @@ fn declared_point_arrays(bytes: &[u8]) -> std::result::Result<Scan, VtuProblem> 
                 continue;
             }
             Event::End(e) => {
+                depth = depth.saturating_sub(1);
                 match e.local_name().as_ref() {
                     b"PointData" => in_point_data = false,
                     b"DataArray" => {
@@ -894,6 +903,7 @@ fn declared_point_arrays(bytes: &[u8]) -> std::result::Result<Scan, VtuProblem> 
                         return Err(VtuProblem::Undecodable { array: name });
                     }
                     open_binary = Some((name.clone(), false));
+                    binary_depth = depth;
                 }
                 if in_point_data {
                     if let Some(piece) = pieces.last_mut() {

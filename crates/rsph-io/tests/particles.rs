@@ -300,6 +300,21 @@ fn vtu_particle_sets_from_vtk_files_with_whole_zlib_blocks() {
     assert!(set.volumes.iter().all(|&v| v == 1.0 / 4096.0));
 }
 
+/// Written by VTK 9.7 with LZ4 compression, appended base64 data and `UInt32` headers.
+#[test]
+fn vtu_particle_sets_from_vtk_lz4_appended_files() {
+    let set = read_particles(fixture("vtk-lz4-appended.vtu"), None).unwrap();
+    assert_eq!((set.dim, set.len()), (3, 16));
+    for (i, (p, v)) in set.positions.iter().zip(&set.volumes).enumerate() {
+        let expected = [
+            (i % 4) as f64 * 0.25,
+            (i / 4) as f64 * 0.25,
+            (i % 2) as f64 * 0.5,
+        ];
+        assert_eq!((*p, *v), (expected, (1.0 + i as f64) / 64.0));
+    }
+}
+
 #[test]
 fn vtu_particle_sets_reject_bad_arrays() {
     let dir = scratch("vtu_bad");

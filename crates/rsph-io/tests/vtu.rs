@@ -158,8 +158,9 @@ fn check_with_vtkio(path: &Path, s: &Sample) {
 #[test]
 fn round_trip_through_vtkio_is_bitwise_for_every_encoding() {
     let dir = scratch("round_trip");
-    // 5000 points: the zlib arrays span several blocks with a partial last one.
-    let s = Sample::new(5000);
+    // 9000 points: the zlib arrays span several blocks with a partial last one, and the larger
+    // arrays are base64-encoded in several chunks.
+    let s = Sample::new(9000);
     for encoding in ENCODINGS {
         let path = dir.join(format!("{encoding:?}.vtu"));
         write_vtu(&path, &s.frame(), encoding).unwrap();
