@@ -12,6 +12,10 @@ use rayon::prelude::*;
 /// Particles per parallel block when listing neighbours.
 const BLOCK: usize = 2048;
 
+/// Cells are `radius / REACH` wide and the search spans `±REACH` cells: with 2, a 2D search
+/// tests `(2.5 r)²` of area instead of `(3 r)²` (31 % fewer candidates; 42 % fewer in 3D).
+const REACH: usize = 2;
+
 /// The neighbours of every particle: for particle `i`, `indices[offsets[i]..offsets[i + 1]]`
 /// are the `j ≠ i` with `|x_i − x_j| < radius` (minimum image on periodic axes), in a
 /// deterministic order (by cell, then by index).
@@ -83,8 +87,13 @@ impl NeighborList {
 #[derive(Clone, Debug, Default)]
 pub struct CellGrid {
     cell_start: Vec<usize>,
+    /// Particle indices in cell order.
     sorted: Vec<u32>,
+    /// Their positions, in the same order (contiguous reads in the candidate loop).
+    sorted_x: Vec<[f64; 3]>,
     cell_of: Vec<u32>,
+    /// Per parallel block: neighbour counts and indices before they are gathered into the list.
+    blocks: Vec<(Vec<usize>, Vec<u32>)>,
 }
 
 /// Per-axis cell layout.
@@ -144,7 +153,7 @@ impl CellGrid {
                     length,
                 });
             }
-            let cells = ((length / radius).floor() as usize).max(1);
+            let cells = ((REACH as f64 * length / radius).floor() as usize).max(1);
             *ax = Axis {
                 cells,
                 size: length / cells as f64,
@@ -162,11 +171,10 @@ impl CellGrid {
             }
         }
         let total: usize = axes.iter().map(|a| a.cells).product();
+        // Cells are at least radius / REACH wide, so neighbours lie within ±REACH cells.
 
         // Bin by counting sort (stable: ascending particle index inside a cell).
-        self.cell_of.clear();
-        self.cell_of.reserve(n);
-        for (i, &x) in positions.iter().enumerate() {
+        let cell_id = |i: usize, x: V| -> Result<u32, GeometryError> {
             let mut id = 0usize;
             for a in (0..V::DIM).rev() {
                 let ax = &axes[a];
@@ -184,8 +192,24 @@ impl CellGrid {
                 };
                 id = id * ax.cells + k;
             }
-            self.cell_of.push(id as u32);
-        }
+            Ok(id as u32)
+        };
+        self.cell_of.clear();
+        self.cell_of.resize(n, 0);
+        self.cell_of
+            .par_iter_mut()
+            .with_min_len(BLOCK)
+            .enumerate()
+            .try_for_each(|(i, c)| cell_id(i, positions[i]).map(|id| *c = id))
+            .map_err(|_| {
+                // Report the first particle at fault, whichever thread saw one.
+                let i = (0..n)
+                    .find(|&i| cell_id(i, positions[i]).is_err())
+                    .unwrap_or(0);
+                cell_id(i, positions[i]).err().unwrap_or_else(|| {
+                    GeometryError::InvalidParticles(format!("particle {i} lies outside the box"))
+                })
+            })?;
         self.cell_start.clear();
         self.cell_start.resize(total + 1, 0);
         for &c in &self.cell_of {
@@ -196,10 +220,14 @@ impl CellGrid {
         }
         self.sorted.clear();
         self.sorted.resize(n, 0);
+        self.sorted_x.clear();
+        self.sorted_x.resize(n, [0.0; 3]);
         {
             let mut next = self.cell_start.clone();
             for (i, &c) in self.cell_of.iter().enumerate() {
-                self.sorted[next[c as usize]] = i as u32;
+                let k = next[c as usize];
+                self.sorted[k] = i as u32;
+                self.sorted_x[k] = positions[i].to_array3();
                 next[c as usize] += 1;
             }
         }
@@ -207,15 +235,20 @@ impl CellGrid {
         // Per axis, the distinct neighbouring cells of each cell coordinate and the image shift
         // that brings their particles next to it (ambiguous when fewer than 3 cells: then the
         // minimum image decides).
-        let exact_shift = (0..V::DIM).all(|a| !axes[a].periodic || axes[a].cells >= 3);
+        let exact_shift = (0..V::DIM).all(|a| !axes[a].periodic || axes[a].cells > 2 * REACH);
         let r2 = radius * radius;
+        // Per-block buffers are kept between builds (moving particles rebuild often).
+        let mut blocks = std::mem::take(&mut self.blocks);
+        blocks.resize_with(n.div_ceil(BLOCK), Default::default);
         let grid = &*self;
-        let blocks: Vec<(Vec<usize>, Vec<u32>)> = (0..n.div_ceil(BLOCK))
-            .into_par_iter()
-            .map(|b| {
+        blocks
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(b, (counts, idx))| {
                 let range = b * BLOCK..((b + 1) * BLOCK).min(n);
-                let mut counts = Vec::with_capacity(range.len());
-                let mut idx = Vec::with_capacity(range.len() * 32);
+                counts.clear();
+                idx.clear();
+                let mut scratch = [0u32; 512];
                 for i in range {
                     let before = idx.len();
                     let xi = positions[i];
@@ -225,40 +258,66 @@ impl CellGrid {
                         coord[a] = id % axes[a].cells;
                         id /= axes[a].cells;
                     }
-                    let mut cand = [[(0usize, 0.0f64); 3]; 3];
+                    let mut cand = [[(0usize, 0.0f64); 2 * REACH + 1]; 3];
                     let mut ncand = [1usize; 3];
                     for a in 0..V::DIM {
                         ncand[a] = neighbor_cells(&axes[a], coord[a], &mut cand[a]);
                     }
+                    // Along axis 0 consecutive cells are consecutive in memory: merge them into
+                    // runs (split only where the periodic image shift changes).
+                    let mut runs = [(0usize, 0usize, 0.0f64); 2 * REACH + 1];
+                    let mut nruns = 0;
+                    for &(cx, sx) in &cand[0][..ncand[0]] {
+                        if nruns > 0 && runs[nruns - 1].1 == cx && runs[nruns - 1].2 == sx {
+                            runs[nruns - 1].1 = cx + 1;
+                        } else {
+                            runs[nruns] = (cx, cx + 1, sx);
+                            nruns += 1;
+                        }
+                    }
+                    // Room for every candidate, then a branch-free write: the test is
+                    // unpredictable (about a third of the candidates are neighbours).
+                    let mut total = 0;
+                    for &(cz, _) in &cand[2][..ncand[2]] {
+                        for &(cy, _) in &cand[1][..ncand[1]] {
+                            let row = axes[0].cells * (cy + axes[1].cells * cz);
+                            for &(x0, x1, _) in &runs[..nruns] {
+                                total += grid.cell_start[row + x1] - grid.cell_start[row + x0];
+                            }
+                        }
+                    }
+                    let mut heap = Vec::new();
+                    let buf: &mut [u32] = if total <= scratch.len() {
+                        &mut scratch[..total]
+                    } else {
+                        heap.resize(total, 0);
+                        &mut heap
+                    };
+                    let mut w = 0;
                     for &(cz, sz) in &cand[2][..ncand[2]] {
                         for &(cy, sy) in &cand[1][..ncand[1]] {
-                            for &(cx, sx) in &cand[0][..ncand[0]] {
-                                let cell = cx + axes[0].cells * (cy + axes[1].cells * cz);
+                            let row = axes[0].cells * (cy + axes[1].cells * cz);
+                            for &(x0, x1, sx) in &runs[..nruns] {
                                 let shift = V::from_fn(|a| [sx, sy, sz][a]);
-                                for &j in
-                                    &grid.sorted[grid.cell_start[cell]..grid.cell_start[cell + 1]]
-                                {
-                                    if j as usize == i {
-                                        continue;
-                                    }
-                                    let xj = positions[j as usize];
+                                let span = grid.cell_start[row + x0]..grid.cell_start[row + x1];
+                                let ids = &grid.sorted[span.clone()];
+                                for (&j, xj) in ids.iter().zip(&grid.sorted_x[span]) {
+                                    let xj = V::from_fn(|a| xj[a]);
                                     let r = if exact_shift {
                                         xi - xj - shift
                                     } else {
                                         domain.displacement(xi, xj)
                                     };
-                                    if r.norm_squared() < r2 {
-                                        idx.push(j);
-                                    }
+                                    buf[w] = j;
+                                    w += usize::from(r.norm_squared() < r2 && j as usize != i);
                                 }
                             }
                         }
                     }
+                    idx.extend_from_slice(&buf[..w]);
                     counts.push(idx.len() - before);
                 }
-                (counts, idx)
-            })
-            .collect();
+            });
 
         out.radius_bits = radius.to_bits();
         out.offsets.clear();
@@ -272,19 +331,27 @@ impl CellGrid {
             }
         }
         out.indices.clear();
-        out.indices.reserve(acc);
+        out.indices.resize(acc, 0);
+        let mut rest = out.indices.as_mut_slice();
+        let mut parts = Vec::with_capacity(blocks.len());
         for (_, idx) in &blocks {
-            out.indices.extend_from_slice(idx);
+            let (head, tail) = rest.split_at_mut(idx.len());
+            parts.push((head, idx));
+            rest = tail;
         }
+        parts
+            .into_par_iter()
+            .for_each(|(dst, src)| dst.copy_from_slice(src));
+        self.blocks = blocks;
         Ok(())
     }
 }
 
 /// The distinct cells next to `c` (itself included) along one axis, with the shift to add to a
 /// neighbour's coordinate so that it sits next to cell `c`. Returns how many were written.
-fn neighbor_cells(ax: &Axis, c: usize, out: &mut [(usize, f64); 3]) -> usize {
+fn neighbor_cells(ax: &Axis, c: usize, out: &mut [(usize, f64); 2 * REACH + 1]) -> usize {
     let mut k = 0;
-    for off in [-1i64, 0, 1] {
+    for off in -(REACH as i64)..=REACH as i64 {
         let raw = c as i64 + off;
         let (cell, shift) = if raw < 0 {
             if !ax.periodic {
