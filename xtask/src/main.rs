@@ -1,0 +1,29 @@
+//! `cargo xtask bench` and `cargo xtask convergence`.
+
+mod bench;
+
+use anyhow::{Result, bail};
+
+fn main() {
+    if let Err(e) = real_main() {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn real_main() -> Result<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    match args.first().map(String::as_str) {
+        Some("bench") => bench::run(&args[1..]),
+        Some("help") | Some("--help") | None => {
+            println!("{USAGE}");
+            Ok(())
+        }
+        Some(other) => bail!("unknown task '{other}'\n{USAGE}"),
+    }
+}
+
+const USAGE: &str = "usage: cargo xtask <task>
+  bench [--per-side N] [--steps N] [--integrator euler|ssp-rk2|ssp-rk3]
+        2D acoustics on a jittered lattice (default 1000 × 1000, 20 Euler steps): particle-steps/s,
+        pair interactions/s, memory";
