@@ -74,17 +74,32 @@ impl<V: Vector> Domain<V> {
     }
 
     /// Minimum-image displacement: on periodic axes `r^α − L^α round(r^α / L^α)`, so that
-    /// `|r^α| ≤ L^α / 2`; other axes are left as they are. The result is odd in `r` bitwise
-    /// (`round` is symmetric), which keeps pair quantities exactly antisymmetric.
+    /// `|r^α| ≤ L^α / 2`; other axes are left as they are. The result is odd in `r` bitwise,
+    /// which keeps pair quantities exactly antisymmetric. Differences of wrapped positions
+    /// (`|r^α| < L^α`) take a branch with one subtraction; larger ones the general rounding.
     #[inline]
     pub fn minimum_image(&self, mut r: V) -> V {
         for axis in 0..V::DIM {
             if self.periodic[axis] {
                 let c = r.get(axis);
-                r.set(
-                    axis,
-                    c - self.length.get(axis) * (c * self.inv_length.get(axis)).round(),
-                );
+                let l = self.length.get(axis);
+                let half = 0.5 * l;
+                let m = if c > half {
+                    if c < l + half {
+                        c - l
+                    } else {
+                        c - l * (c * self.inv_length.get(axis)).round()
+                    }
+                } else if c < -half {
+                    if c > -l - half {
+                        c + l
+                    } else {
+                        c - l * (c * self.inv_length.get(axis)).round()
+                    }
+                } else {
+                    c
+                };
+                r.set(axis, m);
             }
         }
         r

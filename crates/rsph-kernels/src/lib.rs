@@ -130,6 +130,8 @@ pub struct Kernel {
     value_scale: f64,
     /// `σ_d ε^{-d-1}`.
     derivative_scale: f64,
+    /// `σ_d ε^{-d-2}`.
+    factor_scale: f64,
     support_radius: f64,
 }
 
@@ -155,6 +157,7 @@ impl Kernel {
             inv_eps: 1.0 / eps,
             value_scale,
             derivative_scale: value_scale / eps,
+            factor_scale: value_scale / (eps * eps),
             support_radius: kind.support() * eps,
         })
     }
@@ -188,11 +191,12 @@ impl Kernel {
         self.derivative_scale * shape_derivative(self.kind, self.dim, r * self.inv_eps)
     }
 
-    /// `F(r) = (dζ^ε/dr)(r) / r`, so that `∇ζ^ε(r) = F(|r|) r`; `F(0) = 0`, which makes
-    /// `∇ζ^ε(0) = 0` (spec: the self-pair does not contribute).
+    /// `F(r) = (dζ^ε/dr)(r) / r = σ_d ε^{-d-2} φ'(q)/q`, so that `∇ζ^ε(r) = F(|r|) r`. `φ'(q)/q`
+    /// is evaluated in closed form (no division for the Wendland kernels, the Gaussian and the
+    /// inner cubic piece); at `r = 0` it is finite, so `∇ζ^ε(0) = F(0) · 0 = 0`.
     #[inline]
     pub fn gradient_factor(&self, r: f64) -> f64 {
-        if r > 0.0 { self.derivative(r) / r } else { 0.0 }
+        self.factor_scale * shape_derivative_over_q(self.kind, self.dim, r * self.inv_eps)
     }
 
     /// `∇ζ^ε(r) = (dζ^ε/dr)(|r|) r/|r|`, given the vector `r` and its norm `|r|`.
@@ -333,6 +337,54 @@ fn shape_derivative(kind: KernelKind, dim: usize, q: f64) -> f64 {
     }
 }
 
+/// `φ'(q)/q`, finite at `q = 0`.
+#[inline]
+fn shape_derivative_over_q(kind: KernelKind, dim: usize, q: f64) -> f64 {
+    use KernelKind::*;
+    match kind {
+        WendlandC2 | WendlandC4 | WendlandC6 => {
+            let s = 0.5 * q;
+            if s >= 1.0 {
+                return 0.0;
+            }
+            let t = 1.0 - s;
+            // φ'(q)/q = ¼ f'(s)/s with f' the s-derivative of the Wendland polynomial.
+            match (kind, dim) {
+                (WendlandC2, 1) => -3.0 * t * t,
+                (WendlandC2, _) => -5.0 * t.powi(3),
+                (WendlandC4, 1) => -3.5 * t.powi(4) * (1.0 + 4.0 * s),
+                (WendlandC4, _) => -(14.0 / 3.0) * t.powi(5) * (1.0 + 5.0 * s),
+                (_, 1) => -1.5 * t.powi(6) * (3.0 + s * (18.0 + 35.0 * s)),
+                _ => -5.5 * t.powi(7) * (1.0 + s * (7.0 + 16.0 * s)),
+            }
+        }
+        CubicSpline => {
+            if q < 1.0 {
+                2.25 * q - 3.0
+            } else if q < 2.0 {
+                -0.75 * (2.0 - q).powi(2) / q
+            } else {
+                0.0
+            }
+        }
+        QuinticSpline => {
+            // φ'(0) = 0 and φ''(0) = 20·27 − 120·8 + 300 = −120.
+            if q > 0.0 {
+                shape_derivative(kind, dim, q) / q
+            } else {
+                -120.0
+            }
+        }
+        Gaussian => {
+            if q < 3.0 {
+                -2.0 * (-q * q).exp()
+            } else {
+                0.0
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -439,6 +491,31 @@ mod tests {
                         "{kind} d={dim} q={q}: fd {fd} vs {an}"
                     );
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn gradient_factor_is_the_derivative_over_r() {
+        // The closed forms of φ'(q)/q against the plain quotient, and their limit at 0.
+        for kind in KernelKind::ALL {
+            for dim in 1..=3 {
+                let k = Kernel::new(kind, dim, 0.4).unwrap();
+                for step in 1..300 {
+                    let r = k.support_radius() * step as f64 / 300.0;
+                    let f = k.gradient_factor(r);
+                    let expected = k.derivative(r) / r;
+                    assert!(
+                        (f - expected).abs() <= 1e-13 * k.factor_scale,
+                        "{kind} d={dim} r={r}: {f} vs {expected}"
+                    );
+                }
+                let tiny = 1e-7 * k.smoothing_length();
+                let limit = k.derivative(tiny) / tiny;
+                assert!(
+                    (k.gradient_factor(0.0) - limit).abs() <= 1e-6 * k.factor_scale,
+                    "{kind} d={dim} at 0"
+                );
             }
         }
     }
