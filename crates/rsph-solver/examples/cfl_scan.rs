@@ -1,4 +1,5 @@
-//! Measures the largest stable CFL number of the scheme on lattices and disordered sets:
+//! Measures the largest stable CFL number of the scheme on lattices and disordered sets (the
+//! step is `CFL · min Δx_i / max ρ(M_ij)`, docs/theory.md §7, probed beyond 1):
 //! 2D acoustics (plane wave, wave vector 2π(1, 2)) on 48² particles, Wendland C2, ε = 1.5h,
 //! explicit Euler and SSP-RK3, 4000 steps per run. A run counts as stable when the energy
 //! `Σ w |u|²` never exceeds its initial value by more than 1 % and stays finite.
@@ -30,7 +31,7 @@ fn main() {
         ),
         ("random", Distribution::Random { seed: 1 }),
     ];
-    let cfls = [0.5, 0.7, 0.8, 0.9, 1.0];
+    let cfls = [0.5, 0.8, 1.0, 1.2, 1.5, 2.0];
     println!(
         "| set | integrator | {} |",
         cfls.map(|c| format!("CFL {c}")).join(" | ")
@@ -89,7 +90,7 @@ fn max_energy_ratio(dist: Distribution, integrator: Integrator, cfl: f64, steps:
     )
     .expect("valid setup");
     let e0 = sim.diagnostics().energy;
-    let dt = sim.stable_time_step();
+    let dt = cfl * sim.stable_time_step();
     let mut worst: f64 = 1.0;
     for _ in 0..steps {
         if sim.step(dt).is_err() {

@@ -569,3 +569,40 @@ fn advection_of_a_sine_converges_at_first_order_on_a_lattice() {
         "orders {orders:?}"
     );
 }
+
+/// L2 error at T = 0.5 of the 2D acoustic plane wave with wave vector 2π(1, 2) on an n² lattice.
+fn acoustic_plane_wave_error(n: usize) -> f64 {
+    use rsph_models::Acoustics;
+    let d = Domain::<DVec2>::unit_periodic();
+    let s = Distribution::Lattice.generate(&d, &[n, n]).unwrap();
+    let k = Kernel::new(KernelKind::WendlandC2, 2, 1.5 * s.spacing()).unwrap();
+    // The exact solution written here from the PDE: (q, v) = (1, k̂) sin(k·x − c0|k|t)/√2 with
+    // k = 2π(1, 2), c0 = 1 (an eigenvector of M(k̂) for the eigenvalue +c0).
+    let kv = DVec2::new(TAU, 2.0 * TAU);
+    let kn = kv.length();
+    let khat = kv / kn;
+    let exact = move |x: DVec2, t: f64| {
+        let s = (kv.dot(x) - kn * t).sin() / 2f64.sqrt();
+        [s, khat.x * s, khat.y * s]
+    };
+    let mut sim = Simulation::new(Acoustics::new(1.0).unwrap(), d, k, s, move |x| exact(x, 0.0), SolverOptions::default())
+        .unwrap()
+        .with_exact_solution(Box::new(exact));
+    sim.advance_to(0.5, |_| {}).unwrap();
+    sim.diagnostics().l2_error.unwrap()
+}
+
+#[test]
+fn acoustic_plane_wave_converges_towards_first_order_on_a_lattice() {
+    // With ε = 1.5h the viscosity acts over the whole support (spec §10): at these resolutions
+    // the error is leaving the saturated regime (|k|h ≈ 0.9 at 16²), so the observed order rises
+    // towards 1. Measured: errors 0.682, 0.556, 0.378, 0.224 for 16² … 128², orders 0.30, 0.56,
+    // 0.75. Asserted: errors decrease, orders increase, and the last lies in [0.65, 0.95].
+    let errors: Vec<f64> = [16, 32, 64, 128].iter().map(|&n| acoustic_plane_wave_error(n)).collect();
+    let orders: Vec<f64> = errors.windows(2).map(|e| (e[0] / e[1]).log2()).collect();
+    eprintln!("2D acoustics, lattice: errors {errors:?}, orders {orders:?}");
+    assert!(errors.iter().all(|&e| e < 0.71), "errors must stay below the wave's own norm 1/√2");
+    assert!(errors.windows(2).all(|e| e[1] < e[0]), "errors {errors:?}");
+    assert!(orders.windows(2).all(|o| o[1] > o[0]), "orders {orders:?}");
+    assert!((0.65..0.95).contains(&orders[2]), "orders {orders:?}");
+}
