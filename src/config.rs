@@ -161,6 +161,10 @@ pub struct ParticlesConfig {
     /// `volume` point array. Relative paths are relative to the configuration file.
     #[serde(default)]
     pub file: Option<PathBuf>,
+    /// `given` (default: the generator's or the file's volumes), `kernel-sum`
+    /// (`w_i = 1/Σ_j ζ(x_i − x_j)`) or `voronoi` (exact Voronoi cells, 1D only).
+    #[serde(default)]
+    pub volumes: Option<String>,
 }
 
 /// `[kernel]`.
@@ -478,6 +482,22 @@ impl RunConfig {
             && !(a.abs() < 1.0)
         {
             return invalid("particles.amplitude", format!("{a} is outside (−1, 1)"));
+        }
+        match p.volumes.as_deref() {
+            None | Some("given") | Some("kernel-sum") => {}
+            Some("voronoi") if d == 1 => {}
+            Some("voronoi") => {
+                return invalid(
+                    "particles.volumes",
+                    "voronoi volumes are computed in 1D only",
+                );
+            }
+            Some(other) => {
+                return invalid(
+                    "particles.volumes",
+                    format!("unknown '{other}' (known: given, kernel-sum, voronoi)"),
+                );
+            }
         }
         if p.distribution == DistributionName::Hexagonal && d != 2 {
             return invalid(

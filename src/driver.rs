@@ -197,6 +197,41 @@ fn setup<V: Vector>(c: &RunConfig) -> Result<Setup<V>> {
     let kind: KernelKind = c.kernel.name.parse().context("key `kernel.name`")?;
     let eps = c.kernel.eta * particles.spacing();
     let kernel = Kernel::new(kind, V::DIM, eps).context("key `kernel.eta`")?;
+    let particles = match p.volumes.as_deref() {
+        Some("kernel-sum") => {
+            let nl = rsph_geometry::NeighborList::build(
+                &domain,
+                particles.positions(),
+                kernel.support_radius(),
+            )
+            .context("key `particles.volumes`")?;
+            let pp = rsph_operators::Particles::new(
+                &domain,
+                particles.positions(),
+                particles.volumes(),
+                &nl,
+                &kernel,
+            );
+            let w = rsph_operators::kernel_sum_volumes(&pp);
+            ParticleSet::new(particles.positions().to_vec(), w)
+                .context("key `particles.volumes`")?
+        }
+        Some("voronoi") => {
+            let x: Vec<f64> = particles.positions().iter().map(|p| p.get(0)).collect();
+            let d1 = Domain::new(
+                domain.lower().get(0),
+                domain.length().get(0),
+                domain.periodicity(),
+            )
+            .context("key `domain`")?;
+            let w = rsph_operators::voronoi_volumes_1d(&d1, &x).ok_or_else(|| {
+                anyhow!("key `particles.volumes`: two particles coincide, no Voronoi cells")
+            })?;
+            ParticleSet::new(particles.positions().to_vec(), w)
+                .context("key `particles.volumes`")?
+        }
+        _ => particles,
+    };
     let policy = match c.scheme.singular.as_str() {
         "identity" => SingularPolicy::Identity,
         "regularize" => SingularPolicy::Regularize {

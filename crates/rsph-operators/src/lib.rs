@@ -34,6 +34,7 @@ mod derivative;
 mod field;
 mod pair;
 mod renormalization;
+mod volumes;
 
 pub use derivative::{
     Renormalized, adjoint, derivative, pair_derivative, sph_derivative, zero_order_defect,
@@ -44,6 +45,7 @@ pub use renormalization::{
     Renormalization, RenormalizationOptions, RenormalizationReport, SingularPolicy,
     correction_matrix,
 };
+pub use volumes::{kernel_sum_volumes, voronoi_volumes_1d};
 
 use rsph_geometry::{Domain, NeighborList, Vector};
 use rsph_kernels::Kernel;
