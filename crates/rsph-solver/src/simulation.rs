@@ -131,7 +131,8 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             neighbors: NeighborList::default(),
             grid: CellGrid::default(),
             renorm: Renormalization::identity(n),
-            reference: x.clone(),
+            // Only moving particles need the positions of the last build (Verlet skin).
+            reference: if moving { x.clone() } else { Vec::new() },
             radius,
         };
         geometry
@@ -145,7 +146,19 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             domain,
             kernel,
             options,
-            stages: [state.clone(), state.clone()],
+            // Explicit Euler needs one buffer, the Runge–Kutta schemes two.
+            stages: [
+                state.clone(),
+                if options.integrator == Integrator::Euler {
+                    Stage {
+                        x: Vec::new(),
+                        w: Vec::new(),
+                        u: Vec::new(),
+                    }
+                } else {
+                    state.clone()
+                },
+            ],
             rhs: vec![[0.0; P]; n],
             state,
             time: 0.0,
@@ -264,7 +277,11 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             positions: self.state.x.clone(),
             volumes: self.state.w.clone(),
             states: self.state.u.clone(),
-            reference_positions: self.geometry.reference.clone(),
+            reference_positions: if self.moving {
+                self.geometry.reference.clone()
+            } else {
+                self.state.x.clone()
+            },
             spacetime_error_squared: self.spacetime_error_squared,
         }
     }
@@ -313,10 +330,16 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
                 "snapshot time or error is not finite".to_owned(),
             ));
         }
-        self.geometry.reference = snap.reference_positions;
         let g = &mut self.geometry;
-        g.grid
-            .build(&self.domain, &g.reference, g.radius, &mut g.neighbors)?;
+        g.grid.build(
+            &self.domain,
+            &snap.reference_positions,
+            g.radius,
+            &mut g.neighbors,
+        )?;
+        if self.moving {
+            g.reference = snap.reference_positions;
+        }
         self.state = Stage {
             x: snap.positions,
             w: snap.volumes,

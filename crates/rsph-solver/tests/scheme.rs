@@ -585,9 +585,16 @@ fn acoustic_plane_wave_error(n: usize) -> f64 {
         let s = (kv.dot(x) - kn * t).sin() / 2f64.sqrt();
         [s, khat.x * s, khat.y * s]
     };
-    let mut sim = Simulation::new(Acoustics::new(1.0).unwrap(), d, k, s, move |x| exact(x, 0.0), SolverOptions::default())
-        .unwrap()
-        .with_exact_solution(Box::new(exact));
+    let mut sim = Simulation::new(
+        Acoustics::new(1.0).unwrap(),
+        d,
+        k,
+        s,
+        move |x| exact(x, 0.0),
+        SolverOptions::default(),
+    )
+    .unwrap()
+    .with_exact_solution(Box::new(exact));
     sim.advance_to(0.5, |_| {}).unwrap();
     sim.diagnostics().l2_error.unwrap()
 }
@@ -598,10 +605,16 @@ fn acoustic_plane_wave_converges_towards_first_order_on_a_lattice() {
     // the error is leaving the saturated regime (|k|h ≈ 0.9 at 16²), so the observed order rises
     // towards 1. Measured: errors 0.682, 0.556, 0.378, 0.224 for 16² … 128², orders 0.30, 0.56,
     // 0.75. Asserted: errors decrease, orders increase, and the last lies in [0.65, 0.95].
-    let errors: Vec<f64> = [16, 32, 64, 128].iter().map(|&n| acoustic_plane_wave_error(n)).collect();
+    let errors: Vec<f64> = [16, 32, 64, 128]
+        .iter()
+        .map(|&n| acoustic_plane_wave_error(n))
+        .collect();
     let orders: Vec<f64> = errors.windows(2).map(|e| (e[0] / e[1]).log2()).collect();
     eprintln!("2D acoustics, lattice: errors {errors:?}, orders {orders:?}");
-    assert!(errors.iter().all(|&e| e < 0.71), "errors must stay below the wave's own norm 1/√2");
+    assert!(
+        errors.iter().all(|&e| e < 0.71),
+        "errors must stay below the wave's own norm 1/√2"
+    );
     assert!(errors.windows(2).all(|e| e[1] < e[0]), "errors {errors:?}");
     assert!(orders.windows(2).all(|o| o[1] > o[0]), "orders {orders:?}");
     assert!((0.65..0.95).contains(&orders[2]), "orders {orders:?}");
