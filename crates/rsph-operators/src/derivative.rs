@@ -120,8 +120,23 @@ pub fn adjoint<V: Vector, F: Field>(
 /// # Panics
 /// If `out` does not have one entry per particle.
 pub fn zero_order_defect<V: Vector>(p: &Particles<'_, V>, g: &PairGeometry<V>, out: &mut [V]) {
-    let ones = vec![0.5; p.len()];
-    pair_sum(p, g, &ones, out, f64::plus);
+    check_len(p, out.len(), out.len());
+    assert_eq!(
+        g.pair_vectors().len(),
+        p.neighbors.num_pairs(),
+        "pair geometry computed for another neighbour list"
+    );
+    let a = g.pair_vectors();
+    out.par_iter_mut()
+        .with_min_len(MIN_LEN)
+        .enumerate()
+        .for_each(|(i, o)| {
+            let mut acc = V::ZERO;
+            for (k, &j) in p.neighbors.range(i).zip(p.neighbors.neighbors(i)) {
+                acc += a[k] * p.volumes[j as usize];
+            }
+            *o = acc;
+        });
 }
 
 fn pair_sum<V: Vector, F: Field>(

@@ -71,8 +71,9 @@ fn max_energy_ratio(dist: Distribution, integrator: Integrator, cfl: f64, steps:
         1.5
     };
     let kernel = Kernel::new(KernelKind::WendlandC2, 2, eta * set.spacing()).expect("valid kernel");
+    // Steps of `cfl` times the CFL = 1 step, so that numbers above 1 can be probed too.
     let options = SolverOptions {
-        cfl,
+        cfl: 1.0,
         integrator,
         ..SolverOptions::default()
     };

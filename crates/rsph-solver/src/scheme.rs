@@ -15,7 +15,7 @@
 use rayon::prelude::*;
 use rsph_geometry::{Domain, Matrix, NeighborList, Vector};
 use rsph_kernels::Kernel;
-use rsph_models::{Model, State};
+use rsph_models::{Mat, Model, State};
 use rsph_operators::Renormalization;
 
 /// Particles per rayon task in the particle loops.
@@ -86,18 +86,7 @@ pub(crate) fn rhs<V: Vector, M: Model<V, P>, const P: usize>(
                     acc[k] += s * (centred[k] - viscous[k]);
                 }
             }
-            let mut v: State<P> = std::array::from_fn(|k| -acc[k]);
-            if let Some(src) = model.source(xi, t) {
-                for k in 0..P {
-                    v[k] += src[k];
-                }
-            }
-            if let Some(b0u) = model.damping(xi, t, &ui) {
-                for k in 0..P {
-                    v[k] -= b0u[k];
-                }
-            }
-            *o = v;
+            *o = finish(model, xi, t, &ui, acc);
         });
 }
 
@@ -135,4 +124,124 @@ pub(crate) fn cfl_quantities<V: Vector, M: Model<V, P>, const P: usize>(
         .fold((f64::INFINITY, 0.0f64), |(dx, sp), &(inv, s)| {
             (if inv > 0.0 { dx.min(1.0 / inv) } else { dx }, sp.max(s))
         })
+}
+
+/// Per-pair matrices for models whose `|M|` needs a numerical eigendecomposition (general
+/// systems), when the coefficients are constant and the particles fixed: for directed pair `k`
+/// = `(i, j)`, `C⁺_k = 2 w_j |A_ij| M⁺(n_ij)` and `C⁻_k = 2 w_j |A_ij| M⁻(n_ij)`, so that
+/// `R_i = Σ_j (C⁺_k u_i + C⁻_k u_j)` (the bracket of `docs/theory.md` §6 written as
+/// `2 (M⁺ u_i + M⁻ u_j)`). Memory: `16 P²` bytes per directed pair.
+pub(crate) struct PairCache<const P: usize> {
+    plus: Vec<Mat<P>>,
+    minus: Vec<Mat<P>>,
+}
+
+impl<const P: usize> PairCache<P> {
+    pub(crate) fn build<V: Vector, M: Model<V, P>>(
+        frame: &Frame<'_, V>,
+        model: &M,
+        t: f64,
+    ) -> Self {
+        let pairs = frame.neighbors.num_pairs();
+        let mut plus = vec![[[0.0; P]; P]; pairs];
+        let mut minus = vec![[[0.0; P]; P]; pairs];
+        let offsets = frame.neighbors.offsets();
+        let mut rest_p = plus.as_mut_slice();
+        let mut rest_m = minus.as_mut_slice();
+        let mut parts = Vec::with_capacity(frame.positions.len());
+        for i in 0..frame.positions.len() {
+            let len = offsets[i + 1] - offsets[i];
+            let (hp, tp) = rest_p.split_at_mut(len);
+            let (hm, tm) = rest_m.split_at_mut(len);
+            parts.push((i, hp, hm));
+            (rest_p, rest_m) = (tp, tm);
+        }
+        parts
+            .into_par_iter()
+            .with_min_len(MIN_LEN)
+            .for_each(|(i, cp, cm)| {
+                let xi = frame.positions[i];
+                let bi = frame.renorm.matrix(i);
+                for ((p, m), &j) in cp
+                    .iter_mut()
+                    .zip(cm.iter_mut())
+                    .zip(frame.neighbors.neighbors(i))
+                {
+                    let j = j as usize;
+                    let (a, _) = frame.pair(bi, xi, j);
+                    let len = a.norm();
+                    if len == 0.0 {
+                        continue;
+                    }
+                    let n = a * (1.0 / len);
+                    let mm = model.normal_matrix(xi, t, n);
+                    let abs = rsph_models::eigen::abs_matrix(&mm);
+                    let s = frame.volumes[j] * len;
+                    for r in 0..P {
+                        for c in 0..P {
+                            p[r][c] = s * (mm[r][c] + abs[r][c]);
+                            m[r][c] = s * (mm[r][c] - abs[r][c]);
+                        }
+                    }
+                }
+            });
+        Self { plus, minus }
+    }
+
+    pub(crate) fn memory_bytes(&self) -> usize {
+        (self.plus.capacity() + self.minus.capacity()) * std::mem::size_of::<Mat<P>>()
+    }
+
+    /// `out_i = −Σ_j (C⁺ u_i + C⁻ u_j) + S_i − B0_i u_i`.
+    pub(crate) fn rhs<V: Vector, M: Model<V, P>>(
+        &self,
+        frame: &Frame<'_, V>,
+        model: &M,
+        t: f64,
+        u: &[State<P>],
+        out: &mut [State<P>],
+    ) {
+        out.par_iter_mut()
+            .with_min_len(MIN_LEN)
+            .enumerate()
+            .for_each(|(i, o)| {
+                let ui = u[i];
+                let mut acc = [0.0; P];
+                for (k, &j) in frame.neighbors.range(i).zip(frame.neighbors.neighbors(i)) {
+                    let uj = u[j as usize];
+                    let (p, m) = (&self.plus[k], &self.minus[k]);
+                    for r in 0..P {
+                        let mut v = 0.0;
+                        for c in 0..P {
+                            v += p[r][c] * ui[c] + m[r][c] * uj[c];
+                        }
+                        acc[r] += v;
+                    }
+                }
+                *o = finish(model, frame.positions[i], t, &ui, acc);
+            });
+    }
+}
+
+/// `−acc + S_i − B0_i u_i`.
+#[inline]
+fn finish<V: Vector, M: Model<V, P>, const P: usize>(
+    model: &M,
+    xi: V,
+    t: f64,
+    ui: &State<P>,
+    acc: State<P>,
+) -> State<P> {
+    let mut v: State<P> = std::array::from_fn(|k| -acc[k]);
+    if let Some(src) = model.source(xi, t) {
+        for k in 0..P {
+            v[k] += src[k];
+        }
+    }
+    if let Some(b0u) = model.damping(xi, t, ui) {
+        for k in 0..P {
+            v[k] -= b0u[k];
+        }
+    }
+    v
 }

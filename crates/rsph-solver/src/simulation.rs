@@ -73,6 +73,9 @@ pub struct Simulation<V: Vector, M: Model<V, P>, const P: usize> {
     moving: bool,
     /// `(min Δx_i, max ρ(M_ij))` when it cannot change (fixed particles, constant coefficients).
     cached_cfl: Option<(f64, f64)>,
+    /// Per-pair `M⁺`, `M⁻` for models without closed-form `|M|` (fixed particles, constant
+    /// coefficients).
+    pair_cache: Option<scheme::PairCache<P>>,
     rhs: Vec<State<P>>,
     stages: [Stage<V, P>; 2],
     exact: Option<ExactSolutionFn<V, P>>,
@@ -166,6 +169,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             geometry,
             moving,
             cached_cfl: None,
+            pair_cache: None,
             exact: None,
             spacetime_error_squared: 0.0,
             last: first.clone(),
@@ -173,6 +177,10 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         };
         if !moving && sim.model.constant_flux() {
             sim.cached_cfl = Some(sim.cfl_quantities());
+            if !sim.model.closed_form() {
+                let fr = frame(&sim.domain, &sim.kernel, &sim.state, &sim.geometry);
+                sim.pair_cache = Some(scheme::PairCache::build(&fr, &sim.model, 0.0));
+            }
         }
         Ok(sim)
     }
@@ -266,6 +274,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             + self.rhs.capacity() * 8 * P
             + self.geometry.neighbors.memory_bytes()
             + std::mem::size_of_val(self.geometry.renorm.matrices())
+            + self.pair_cache.as_ref().map_or(0, |c| c.memory_bytes())
             + self.geometry.reference.capacity() * std::mem::size_of::<V>()
     }
 
@@ -505,7 +514,10 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             )?;
         }
         let fr = frame(&self.domain, &self.kernel, from, &self.geometry);
-        scheme::rhs(&fr, &self.model, t, &from.u, &mut self.rhs);
+        match &self.pair_cache {
+            Some(cache) => cache.rhs(&fr, &self.model, t, &from.u, &mut self.rhs),
+            None => scheme::rhs(&fr, &self.model, t, &from.u, &mut self.rhs),
+        }
         let (from, out) = match src {
             Src::State => (&self.state, &mut self.stages[0]),
             Src::Stage1 => {

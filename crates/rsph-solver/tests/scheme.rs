@@ -619,3 +619,65 @@ fn acoustic_plane_wave_converges_towards_first_order_on_a_lattice() {
     assert!(orders.windows(2).all(|o| o[1] > o[0]), "orders {orders:?}");
     assert!((0.65..0.95).contains(&orders[2]), "orders {orders:?}");
 }
+
+#[test]
+fn a_general_system_with_cached_pair_matrices_matches_the_closed_form_model() {
+    // Acoustics entered as a general system takes the per-pair cache of M⁺, M⁻ from the Jacobi
+    // eigensolver; the built-in model uses its closed form. Same scheme, so the states agree to
+    // round-off (1e-12 after 30 steps on O(1) values).
+    use rsph_models::{Acoustics, General};
+    let d = Domain::<DVec2>::unit_periodic();
+    let s = Distribution::Jittered {
+        amplitude: 0.3,
+        seed: 6,
+    }
+    .generate(&d, &[20, 20])
+    .unwrap();
+    let k = Kernel::new(KernelKind::WendlandC2, 2, 1.5 * s.spacing()).unwrap();
+    let u0 = |x: DVec2| {
+        [
+            (TAU * x.x).sin(),
+            (TAU * x.y).cos(),
+            0.5 * (TAU * (x.x + x.y)).sin(),
+        ]
+    };
+    let fx = vec![
+        vec![0.0, 1.0, 0.0],
+        vec![1.0, 0.0, 0.0],
+        vec![0.0, 0.0, 0.0],
+    ];
+    let fy = vec![
+        vec![0.0, 0.0, 1.0],
+        vec![0.0, 0.0, 0.0],
+        vec![1.0, 0.0, 0.0],
+    ];
+    let general = General::<DVec2, 3>::new(&[fx, fy], None).unwrap();
+    let mut a = Simulation::new(
+        Acoustics::new(1.0).unwrap(),
+        d,
+        k,
+        s.clone(),
+        u0,
+        SolverOptions::default(),
+    )
+    .unwrap();
+    let mut b = Simulation::new(general, d, k, s, u0, SolverOptions::default()).unwrap();
+    // ρ(M) from Jacobi and from the closed form agree to a few ulps.
+    assert!((a.stable_time_step() - b.stable_time_step()).abs() < 1e-14 * a.stable_time_step());
+    let dt = a.stable_time_step();
+    for _ in 0..30 {
+        a.step(dt).unwrap();
+        b.step(dt).unwrap();
+    }
+    let diff = a
+        .states()
+        .iter()
+        .zip(b.states())
+        .flat_map(|(x, y)| x.iter().zip(y).map(|(p, q)| (p - q).abs()))
+        .fold(0.0, f64::max);
+    assert!(diff < 1e-12, "max difference {diff:e}");
+    assert!(
+        b.memory_bytes() > a.memory_bytes(),
+        "the general system holds its pair matrices"
+    );
+}
