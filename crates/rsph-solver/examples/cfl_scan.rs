@@ -2,7 +2,9 @@
 //! step is `CFL · min Δx_i / max ρ(M_ij)`, docs/theory.md §7, probed beyond 1):
 //! 2D acoustics (plane wave, wave vector 2π(1, 2)) on 48² particles, Wendland C2, ε = 1.5h,
 //! explicit Euler and SSP-RK3, 4000 steps per run. A run counts as stable when the energy
-//! `Σ w |u|²` never exceeds its initial value by more than 1 % and stays finite.
+//! `Σ w |u|²` stays finite and ends below its initial value; the cells give the largest and the
+//! final ratio `E/E(0)` (on disordered sets the energy may rise for a while before it decays,
+//! docs/theory.md §8).
 //!
 //! `cargo run --release -p rsph-solver --example cfl_scan`
 
@@ -42,11 +44,11 @@ fn main() {
             let cells: Vec<String> = cfls
                 .iter()
                 .map(|&cfl| {
-                    let ratio = max_energy_ratio(dist, integrator, cfl, 4000);
-                    if ratio.is_finite() && ratio <= 1.01 {
-                        format!("stable ({ratio:.3})")
+                    let (max, end) = energy_ratios(dist, integrator, cfl, 4000);
+                    if max.is_finite() && end <= 1.0 {
+                        format!("stable (max {max:.3}, end {end:.1e})")
                     } else {
-                        format!("**unstable** ({ratio:.2e})")
+                        format!("**unstable** (max {max:.2e})")
                     }
                 })
                 .collect();
@@ -55,8 +57,8 @@ fn main() {
     }
 }
 
-/// `max_n E(t^n) / E(0)` over `steps` steps (infinite once the state blows up).
-fn max_energy_ratio(dist: Distribution, integrator: Integrator, cfl: f64, steps: usize) -> f64 {
+/// `(max_n E(t^n) / E(0), E(end) / E(0))` over `steps` steps (infinite once the state blows up).
+fn energy_ratios(dist: Distribution, integrator: Integrator, cfl: f64, steps: usize) -> (f64, f64) {
     let domain = Domain::<DVec2>::unit_periodic();
     let per_axis = if matches!(dist, Distribution::Random { .. }) {
         [48 * 48, 1]
@@ -95,13 +97,13 @@ fn max_energy_ratio(dist: Distribution, integrator: Integrator, cfl: f64, steps:
     let mut worst: f64 = 1.0;
     for _ in 0..steps {
         if sim.step(dt).is_err() {
-            return f64::INFINITY;
+            return (f64::INFINITY, f64::INFINITY);
         }
         let e = sim.diagnostics().energy / e0;
         if !e.is_finite() || e > 1e6 {
-            return f64::INFINITY;
+            return (f64::INFINITY, f64::INFINITY);
         }
         worst = worst.max(e);
     }
-    worst
+    (worst, sim.diagnostics().energy / e0)
 }
