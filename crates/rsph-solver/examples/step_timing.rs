@@ -43,9 +43,9 @@ fn main() {
     }
     let per = t.elapsed().as_secs_f64() / steps as f64;
     println!(
-        "{:.4} s per step, {:.3e} particle-steps/s, energy {:.15e}",
+        "{:.4} s per step, {:.3e} particle-steps/s, {:.0} B/particle",
         per,
         (n * n) as f64 / per,
-        sim.diagnostics().energy
+        sim.memory_bytes() as f64 / (n * n) as f64
     );
 }
