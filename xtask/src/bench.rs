@@ -25,9 +25,16 @@ pub fn run(args: &[String]) -> Result<()> {
     }
     let domain = Domain::<DVec2>::unit_periodic();
     let t = Instant::now();
-    let set = Distribution::Jittered { amplitude: 0.2, seed: 1 }.generate(&domain, &[per_side, per_side])?;
+    let set = Distribution::Jittered {
+        amplitude: 0.2,
+        seed: 1,
+    }
+    .generate(&domain, &[per_side, per_side])?;
     let kernel = Kernel::new(KernelKind::WendlandC2, 2, 1.5 * set.spacing())?;
-    let options = SolverOptions { integrator, ..SolverOptions::default() };
+    let options = SolverOptions {
+        integrator,
+        ..SolverOptions::default()
+    };
     let u0 = |x: DVec2| {
         let s = (TAU * (x.x + 2.0 * x.y)).sin();
         [s, s / 5f64.sqrt(), 2.0 * s / 5f64.sqrt()]
@@ -47,17 +54,35 @@ pub fn run(args: &[String]) -> Result<()> {
         Integrator::SspRk2 => 2.0,
         Integrator::SspRk3 => 3.0,
     };
-    println!("2D acoustics, {per_side}² jittered lattice (±0.2h), Wendland C2, eta 1.5, {integrator}, {steps} steps");
-    println!("threads                     {}", rayon::current_num_threads());
+    println!(
+        "2D acoustics, {per_side}² jittered lattice (±0.2h), Wendland C2, eta 1.5, {integrator}, {steps} steps"
+    );
+    println!(
+        "threads                     {}",
+        rayon::current_num_threads()
+    );
     println!("particles                   {n:.0}");
     println!("neighbours per particle     {:.2}", pairs / n);
     println!("setup (set, neighbours, B)  {setup:.3} s");
     println!("time per step               {:.4} s", wall / steps as f64);
-    println!("particle-steps per second   {:.3e}", n * steps as f64 / wall);
-    println!("pair interactions per s     {:.3e}", pairs * steps as f64 * stages / wall);
-    println!("simulation memory           {:.0} B/particle", sim.memory_bytes() as f64 / n);
+    println!(
+        "particle-steps per second   {:.3e}",
+        n * steps as f64 / wall
+    );
+    println!(
+        "pair interactions per s     {:.3e}",
+        pairs * steps as f64 * stages / wall
+    );
+    println!(
+        "simulation memory           {:.0} B/particle",
+        sim.memory_bytes() as f64 / n
+    );
     if let Some(peak) = peak_rss_bytes() {
-        println!("peak resident memory        {:.0} B/particle ({:.1} MB)", peak / n, peak / 1e6);
+        println!(
+            "peak resident memory        {:.0} B/particle ({:.1} MB)",
+            peak / n,
+            peak / 1e6
+        );
     }
     Ok(())
 }

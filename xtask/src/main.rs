@@ -1,6 +1,7 @@
 //! `cargo xtask bench` and `cargo xtask convergence`.
 
 mod bench;
+mod convergence;
 
 use anyhow::{Result, bail};
 
@@ -15,6 +16,7 @@ fn real_main() -> Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     match args.first().map(String::as_str) {
         Some("bench") => bench::run(&args[1..]),
+        Some("convergence") => convergence::run(&args[1..]),
         Some("help") | Some("--help") | None => {
             println!("{USAGE}");
             Ok(())
@@ -24,6 +26,11 @@ fn real_main() -> Result<()> {
 }
 
 const USAGE: &str = "usage: cargo xtask <task>
+  convergence [--study NAME ...] [--quick] [--out DIR] [--doc] [--threads N] [--list]
+        the convergence studies of xtask/studies/*.toml: errors, EOCs, fitted orders, plots, in
+        DIR/<study>/ (default target/convergence/, target/convergence-quick/ with --quick);
+        --quick runs the reduced levels and fails when a fitted order leaves its band;
+        --doc runs every study in full and writes docs/convergence.md and docs/convergence/
   bench [--per-side N] [--steps N] [--integrator euler|ssp-rk2|ssp-rk3]
         2D acoustics on a jittered lattice (default 1000 × 1000, 20 Euler steps): particle-steps/s,
         pair interactions/s, memory";

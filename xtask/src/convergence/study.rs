@@ -1,0 +1,827 @@
+//! Study files: `xtask/studies/<name>.toml`.
+//!
+//! ```toml
+//! name = "advection-1d-sine"              # must match the file name
+//! description = "…"
+//! resolutions = [50, 100, 200, 400, 800]  # particles.per_side of each level, increasing
+//! distributions = ["lattice", "mapped", "jittered"]
+//! check = "l2"                            # error the bands apply to: "l2" (default) or "spacetime"
+//!
+//! [quick]
+//! resolutions = [100, 200, 400]           # the levels of --quick
+//!
+//! [distribution.jittered]                 # optional, per distribution label
+//! set = { "particles.jitter" = 0.25, "particles.seed" = 7 }
+//! # generate = { kind = "jittered-voronoi", jitter = 0.25, seed = 7 }   (1D, written by xtask)
+//!
+//! [[variant]]
+//! name = "renormalized"
+//! set = {}                                # run-configuration overrides, dotted keys
+//! distributions = ["lattice", "jittered"] # optional: the distributions it runs on (default all)
+//! [variant.bands]                         # --quick: band of the fitted order, per distribution
+//! lattice = [0.85, 1.1]                   # one-line justification in a comment
+//!
+//! [run]                                   # a complete run configuration (examples/*.toml)
+//! …
+//! ```
+//!
+//! A run of level `n` is `[run]` with, in this order, `particles.distribution = "<label>"` (when
+//! the label is a built-in distribution), the distribution's `set`, the variant's `set`, and
+//! `particles.per_side = n`. `--quick` runs the (variant, distribution) pairs that have a band.
+
+use anyhow::{Context, Result, anyhow, bail};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// Built-in particle generators of the run configuration (`particles.distribution`).
+const BUILT_IN: [&str; 5] = ["lattice", "jittered", "random", "hexagonal", "mapped"];
+
+/// A parsed study file.
+#[derive(Clone, Debug)]
+pub struct Study {
+    /// The name (= file stem).
+    pub name: String,
+    /// One paragraph saying what is measured.
+    pub description: String,
+    /// Where it was read from (for messages).
+    pub origin: String,
+    /// The file's text, recorded beside the results.
+    pub text: String,
+    /// The `[run]` table.
+    pub run: toml::Table,
+    /// `particles.per_side` of the levels of a full run.
+    pub resolutions: Vec<usize>,
+    /// The levels of `--quick`.
+    pub quick_resolutions: Vec<usize>,
+    /// The particle sets, in order.
+    pub distributions: Vec<DistributionSpec>,
+    /// The variants, in order.
+    pub variants: Vec<Variant>,
+    /// The error the bands apply to.
+    pub check: ErrorKind,
+}
+
+/// Which error a band constrains.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ErrorKind {
+    /// The discrete L2 error at the final time.
+    Final,
+    /// The space–time L2 error.
+    SpaceTime,
+}
+
+impl ErrorKind {
+    /// As written in study files and tables.
+    pub fn label(self) -> &'static str {
+        match self {
+            ErrorKind::Final => "l2",
+            ErrorKind::SpaceTime => "spacetime",
+        }
+    }
+}
+
+/// A particle set of a study.
+#[derive(Clone, Debug)]
+pub struct DistributionSpec {
+    /// The label used in tables and in `variant.distributions` / `variant.bands`.
+    pub label: String,
+    /// Overrides applied after `particles.distribution = label`.
+    pub set: Vec<(String, toml::Value)>,
+    /// A set written by xtask as a particle file instead of a built-in generator.
+    pub generate: Option<Generator>,
+}
+
+/// Particle sets that the run configuration cannot generate itself; xtask writes them as
+/// `particles.file` CSV files.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Generator {
+    /// 1D: the jittered lattice `x_k = (k + ½ + U(−δ, δ)) h` with the volumes of its Voronoi
+    /// cells, `w_k = (x_{k+1} − x_{k−1}) / 2` (periodic), which partition the box.
+    JitteredVoronoi {
+        /// δ, the jitter as a fraction of h, in [0, 0.5).
+        jitter: f64,
+        /// Seed of the generator.
+        seed: u64,
+    },
+}
+
+/// A variant: a name and run-configuration overrides.
+#[derive(Clone, Debug)]
+pub struct Variant {
+    /// Name used in tables and plots.
+    pub name: String,
+    /// Overrides, dotted keys.
+    pub set: Vec<(String, toml::Value)>,
+    /// The distribution labels it runs on.
+    pub distributions: Vec<String>,
+    /// Band of the fitted order in `--quick`, per distribution label.
+    pub bands: BTreeMap<String, Band>,
+}
+
+/// A closed interval for the fitted order.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Band {
+    /// Lower end.
+    pub lo: f64,
+    /// Upper end.
+    pub hi: f64,
+}
+
+impl Band {
+    /// Whether `order` lies in the band (a missing order never does).
+    pub fn contains(&self, order: Option<f64>) -> bool {
+        order.is_some_and(|p| p >= self.lo && p <= self.hi)
+    }
+}
+
+impl std::fmt::Display for Band {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "[{}, {}]", self.lo, self.hi)
+    }
+}
+
+/// One run of a study: a (variant, distribution) series at one level.
+#[derive(Clone, Debug)]
+pub struct RunSpec {
+    /// The variant's name.
+    pub variant: String,
+    /// The distribution's label.
+    pub distribution: String,
+    /// `particles.per_side`.
+    pub per_side: usize,
+    /// The overrides applied to `[run]`, `KEY=VALUE` as for `rsph run --set`.
+    pub overrides: Vec<String>,
+    /// The validated configuration.
+    pub config: rsph::config::RunConfig,
+    /// A particle file to write before the run.
+    pub particle_file: Option<(Generator, PathBuf)>,
+}
+
+/// The directory of the shipped studies.
+pub fn studies_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("studies")
+}
+
+/// Every `*.toml` file of `dir`, sorted by name.
+pub fn list(dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .with_context(|| format!("listing the study directory {}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    files.sort();
+    Ok(files)
+}
+
+/// Reads and checks a study file.
+pub fn load(path: &Path) -> Result<Study> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("reading study file {}", path.display()))?;
+    // Named relative to the workspace root when it is inside it (messages, meta.json).
+    let root = studies_dir();
+    let root = root.parent().and_then(Path::parent);
+    let origin = root
+        .and_then(|r| path.strip_prefix(r).ok())
+        .unwrap_or(path)
+        .display()
+        .to_string();
+    let study = parse(&text, &origin)?;
+    if let Some(stem) = path.file_stem().and_then(|s| s.to_str())
+        && stem != study.name
+    {
+        bail!(
+            "{origin}: key `name`: '{}' differs from the file name '{stem}'",
+            study.name
+        );
+    }
+    Ok(study)
+}
+
+/// Messages name the file and the key.
+struct Reader<'a> {
+    origin: &'a str,
+}
+
+impl Reader<'_> {
+    fn err(&self, key: &str, message: impl std::fmt::Display) -> anyhow::Error {
+        anyhow!("{}: key `{key}`: {message}", self.origin)
+    }
+
+    fn known(&self, t: &toml::Table, prefix: &str, allowed: &[&str]) -> Result<()> {
+        for k in t.keys() {
+            if !allowed.contains(&k.as_str()) {
+                let key = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
+                return Err(self.err(&key, format!("unknown key (known: {})", allowed.join(", "))));
+            }
+        }
+        Ok(())
+    }
+
+    fn string(&self, v: Option<&toml::Value>, key: &str) -> Result<String> {
+        match v {
+            Some(toml::Value::String(s)) => Ok(s.clone()),
+            Some(other) => Err(self.err(
+                key,
+                format!("expected a string, found {}", other.type_str()),
+            )),
+            None => Err(self.err(key, "is required")),
+        }
+    }
+
+    fn table<'t>(&self, v: Option<&'t toml::Value>, key: &str) -> Result<Option<&'t toml::Table>> {
+        match v {
+            Some(toml::Value::Table(t)) => Ok(Some(t)),
+            Some(other) => {
+                Err(self.err(key, format!("expected a table, found {}", other.type_str())))
+            }
+            None => Ok(None),
+        }
+    }
+
+    fn levels(&self, v: Option<&toml::Value>, key: &str) -> Result<Vec<usize>> {
+        let a = match v {
+            Some(toml::Value::Array(a)) => a,
+            Some(other) => {
+                return Err(self.err(
+                    key,
+                    format!("expected an array of integers, found {}", other.type_str()),
+                ));
+            }
+            None => return Err(self.err(key, "is required")),
+        };
+        let mut out = Vec::with_capacity(a.len());
+        for (k, v) in a.iter().enumerate() {
+            match v.as_integer() {
+                Some(n) if n >= 1 => out.push(n as usize),
+                _ => {
+                    return Err(self.err(
+                        &format!("{key}[{k}]"),
+                        format!("{v} is not a positive integer"),
+                    ));
+                }
+            }
+        }
+        if out.len() < 2 {
+            return Err(self.err(key, "needs at least two levels"));
+        }
+        if out.windows(2).any(|w| w[0] >= w[1]) {
+            return Err(self.err(key, "levels must be strictly increasing"));
+        }
+        Ok(out)
+    }
+
+    fn labels(&self, v: &toml::Value, key: &str) -> Result<Vec<String>> {
+        let a = v.as_array().ok_or_else(|| {
+            self.err(
+                key,
+                format!("expected an array of strings, found {}", v.type_str()),
+            )
+        })?;
+        let mut out = Vec::new();
+        for (k, v) in a.iter().enumerate() {
+            let s = self.string(Some(v), &format!("{key}[{k}]"))?;
+            if s.is_empty() {
+                return Err(self.err(&format!("{key}[{k}]"), "is empty"));
+            }
+            if out.contains(&s) {
+                return Err(self.err(&format!("{key}[{k}]"), format!("'{s}' is listed twice")));
+            }
+            out.push(s);
+        }
+        if out.is_empty() {
+            return Err(self.err(key, "is empty"));
+        }
+        Ok(out)
+    }
+
+    /// A table of overrides: dotted keys (`"scheme.renormalize" = false`) or nested tables
+    /// (`scheme.renormalize = false`), flattened to dotted keys in file order.
+    fn overrides(&self, t: &toml::Table, key: &str) -> Result<Vec<(String, toml::Value)>> {
+        fn walk(prefix: &str, t: &toml::Table, out: &mut Vec<(String, toml::Value)>) {
+            for (k, v) in t {
+                let path = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
+                match v {
+                    toml::Value::Table(inner) => walk(&path, inner, out),
+                    other => out.push((path, other.clone())),
+                }
+            }
+        }
+        let mut out = Vec::new();
+        walk("", t, &mut out);
+        if let Some((k, _)) = out.iter().find(|(k, _)| k.split('.').any(str::is_empty)) {
+            return Err(self.err(key, format!("override key '{k}' has an empty part")));
+        }
+        if let Some((k, _)) = out.iter().find(|(k, _)| k == "particles.per_side") {
+            return Err(self.err(
+                key,
+                format!("'{k}' is set by the study's resolutions and cannot be overridden"),
+            ));
+        }
+        Ok(out)
+    }
+
+    fn float(&self, v: Option<&toml::Value>, key: &str) -> Result<f64> {
+        match v {
+            Some(toml::Value::Float(x)) => Ok(*x),
+            Some(toml::Value::Integer(n)) => Ok(*n as f64),
+            Some(other) => Err(self.err(
+                key,
+                format!("expected a number, found {}", other.type_str()),
+            )),
+            None => Err(self.err(key, "is required")),
+        }
+    }
+
+    fn generator(&self, t: &toml::Table, key: &str) -> Result<Generator> {
+        self.known(t, key, &["kind", "jitter", "seed"])?;
+        let kind = self.string(t.get("kind"), &format!("{key}.kind"))?;
+        match kind.as_str() {
+            "jittered-voronoi" => {
+                let jitter = self.float(t.get("jitter"), &format!("{key}.jitter"))?;
+                if !(0.0..0.5).contains(&jitter) {
+                    return Err(self.err(
+                        &format!("{key}.jitter"),
+                        format!("{jitter} is outside [0, 0.5)"),
+                    ));
+                }
+                let seed = match t.get("seed") {
+                    None => 1,
+                    Some(v) => v.as_integer().filter(|s| *s >= 0).ok_or_else(|| {
+                        self.err(&format!("{key}.seed"), format!("{v} is not an integer ≥ 0"))
+                    })? as u64,
+                };
+                Ok(Generator::JitteredVoronoi { jitter, seed })
+            }
+            other => Err(self.err(
+                &format!("{key}.kind"),
+                format!("unknown generator '{other}' (known: jittered-voronoi)"),
+            )),
+        }
+    }
+
+    fn band(&self, v: &toml::Value, key: &str) -> Result<Band> {
+        let a = v
+            .as_array()
+            .filter(|a| a.len() == 2)
+            .ok_or_else(|| self.err(key, format!("expected [low, high], found {v}")))?;
+        let lo = self.float(a.first(), &format!("{key}[0]"))?;
+        let hi = self.float(a.get(1), &format!("{key}[1]"))?;
+        if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+            return Err(self.err(
+                key,
+                format!("[{lo}, {hi}] is not a finite interval with low < high"),
+            ));
+        }
+        Ok(Band { lo, hi })
+    }
+}
+
+/// Parses a study from TOML text; `origin` names it in messages.
+pub fn parse(text: &str, origin: &str) -> Result<Study> {
+    let r = Reader { origin };
+    let top: toml::Table = text
+        .parse()
+        .map_err(|e: toml::de::Error| anyhow!("{origin}: not valid TOML: {e}"))?;
+    r.known(
+        &top,
+        "",
+        &[
+            "name",
+            "description",
+            "resolutions",
+            "distributions",
+            "check",
+            "quick",
+            "distribution",
+            "variant",
+            "run",
+        ],
+    )?;
+    let name = r.string(top.get("name"), "name")?;
+    if name.is_empty()
+        || !name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+    {
+        return Err(r.err(
+            "name",
+            format!("'{name}' must be non-empty ASCII letters, digits, '-' or '_'"),
+        ));
+    }
+    let description = r.string(top.get("description"), "description")?;
+    let resolutions = r.levels(top.get("resolutions"), "resolutions")?;
+    let quick = r
+        .table(top.get("quick"), "quick")?
+        .ok_or_else(|| r.err("quick", "is required (a table with `resolutions`)"))?;
+    r.known(quick, "quick", &["resolutions"])?;
+    let quick_resolutions = r.levels(quick.get("resolutions"), "quick.resolutions")?;
+    let check = match top.get("check") {
+        None => ErrorKind::Final,
+        v => match r.string(v, "check")?.as_str() {
+            "l2" => ErrorKind::Final,
+            "spacetime" => ErrorKind::SpaceTime,
+            other => {
+                return Err(r.err(
+                    "check",
+                    format!("unknown error '{other}' (known: l2, spacetime)"),
+                ));
+            }
+        },
+    };
+    let run = r
+        .table(top.get("run"), "run")?
+        .ok_or_else(|| r.err("run", "is required (a complete run configuration)"))?
+        .clone();
+
+    let labels = r.labels(
+        top.get("distributions")
+            .ok_or_else(|| r.err("distributions", "is required"))?,
+        "distributions",
+    )?;
+    let dist_tables = r
+        .table(top.get("distribution"), "distribution")?
+        .cloned()
+        .unwrap_or_default();
+    for k in dist_tables.keys() {
+        if !labels.contains(k) {
+            return Err(r.err(
+                &format!("distribution.{k}"),
+                format!("'{k}' is not listed in `distributions`"),
+            ));
+        }
+    }
+    let mut distributions = Vec::new();
+    for label in &labels {
+        let key = format!("distribution.{label}");
+        let t = r.table(dist_tables.get(label), &key)?;
+        let (set, generate) = match t {
+            None => (Vec::new(), None),
+            Some(t) => {
+                r.known(t, &key, &["set", "generate"])?;
+                let set = match r.table(t.get("set"), &format!("{key}.set"))? {
+                    Some(s) => r.overrides(s, &format!("{key}.set"))?,
+                    None => Vec::new(),
+                };
+                let generate = match r.table(t.get("generate"), &format!("{key}.generate"))? {
+                    Some(g) => Some(r.generator(g, &format!("{key}.generate"))?),
+                    None => None,
+                };
+                (set, generate)
+            }
+        };
+        let sets_generator = set.iter().any(|(k, _)| k == "particles.distribution");
+        if generate.is_none() && !sets_generator && !BUILT_IN.contains(&label.as_str()) {
+            return Err(r.err(
+                "distributions",
+                format!(
+                    "'{label}' is not a built-in distribution ({}): give it a table \
+                     [distribution.{label}] with set = {{ \"particles.distribution\" = … }} or a generate table",
+                    BUILT_IN.join(", ")
+                ),
+            ));
+        }
+        distributions.push(DistributionSpec {
+            label: label.clone(),
+            set,
+            generate,
+        });
+    }
+
+    let variant_values = match top.get("variant") {
+        None => return Err(r.err("variant", "at least one [[variant]] is required")),
+        Some(toml::Value::Array(a)) if !a.is_empty() => a.clone(),
+        Some(other) => {
+            return Err(r.err(
+                "variant",
+                format!(
+                    "expected an array of tables [[variant]], found {}",
+                    other.type_str()
+                ),
+            ));
+        }
+    };
+    let mut variants: Vec<Variant> = Vec::new();
+    for (k, v) in variant_values.iter().enumerate() {
+        let key = format!("variant[{k}]");
+        let t = r
+            .table(Some(v), &key)?
+            .ok_or_else(|| r.err(&key, "is empty"))?;
+        r.known(
+            t,
+            &key,
+            &["name", "description", "set", "distributions", "bands"],
+        )?;
+        let vname = r.string(t.get("name"), &format!("{key}.name"))?;
+        if vname.is_empty() || vname.contains(['/', ',', '|']) {
+            return Err(r.err(
+                &format!("{key}.name"),
+                format!("'{vname}' must be non-empty without '/', ',' or '|'"),
+            ));
+        }
+        if variants.iter().any(|o| o.name == vname) {
+            return Err(r.err(
+                &format!("{key}.name"),
+                format!("variant '{vname}' is defined twice"),
+            ));
+        }
+        if let Some(d) = t.get("description") {
+            r.string(Some(d), &format!("{key}.description"))?;
+        }
+        let set = match r.table(t.get("set"), &format!("{key}.set"))? {
+            Some(s) => r.overrides(s, &format!("{key}.set"))?,
+            None => Vec::new(),
+        };
+        let dists = match t.get("distributions") {
+            None => labels.clone(),
+            Some(v) => {
+                let d = r.labels(v, &format!("{key}.distributions"))?;
+                if let Some(bad) = d.iter().find(|l| !labels.contains(l)) {
+                    return Err(r.err(
+                        &format!("{key}.distributions"),
+                        format!(
+                            "'{bad}' is not listed in `distributions` ({})",
+                            labels.join(", ")
+                        ),
+                    ));
+                }
+                d
+            }
+        };
+        let mut bands = BTreeMap::new();
+        if let Some(b) = r.table(t.get("bands"), &format!("{key}.bands"))? {
+            for (label, v) in b {
+                let bkey = format!("{key}.bands.{label}");
+                if !dists.contains(label) {
+                    return Err(r.err(
+                        &bkey,
+                        format!("variant '{vname}' does not run on distribution '{label}'"),
+                    ));
+                }
+                bands.insert(label.clone(), r.band(v, &bkey)?);
+            }
+        }
+        variants.push(Variant {
+            name: vname,
+            set,
+            distributions: dists,
+            bands,
+        });
+    }
+    Ok(Study {
+        name,
+        description,
+        origin: origin.to_owned(),
+        text: text.to_owned(),
+        run,
+        resolutions,
+        quick_resolutions,
+        distributions,
+        variants,
+        check,
+    })
+}
+
+impl Study {
+    /// The (variant, distribution) series of a full run or of `--quick`, in run order
+    /// (distribution-major, as listed).
+    pub fn series(&self, quick: bool) -> Vec<(&Variant, &DistributionSpec)> {
+        let mut out = Vec::new();
+        for d in &self.distributions {
+            for v in &self.variants {
+                if v.distributions.contains(&d.label) && (!quick || v.bands.contains_key(&d.label))
+                {
+                    out.push((v, d));
+                }
+            }
+        }
+        out
+    }
+
+    /// The levels of a full run or of `--quick`.
+    pub fn levels(&self, quick: bool) -> &[usize] {
+        if quick {
+            &self.quick_resolutions
+        } else {
+            &self.resolutions
+        }
+    }
+
+    /// Builds and validates the configuration of every run; particle files go under `out`.
+    pub fn runs(&self, quick: bool, out: &Path) -> Result<Vec<RunSpec>> {
+        let text = toml::to_string(&self.run).with_context(|| {
+            format!("{}: key `run`: cannot be written back as TOML", self.origin)
+        })?;
+        let mut specs = Vec::new();
+        for (v, d) in self.series(quick) {
+            for &n in self.levels(quick) {
+                let mut overrides = Vec::new();
+                let push =
+                    |o: &mut Vec<String>, k: &str, v: &toml::Value| o.push(format!("{k}={v}"));
+                let mut particle_file = None;
+                if d.generate.is_none() && BUILT_IN.contains(&d.label.as_str()) {
+                    push(
+                        &mut overrides,
+                        "particles.distribution",
+                        &toml::Value::String(d.label.clone()),
+                    );
+                }
+                for (k, val) in d.set.iter().chain(&v.set) {
+                    push(&mut overrides, k, val);
+                }
+                if let Some(g) = d.generate {
+                    let path = out.join("particles").join(format!("{}-{n}.csv", d.label));
+                    push(
+                        &mut overrides,
+                        "particles.distribution",
+                        &toml::Value::String("file".into()),
+                    );
+                    push(
+                        &mut overrides,
+                        "particles.file",
+                        &toml::Value::String(path.display().to_string()),
+                    );
+                    particle_file = Some((g, path));
+                }
+                push(
+                    &mut overrides,
+                    "particles.per_side",
+                    &toml::Value::Integer(n as i64),
+                );
+                let what = format!(
+                    "{} [run] with variant '{}', distribution '{}', per_side {n}",
+                    self.origin, v.name, d.label
+                );
+                let config = rsph::config::RunConfig::from_toml(&text, &what, &overrides)
+                    .with_context(|| format!("{what} (overrides: {})", overrides.join(" ")))?;
+                if particle_file.is_some() && config.domain.dimension != 1 {
+                    bail!(
+                        "{}: key `distribution.{}.generate`: jittered-voronoi sets exist in 1D only",
+                        self.origin,
+                        d.label
+                    );
+                }
+                specs.push(RunSpec {
+                    variant: v.name.clone(),
+                    distribution: d.label.clone(),
+                    per_side: n,
+                    overrides,
+                    config,
+                    particle_file,
+                });
+            }
+        }
+        Ok(specs)
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+
+    pub(crate) const TINY: &str = r#"
+name = "tiny"
+description = "1D advection of a sine on three levels."
+resolutions = [20, 40, 80]
+distributions = ["lattice", "jittered", "voronoi"]
+
+[quick]
+resolutions = [20, 40]
+
+[distribution.jittered]
+set = { "particles.jitter" = 0.25, "particles.seed" = 5 }
+
+[distribution.voronoi]
+generate = { kind = "jittered-voronoi", jitter = 0.25, seed = 5 }
+
+[[variant]]
+name = "renormalized"
+[variant.bands]
+lattice = [0.5, 1.2]
+
+[[variant]]
+name = "plain"
+set = { "scheme.renormalize" = false }
+distributions = ["lattice"]
+
+[[variant]]
+name = "rk3"
+[variant.set]
+time.integrator = "ssp-rk3"
+
+[run]
+domain.dimension = 1
+particles = { distribution = "lattice", per_side = 10 }
+model = { name = "advection", velocity = [1.0] }
+initial = { solution = "plane-wave", modes = [1] }
+time = { final = 0.25 }
+"#;
+
+    #[test]
+    fn parses_series_and_overrides() {
+        let s = parse(TINY, "tiny.toml").unwrap();
+        assert_eq!(s.resolutions, [20, 40, 80]);
+        assert_eq!(s.check, ErrorKind::Final);
+        let series: Vec<(String, String)> = s
+            .series(false)
+            .iter()
+            .map(|(v, d)| (v.name.clone(), d.label.clone()))
+            .collect();
+        assert_eq!(series.len(), 7);
+        assert_eq!(series[1], ("plain".into(), "lattice".into()));
+        assert_eq!(s.series(true).len(), 1);
+        assert_eq!(
+            s.variants[2].set,
+            [(
+                "time.integrator".to_owned(),
+                toml::Value::String("ssp-rk3".into())
+            )]
+        );
+        let dir = Path::new("/nonexistent/out");
+        let runs = s.runs(false, dir).unwrap();
+        assert_eq!(runs.len(), 21);
+        let jit = runs
+            .iter()
+            .find(|r| r.distribution == "jittered" && r.variant == "rk3" && r.per_side == 40)
+            .unwrap();
+        assert_eq!(jit.config.particles.jitter, Some(0.25));
+        assert_eq!(jit.config.time.integrator, "ssp-rk3");
+        assert_eq!(jit.config.particles.per_side, Some(40));
+        let plain = runs.iter().find(|r| r.variant == "plain").unwrap();
+        assert!(!plain.config.scheme.renormalize);
+        let vor = runs.iter().find(|r| r.distribution == "voronoi").unwrap();
+        assert_eq!(
+            vor.config.particles.distribution,
+            rsph::config::DistributionName::File
+        );
+        assert!(vor.particle_file.is_some());
+    }
+
+    fn err(text: &str) -> String {
+        format!("{:#}", parse(text, "bad.toml").unwrap_err())
+    }
+
+    #[test]
+    fn bad_files_name_the_file_and_key() {
+        let e = err(&TINY.replace("resolutions = [20, 40, 80]", "resolutions = [20, 10]"));
+        assert!(e.contains("bad.toml") && e.contains("`resolutions`"), "{e}");
+        let e = err(&TINY.replace("lattice = [0.5, 1.2]", "lattice = [1.2, 0.5]"));
+        assert!(e.contains("variant[0].bands.lattice"), "{e}");
+        let e = err(&TINY.replace("lattice = [0.5, 1.2]", "mapped = [0.5, 1.2]"));
+        assert!(e.contains("variant[0].bands.mapped"), "{e}");
+        let e = err(&TINY.replace(
+            "distributions = [\"lattice\"]",
+            "distributions = [\"grid\"]",
+        ));
+        assert!(
+            e.contains("variant[1].distributions") && e.contains("grid"),
+            "{e}"
+        );
+        let e = err(&TINY.replace("name = \"plain\"", "name = \"rk3\""));
+        assert!(e.contains("variant[2].name") && e.contains("twice"), "{e}");
+        let e = err(&TINY.replace("[quick]", "colour = 1\n[quick]"));
+        assert!(e.contains("`colour`") && e.contains("unknown key"), "{e}");
+        let e = err(&TINY.replace("kind = \"jittered-voronoi\"", "kind = \"sobol\""));
+        assert!(e.contains("distribution.voronoi.generate.kind"), "{e}");
+        let e = err(&TINY.replace("[run]", "[nothing]"));
+        assert!(e.contains("`nothing`"), "{e}");
+        let e = err(&TINY.replace("time.integrator", "particles.per_side"));
+        assert!(
+            e.contains("variant[2].set") && e.contains("per_side"),
+            "{e}"
+        );
+        let e = err("name = ");
+        assert!(e.contains("bad.toml") && e.contains("TOML"), "{e}");
+        // A bad override is caught when the runs are built, before anything runs.
+        let s = parse(&TINY.replace("\"ssp-rk3\"", "\"rk4\""), "bad.toml").unwrap();
+        let e = format!("{:#}", s.runs(false, Path::new("/tmp")).unwrap_err());
+        assert!(
+            e.contains("bad.toml") && e.contains("time.integrator") && e.contains("rk3"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn shipped_studies_are_valid() {
+        let files = list(&studies_dir()).unwrap();
+        assert!(files.len() >= 9, "{files:?}");
+        for f in files {
+            let s = load(&f).unwrap();
+            assert!(s.resolutions.len() >= 5, "{}: fewer than 5 levels", s.name);
+            assert!(
+                s.series(true)
+                    .iter()
+                    .all(|(v, d)| v.bands.contains_key(&d.label))
+            );
+            s.runs(false, Path::new("/tmp/unused")).unwrap();
+            s.runs(true, Path::new("/tmp/unused")).unwrap();
+        }
+    }
+}
