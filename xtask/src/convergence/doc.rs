@@ -90,10 +90,8 @@ pub fn render(
         out.push_str(&rest[..start]);
         let after = &rest[start + 2..];
         let end = after.find("}}").ok_or_else(|| {
-            anyhow!(
-                "unclosed placeholder at '{}'",
-                &rest[start..start.saturating_add(40).min(rest.len())]
-            )
+            let context: String = rest[start..].chars().take(40).collect();
+            anyhow!("unclosed placeholder at '{context}'")
         })?;
         let token = after[..end].trim();
         let (name, key) = token.split_once(':').unwrap_or((token, ""));
@@ -372,6 +370,15 @@ mod tests {
         assert!(render("{{order:tiny/plain/mapped}}", &results, &ctx, 0.0).is_err());
         assert!(render("{{colour}}", &results, &ctx, 0.0).is_err());
         assert!(render("{{order:tiny", &results, &ctx, 0.0).is_err());
+        assert!(
+            render(
+                "x {{ééééééééééééééééééééééééééééééééééééééééé",
+                &results,
+                &ctx,
+                0.0
+            )
+            .is_err()
+        );
         let page = render("{{studies}}", &results, &ctx, 0.0).unwrap();
         assert!(
             page.contains("convergence/tiny-l2.png") && page.contains("| 40 |"),

@@ -251,13 +251,15 @@ fn draw<DB: DrawingBackend>(
         for s in &series {
             let k = variants.iter().position(|v| *v == s.variant).unwrap_or(0);
             let color = COLORS[k % COLORS.len()];
+            // The first variant is drawn wider, so that a series equal to it stays visible.
+            let width = if k == 0 { 5 } else { 2 };
             let pts = points(s);
             chart
-                .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
+                .draw_series(LineSeries::new(pts.clone(), color.stroke_width(width)))
                 .map_err(e)?
                 .label(s.variant.as_str())
                 .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(width))
                 });
             chart
                 .draw_series(pts.iter().map(|&p| Circle::new(p, 3, color.filled())))
