@@ -799,7 +799,7 @@ fn execute<V: Vector, M: Model<V, P> + 'static, const P: usize>(
     let first_dt = sim.stable_time_step();
 
     let mut out = match &o.out_dir {
-        Some(dir) => Some(open_output::<P>(c, dir, &variables, o.restart.is_some())?),
+        Some(dir) => Some(open_output(c, dir, &variables, o.restart.is_some())?),
         None => None,
     };
     let times = frame_times(c);
@@ -977,7 +977,7 @@ fn progress_bar(show: bool, _t_end: f64) -> Option<indicatif::ProgressBar> {
     Some(bar)
 }
 
-fn open_output<const P: usize>(
+fn open_output(
     c: &RunConfig,
     dir: &Path,
     variables: &[rsph_models::Variable],
@@ -1037,7 +1037,6 @@ fn open_output<const P: usize>(
     } else {
         rsph_io::Encoding::Binary
     };
-    let _ = P;
     Ok(Output {
         dir: dir.to_owned(),
         pvd,
