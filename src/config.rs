@@ -280,6 +280,17 @@ pub struct SchemeConfig {
     /// Verlet skin for moving particles, fraction of the support (default 0.2).
     #[serde(default = "default_skin")]
     pub skin: f64,
+    /// States of the pair flux: `none` (default, the paper's scheme) or `muscl` (linear
+    /// reconstruction to the pair midpoint, second order; needs `ssp-rk2` or `ssp-rk3`).
+    #[serde(default = "default_reconstruction")]
+    pub reconstruction: String,
+    /// Slope limiter of `muscl`: `van-leer` (default), `minmod`, `mc`, `unlimited`.
+    #[serde(default = "default_limiter")]
+    pub limiter: String,
+    /// Bound the `muscl` increments by the local range, so that no new extrema appear on a
+    /// lattice (default true).
+    #[serde(default = "yes")]
+    pub bounded: bool,
 }
 
 fn yes() -> bool {
@@ -297,6 +308,12 @@ fn default_lambda() -> f64 {
 fn default_skin() -> f64 {
     0.2
 }
+fn default_reconstruction() -> String {
+    "none".to_owned()
+}
+fn default_limiter() -> String {
+    "van-leer".to_owned()
+}
 
 impl Default for SchemeConfig {
     fn default() -> Self {
@@ -306,6 +323,9 @@ impl Default for SchemeConfig {
             singular: default_policy(),
             lambda: default_lambda(),
             skin: default_skin(),
+            reconstruction: default_reconstruction(),
+            limiter: default_limiter(),
+            bounded: true,
         }
     }
 }
@@ -578,6 +598,26 @@ impl RunConfig {
             return invalid(
                 "scheme.skin",
                 format!("{} is not a finite number ≥ 0", s.skin),
+            );
+        }
+        if !["none", "muscl"].contains(&s.reconstruction.as_str()) {
+            return invalid(
+                "scheme.reconstruction",
+                format!(
+                    "unknown reconstruction '{}' (known: none, muscl)",
+                    s.reconstruction
+                ),
+            );
+        }
+        if let Err(e) = s.limiter.parse::<rsph_solver::Limiter>() {
+            return invalid("scheme.limiter", e.to_string());
+        }
+        if s.reconstruction == "muscl" && t.integrator == "euler" {
+            return invalid(
+                "scheme.reconstruction",
+                "muscl with the explicit Euler integrator is unstable for wave problems; \
+                 set time.integrator = \"ssp-rk2\" or \"ssp-rk3\""
+                    .to_owned(),
             );
         }
         let o = &self.output;

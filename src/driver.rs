@@ -14,8 +14,8 @@ use rsph_models::{
     Waves,
 };
 use rsph_solver::{
-    ExactSolutionFn, Integrator, RenormalizationOptions, Simulation, SingularPolicy, Snapshot,
-    SolverOptions,
+    ExactSolutionFn, Integrator, Limiter, Reconstruction, RenormalizationOptions, Simulation,
+    SingularPolicy, Snapshot, SolverOptions,
 };
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -47,6 +47,8 @@ pub struct RunSummary {
     pub l2_error: Option<f64>,
     /// Space–time L2 error over the run (null without exact solution).
     pub spacetime_l2_error: Option<f64>,
+    /// Discrete L1 error `Σ_i w_i Σ_k |u_ik − u_k(x_i, T)|` at the final time.
+    pub l1_error: Option<f64>,
     /// Mean number of neighbours per particle.
     pub neighbors_per_particle: f64,
     /// Particles whose `E_i` needed the singular policy.
@@ -253,6 +255,17 @@ fn setup<V: Vector>(c: &RunConfig) -> Result<Setup<V>> {
         },
         skin: c.scheme.skin,
         max_dt: c.time.max_dt.unwrap_or(f64::INFINITY),
+        reconstruction: match c.scheme.reconstruction.as_str() {
+            "muscl" => Reconstruction::Muscl {
+                limiter: c
+                    .scheme
+                    .limiter
+                    .parse::<Limiter>()
+                    .context("key `scheme.limiter`")?,
+                bounded: c.scheme.bounded,
+            },
+            _ => Reconstruction::Constant,
+        },
     };
     Ok(Setup {
         domain,
@@ -906,6 +919,7 @@ fn execute<V: Vector, M: Model<V, P> + 'static, const P: usize>(
         },
         l2_error: last.l2_error,
         spacetime_l2_error: sim.spacetime_l2_error(),
+        l1_error: sim.l1_error(),
         neighbors_per_particle: sim.neighbors().num_pairs() as f64 / sim.len() as f64,
         renormalization_corrected: report.corrected,
         renormalization_min_rcond: report.min_rcond,
@@ -988,13 +1002,15 @@ fn open_output(
     std::fs::write(dir.join("config.toml"), c.to_toml())
         .with_context(|| format!("writing {}/config.toml", dir.display()))?;
     let mut columns: Vec<String> = vec!["step".into(), "time".into(), "dt".into()];
-    for v in variables {
-        for k in 0..v.len {
-            columns.push(if v.len == 1 {
-                format!("mass_{}", v.name)
-            } else {
-                format!("mass_{}_{k}", v.name)
-            });
+    for what in ["mass", "min", "max"] {
+        for v in variables {
+            for k in 0..v.len {
+                columns.push(if v.len == 1 {
+                    format!("{what}_{}", v.name)
+                } else {
+                    format!("{what}_{}_{k}", v.name)
+                });
+            }
         }
     }
     columns.extend(["energy".into(), "l2_error".into()]);
@@ -1057,6 +1073,8 @@ fn write_series_row<V: Vector, M: Model<V, P>, const P: usize>(
     let d = sim.diagnostics();
     let mut row = vec![sim.steps() as f64, sim.time(), dt];
     row.extend_from_slice(&d.mass);
+    row.extend_from_slice(&d.min);
+    row.extend_from_slice(&d.max);
     row.push(d.energy);
     row.push(d.l2_error.unwrap_or(f64::NAN));
     out.series

@@ -34,6 +34,8 @@ pub struct Level {
     pub l2: f64,
     /// Space–time L2 error.
     pub spacetime: f64,
+    /// L1 error at the final time.
+    pub l1: f64,
     /// Neighbours per particle.
     pub neighbors: f64,
     /// The first time step.
@@ -66,6 +68,7 @@ impl Series {
             .map(|l| match kind {
                 ErrorKind::Final => l.l2,
                 ErrorKind::SpaceTime => l.spacetime,
+                ErrorKind::L1 => l.l1,
             })
             .collect();
         (h, e)
@@ -418,6 +421,7 @@ fn execute(spec: &RunSpec) -> Result<Level> {
     let spacetime = s
         .spacetime_l2_error
         .context("the run reports no space–time error")?;
+    let l1 = s.l1_error.context("the run reports no L1 error")?;
     Ok(Level {
         per_side: spec.per_side,
         h: s.h,
@@ -425,6 +429,7 @@ fn execute(spec: &RunSpec) -> Result<Level> {
         steps: s.steps,
         l2,
         spacetime,
+        l1,
         neighbors: s.neighbors_per_particle,
         first_dt: s.first_dt,
         wall: s.wall_seconds,
@@ -505,6 +510,7 @@ mod tests {
             steps: n,
             l2: e,
             spacetime: e,
+            l1: e,
             neighbors: 4.0,
             first_dt: 0.5 / n as f64,
             wall: 0.0,

@@ -90,6 +90,115 @@ impl FromStr for Integrator {
     }
 }
 
+/// The slope limiter of the MUSCL reconstruction (`docs/theory.md` §10). For the pair `(i, j)`
+/// it combines the increment predicted by the gradient, `a = (x_j − x_i)·∇u_i`, with the jump
+/// `b = u_j − u_i`, component by component; every choice returns `a` when `a = b` (linear data are
+/// reconstructed exactly).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Limiter {
+    /// `φ = a`: no limiting. Second order on smooth data, oscillates at discontinuities.
+    Unlimited,
+    /// `φ = minmod(a, b)`: the most diffusive.
+    Minmod,
+    /// `φ = 2ab/(a + b)` when `ab > 0`, else 0 (van Leer's harmonic mean).
+    #[default]
+    VanLeer,
+    /// `φ = minmod(2a, 2b, (a + b)/2)` (monotonised central).
+    Mc,
+}
+
+impl Limiter {
+    /// The configuration name: `unlimited`, `minmod`, `van-leer`, `mc`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Limiter::Unlimited => "unlimited",
+            Limiter::Minmod => "minmod",
+            Limiter::VanLeer => "van-leer",
+            Limiter::Mc => "mc",
+        }
+    }
+
+    /// `φ(a, b)` of the limiter (`docs/theory.md` §10).
+    #[inline(always)]
+    pub fn apply(self, a: f64, b: f64) -> f64 {
+        match self {
+            Limiter::Unlimited => a,
+            Limiter::Minmod => {
+                if a * b > 0.0 {
+                    if a.abs() < b.abs() { a } else { b }
+                } else {
+                    0.0
+                }
+            }
+            Limiter::VanLeer => {
+                let ab = a * b;
+                if ab > 0.0 { 2.0 * ab / (a + b) } else { 0.0 }
+            }
+            Limiter::Mc => {
+                if a * b > 0.0 {
+                    let m = (2.0 * a.abs()).min(2.0 * b.abs()).min(0.5 * (a + b).abs());
+                    m.copysign(a)
+                } else {
+                    0.0
+                }
+            }
+        }
+    }
+}
+
+impl fmt::Display for Limiter {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Limiter {
+    type Err = SolverError;
+    fn from_str(s: &str) -> Result<Self, SolverError> {
+        [
+            Limiter::Unlimited,
+            Limiter::Minmod,
+            Limiter::VanLeer,
+            Limiter::Mc,
+        ]
+        .into_iter()
+        .find(|l| l.name() == s)
+        .ok_or_else(|| {
+            SolverError::InvalidOption(format!(
+                "unknown limiter '{s}' (known: unlimited, minmod, van-leer, mc)"
+            ))
+        })
+    }
+}
+
+/// The states the pair flux is evaluated on (`docs/theory.md` §6 and §10).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Reconstruction {
+    /// `u_i` and `u_j`: the paper's first-order scheme (Lanson & Vila 2005, eq. (8)).
+    #[default]
+    Constant,
+    /// MUSCL: linear states extrapolated to the pair midpoint with the renormalized gradient,
+    /// limited pairwise (second order on smooth data; needs SSP-RK2 or SSP-RK3).
+    Muscl {
+        /// The pairwise slope limiter.
+        limiter: Limiter,
+        /// Also bound every increment `δ` so that `u_i − δ` stays within the range of `u` over
+        /// `i` and its neighbours; with a limiter other than `Unlimited` this creates no new
+        /// extrema on a lattice at CFL ≤ 1/2 (`docs/theory.md` §10).
+        bounded: bool,
+    },
+}
+
+impl Reconstruction {
+    /// The configuration name: `none` or `muscl`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Reconstruction::Constant => "none",
+            Reconstruction::Muscl { .. } => "muscl",
+        }
+    }
+}
+
 /// Options of a run.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SolverOptions {
@@ -108,6 +217,8 @@ pub struct SolverOptions {
     pub skin: f64,
     /// An upper bound on the time step (for runs where nothing propagates). Default: infinite.
     pub max_dt: f64,
+    /// The states of the pair flux: the paper's (default) or MUSCL.
+    pub reconstruction: Reconstruction,
 }
 
 impl Default for SolverOptions {
@@ -119,6 +230,7 @@ impl Default for SolverOptions {
             renormalization: RenormalizationOptions::default(),
             skin: 0.2,
             max_dt: f64::INFINITY,
+            reconstruction: Reconstruction::Constant,
         }
     }
 }
@@ -138,6 +250,15 @@ impl SolverOptions {
         }
         if !(self.max_dt > 0.0) {
             return bad(format!("max_dt = {} must be > 0", self.max_dt));
+        }
+        if matches!(self.reconstruction, Reconstruction::Muscl { .. })
+            && self.integrator == Integrator::Euler
+        {
+            return bad(
+                "MUSCL reconstruction with explicit Euler is unstable for wave problems \
+                 (docs/theory.md §10); choose the ssp-rk2 or ssp-rk3 integrator"
+                    .to_owned(),
+            );
         }
         Ok(())
     }

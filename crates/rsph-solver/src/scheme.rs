@@ -18,6 +18,8 @@ use rsph_kernels::Kernel;
 use rsph_models::{Mat, Model, State};
 use rsph_operators::Renormalization;
 
+use crate::Limiter;
+
 /// Particles per rayon task in the particle loops.
 pub(crate) const MIN_LEN: usize = 256;
 
@@ -51,9 +53,10 @@ impl<V: Vector> Frame<'_, V> {
 
 /// `out_i = −R_i + S_i − B0_i u_i` for every particle (the right-hand side of
 /// `d/dt u_i` at fixed weights; `docs/theory.md` §5–6).
-pub(crate) fn rhs<V: Vector, M: Model<V, P>, const P: usize>(
+pub(crate) fn rhs<V: Vector, M: Model<V, P>, S: PairStates<V, P>, const P: usize>(
     frame: &Frame<'_, V>,
     model: &M,
+    states: &S,
     t: f64,
     u: &[State<P>],
     out: &mut [State<P>],
@@ -76,9 +79,9 @@ pub(crate) fn rhs<V: Vector, M: Model<V, P>, const P: usize>(
                 }
                 let n = a * (1.0 / len);
                 let x = if constant { xi } else { frame.midpoint(j, r) };
-                let uj = u[j];
-                let sum: State<P> = std::array::from_fn(|k| ui[k] + uj[k]);
-                let jump: State<P> = std::array::from_fn(|k| uj[k] - ui[k]);
+                let (ul, ur) = states.states(i, j, r, &ui, &u[j]);
+                let sum: State<P> = std::array::from_fn(|k| ul[k] + ur[k]);
+                let jump: State<P> = std::array::from_fn(|k| ur[k] - ul[k]);
                 let centred = model.normal_flux(x, t, n, &sum);
                 let viscous = model.normal_flux_abs(x, t, n, &jump);
                 let s = frame.volumes[j] * len;
@@ -192,11 +195,12 @@ impl<const P: usize> PairCache<P> {
         (self.plus.capacity() + self.minus.capacity()) * std::mem::size_of::<Mat<P>>()
     }
 
-    /// `out_i = −Σ_j (C⁺ u_i + C⁻ u_j) + S_i − B0_i u_i`.
-    pub(crate) fn rhs<V: Vector, M: Model<V, P>>(
+    /// `out_i = −Σ_j (C⁺ u_i→ij + C⁻ u_j→ij) + S_i − B0_i u_i`, with the states of `states`.
+    pub(crate) fn rhs<V: Vector, M: Model<V, P>, S: PairStates<V, P>>(
         &self,
         frame: &Frame<'_, V>,
         model: &M,
+        states: &S,
         t: f64,
         u: &[State<P>],
         out: &mut [State<P>],
@@ -206,20 +210,155 @@ impl<const P: usize> PairCache<P> {
             .enumerate()
             .for_each(|(i, o)| {
                 let ui = u[i];
+                let xi = frame.positions[i];
                 let mut acc = [0.0; P];
                 for (k, &j) in frame.neighbors.range(i).zip(frame.neighbors.neighbors(i)) {
-                    let uj = u[j as usize];
+                    let j = j as usize;
+                    let r = if S::LINEAR {
+                        frame.domain.displacement(xi, frame.positions[j])
+                    } else {
+                        V::ZERO
+                    };
+                    let (ul, ur) = states.states(i, j, r, &ui, &u[j]);
                     let (p, m) = (&self.plus[k], &self.minus[k]);
                     for r in 0..P {
                         let mut v = 0.0;
                         for c in 0..P {
-                            v += p[r][c] * ui[c] + m[r][c] * uj[c];
+                            v += p[r][c] * ul[c] + m[r][c] * ur[c];
                         }
                         acc[r] += v;
                     }
                 }
                 *o = finish(model, frame.positions[i], t, &ui, acc);
             });
+    }
+}
+
+/// The two states a pair flux is evaluated on: `u_i→ij` on the side of `i` and `u_j→ij` on the
+/// side of `j`, for the pair `(i, j)` with minimum-image displacement `r = x_i − x_j`
+/// (`docs/theory.md` §6 and §10). The pair flux stays antisymmetric because the states of
+/// `(j, i)` are those of `(i, j)` swapped.
+pub(crate) trait PairStates<V: Vector, const P: usize>: Sync {
+    /// Whether the states depend on `r` (otherwise callers may pass `V::ZERO`).
+    const LINEAR: bool;
+    /// `(u_i→ij, u_j→ij)`.
+    fn states(
+        &self,
+        i: usize,
+        j: usize,
+        r: V,
+        ui: &State<P>,
+        uj: &State<P>,
+    ) -> (State<P>, State<P>);
+}
+
+/// The paper's states: `u_i→ij = u_i`, `u_j→ij = u_j`.
+pub(crate) struct Constant;
+
+impl<V: Vector, const P: usize> PairStates<V, P> for Constant {
+    const LINEAR: bool = false;
+    #[inline(always)]
+    fn states(
+        &self,
+        _i: usize,
+        _j: usize,
+        _r: V,
+        ui: &State<P>,
+        uj: &State<P>,
+    ) -> (State<P>, State<P>) {
+        (*ui, *uj)
+    }
+}
+
+/// The MUSCL reconstruction of `docs/theory.md` §10: per particle the renormalized gradient
+/// `∇u_i = B_i Σ_j w_j (u_j − u_i) ∇ζ^ε(x_i − x_j)` of every component (Lanson & Vila 2005,
+/// eq. (2); exact for linear data) and the room `[u_i − m_i, M_i − u_i]` to the smallest and
+/// largest value `m_i`, `M_i` among `i` and its neighbours.
+pub(crate) struct Slopes<V: Vector, const P: usize> {
+    limiter: Limiter,
+    bounded: bool,
+    grad: Vec<[V; P]>,
+    room: Vec<[[f64; 2]; P]>,
+}
+
+impl<V: Vector, const P: usize> Slopes<V, P> {
+    pub(crate) fn new(n: usize, limiter: Limiter, bounded: bool) -> Self {
+        Self {
+            limiter,
+            bounded,
+            grad: vec![[V::ZERO; P]; n],
+            room: vec![[[0.0; 2]; P]; n],
+        }
+    }
+
+    pub(crate) fn memory_bytes(&self) -> usize {
+        self.grad.capacity() * std::mem::size_of::<[V; P]>()
+            + self.room.capacity() * std::mem::size_of::<[[f64; 2]; P]>()
+    }
+
+    /// Gradients and rooms of the states `u` on the geometry of `frame`.
+    pub(crate) fn compute(&mut self, frame: &Frame<'_, V>, u: &[State<P>]) {
+        self.grad
+            .par_iter_mut()
+            .zip(self.room.par_iter_mut())
+            .with_min_len(MIN_LEN)
+            .enumerate()
+            .for_each(|(i, (g, room))| {
+                let xi = frame.positions[i];
+                let ui = u[i];
+                let mut acc = [V::ZERO; P];
+                let (mut lo, mut hi) = (ui, ui);
+                for &j in frame.neighbors.neighbors(i) {
+                    let j = j as usize;
+                    let r = frame.domain.displacement(xi, frame.positions[j]);
+                    let dz = frame.kernel.gradient(r, r.norm()) * frame.volumes[j];
+                    let uj = u[j];
+                    for k in 0..P {
+                        acc[k] += dz * (uj[k] - ui[k]);
+                        lo[k] = lo[k].min(uj[k]);
+                        hi[k] = hi[k].max(uj[k]);
+                    }
+                }
+                let b = frame.renorm.matrix(i);
+                for k in 0..P {
+                    g[k] = b.mul_vec(acc[k]);
+                    room[k] = [ui[k] - lo[k], hi[k] - ui[k]];
+                }
+            });
+    }
+}
+
+impl<V: Vector, const P: usize> PairStates<V, P> for Slopes<V, P> {
+    const LINEAR: bool = true;
+    /// `u_i→ij = u_i + ½ φ((x_j − x_i)·∇u_i, u_j − u_i)` and `u_j→ij` likewise; when bounded,
+    /// each increment `δ` is then clipped so that its reflection `u_i − δ` stays within
+    /// `[m_i, M_i]` (`docs/theory.md` §10).
+    #[inline(always)]
+    fn states(
+        &self,
+        i: usize,
+        j: usize,
+        r: V,
+        ui: &State<P>,
+        uj: &State<P>,
+    ) -> (State<P>, State<P>) {
+        let (gi, gj) = (&self.grad[i], &self.grad[j]);
+        let (ri, rj) = (&self.room[i], &self.room[j]);
+        let mut ul = *ui;
+        let mut ur = *uj;
+        for k in 0..P {
+            let jump = uj[k] - ui[k];
+            let di = 0.5 * self.limiter.apply(-gi[k].dot(r), jump);
+            let dj = 0.5 * self.limiter.apply(gj[k].dot(r), -jump);
+            if self.bounded {
+                ul[k] += di.min(ri[k][0]).max(-ri[k][1]);
+                ur[k] += dj.min(rj[k][0]).max(-rj[k][1]);
+            } else {
+                ul[k] += di;
+                ur[k] += dj;
+            }
+        }
+        (ul, ur)
     }
 }
 
@@ -244,4 +383,103 @@ fn finish<V: Vector, M: Model<V, P>, const P: usize>(
         }
     }
     v
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rsph_geometry::{DVec2, Distribution};
+    use rsph_kernels::KernelKind;
+    use rsph_operators::Particles;
+
+    #[test]
+    fn linear_data_are_reconstructed_exactly_by_every_limiter() {
+        // ∇u_i is exact for linear u (D_h with B_i), so a = (x_j − x_i)·∇u_i equals the jump
+        // b = u_j − u_i, every limiter returns a, and both sides reach u(x_ij): the jump the
+        // viscosity sees is zero. Closed box, jittered set; pairs of interior particles only
+        // (their neighbourhoods surround them, so the local bound is inactive too). Tolerance 1e-12 on
+        // values of order 1.
+        let domain = Domain::new(DVec2::ZERO, DVec2::ONE, [false, false, false]).unwrap();
+        let set = Distribution::Jittered {
+            amplitude: 0.3,
+            seed: 11,
+        }
+        .generate(&domain, &[20, 20])
+        .unwrap();
+        let kernel = Kernel::new(KernelKind::WendlandC2, 2, 1.5 * set.spacing()).unwrap();
+        let neighbors =
+            NeighborList::build(&domain, set.positions(), kernel.support_radius()).unwrap();
+        let p = Particles::new(&domain, set.positions(), set.volumes(), &neighbors, &kernel);
+        let renorm = Renormalization::compute(&p, Default::default()).unwrap();
+        let frame = Frame {
+            domain: &domain,
+            kernel: &kernel,
+            positions: set.positions(),
+            volumes: set.volumes(),
+            neighbors: &neighbors,
+            renorm: &renorm,
+        };
+        let f = |x: DVec2| [0.3 + 2.0 * x.x - 1.5 * x.y, -x.x + 0.25 * x.y];
+        let u: Vec<State<2>> = set.positions().iter().map(|&x| f(x)).collect();
+        let margin = kernel.support_radius();
+        let inside = |x: DVec2| x.min_element() > margin && x.max_element() < 1.0 - margin;
+        for limiter in [
+            Limiter::Unlimited,
+            Limiter::Minmod,
+            Limiter::VanLeer,
+            Limiter::Mc,
+        ] {
+            for bounded in [false, true] {
+                let mut slopes = Slopes::<DVec2, 2>::new(set.len(), limiter, bounded);
+                slopes.compute(&frame, &u);
+                let mut pairs = 0;
+                for i in (0..set.len()).filter(|&i| inside(set.positions()[i])) {
+                    let xi = set.positions()[i];
+                    for &j in neighbors.neighbors(i) {
+                        let j = j as usize;
+                        if !inside(set.positions()[j]) {
+                            continue;
+                        }
+                        let r = domain.displacement(xi, set.positions()[j]);
+                        let (ul, ur) = slopes.states(i, j, r, &u[i], &u[j]);
+                        let mid = f(set.positions()[j] + r * 0.5);
+                        for k in 0..2 {
+                            assert!(
+                                (ul[k] - mid[k]).abs() < 1e-12 && (ur[k] - mid[k]).abs() < 1e-12,
+                                "{limiter}, bounded {bounded}: pair ({i}, {j}) component {k}: \
+                                 {} / {} against {}",
+                                ul[k],
+                                ur[k],
+                                mid[k]
+                            );
+                        }
+                        pairs += 1;
+                    }
+                }
+                assert!(pairs > 1000, "{pairs} interior pairs checked");
+            }
+        }
+    }
+
+    #[test]
+    fn limiters_match_their_formulas() {
+        // Hand values: a = 1, b = 3 (same sign) and a = 1, b = −2 (opposite signs).
+        assert_eq!(Limiter::Unlimited.apply(1.0, 3.0), 1.0);
+        assert_eq!(Limiter::Minmod.apply(1.0, 3.0), 1.0);
+        assert_eq!(Limiter::Minmod.apply(-3.0, -1.0), -1.0);
+        assert_eq!(Limiter::VanLeer.apply(1.0, 3.0), 1.5);
+        assert_eq!(Limiter::Mc.apply(1.0, 3.0), 2.0);
+        assert_eq!(Limiter::Mc.apply(1.0, 1.2), 1.1);
+        for l in [Limiter::Minmod, Limiter::VanLeer, Limiter::Mc] {
+            assert_eq!(l.apply(1.0, -2.0), 0.0, "{l}");
+            assert_eq!(l.apply(0.0, 2.0), 0.0, "{l}");
+            // ½ φ never exceeds the jump: the reconstructed state stays between u_i and u_j.
+            for (a, b) in [(5.0, 1.0), (0.1, 1.0), (-4.0, -0.5)] {
+                assert!(
+                    0.5 * l.apply(a, b).abs() <= b.abs() + 1e-15,
+                    "{l}: ({a}, {b})"
+                );
+            }
+        }
+    }
 }

@@ -2,7 +2,7 @@
 
 use crate::diagnostics::{self, Diagnostics};
 use crate::scheme::{self, Frame, MIN_LEN};
-use crate::{Integrator, SolverError, SolverOptions};
+use crate::{Integrator, Reconstruction, SolverError, SolverOptions};
 use rayon::prelude::*;
 use rsph_geometry::{CellGrid, Domain, NeighborList, ParticleSet, Vector};
 use rsph_kernels::Kernel;
@@ -76,6 +76,8 @@ pub struct Simulation<V: Vector, M: Model<V, P>, const P: usize> {
     /// Per-pair `M⁺`, `M⁻` for models without closed-form `|M|` (fixed particles, constant
     /// coefficients).
     pair_cache: Option<scheme::PairCache<P>>,
+    /// Gradients and local bounds of the MUSCL reconstruction (`docs/theory.md` §10).
+    slopes: Option<scheme::Slopes<V, P>>,
     rhs: Vec<State<P>>,
     stages: [Stage<V, P>; 2],
     exact: Option<ExactSolutionFn<V, P>>,
@@ -170,6 +172,12 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             moving,
             cached_cfl: None,
             pair_cache: None,
+            slopes: match options.reconstruction {
+                Reconstruction::Constant => None,
+                Reconstruction::Muscl { limiter, bounded } => {
+                    Some(scheme::Slopes::new(n, limiter, bounded))
+                }
+            },
             exact: None,
             spacetime_error_squared: 0.0,
             last: first.clone(),
@@ -254,6 +262,23 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
     pub fn initial_diagnostics(&self) -> &Diagnostics<P> {
         &self.initial
     }
+    /// The discrete L1 error `Σ_i w_i Σ_k |u_ik − u_k(x_i, t)|` of the current state (`None`
+    /// without an exact solution), summed in particle order.
+    pub fn l1_error(&self) -> Option<f64> {
+        let exact = self.exact.as_ref()?;
+        let st = &self.state;
+        Some(
+            st.x.iter()
+                .zip(&st.w)
+                .zip(&st.u)
+                .map(|((&x, &w), u)| {
+                    let e = exact(x, self.time);
+                    w * (0..P).map(|k| (u[k] - e[k]).abs()).sum::<f64>()
+                })
+                .sum(),
+        )
+    }
+
     /// The space–time L2 error `sqrt(Σ_n Δt_n Σ_i w_i |u_i^n − u(x_i^n, t^n)|²)` over the steps
     /// taken so far (left end point of each step; `docs/theory.md` §8). `None` without an exact
     /// solution.
@@ -264,7 +289,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
     }
 
     /// Heap memory held by the simulation, in bytes (states, stage buffers, neighbour lists,
-    /// renormalization matrices).
+    /// renormalization matrices, pair cache and reconstruction slopes).
     pub fn memory_bytes(&self) -> usize {
         let stage = |s: &Stage<V, P>| {
             s.x.capacity() * std::mem::size_of::<V>() + s.w.capacity() * 8 + s.u.capacity() * 8 * P
@@ -275,6 +300,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             + self.geometry.neighbors.memory_bytes()
             + std::mem::size_of_val(self.geometry.renorm.matrices())
             + self.pair_cache.as_ref().map_or(0, |c| c.memory_bytes())
+            + self.slopes.as_ref().map_or(0, |s| s.memory_bytes())
             + self.geometry.reference.capacity() * std::mem::size_of::<V>()
     }
 
@@ -514,9 +540,18 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             )?;
         }
         let fr = frame(&self.domain, &self.kernel, from, &self.geometry);
-        match &self.pair_cache {
-            Some(cache) => cache.rhs(&fr, &self.model, t, &from.u, &mut self.rhs),
-            None => scheme::rhs(&fr, &self.model, t, &from.u, &mut self.rhs),
+        let (model, out) = (&self.model, &mut self.rhs);
+        match (&self.pair_cache, &mut self.slopes) {
+            (Some(cache), None) => cache.rhs(&fr, model, &scheme::Constant, t, &from.u, out),
+            (None, None) => scheme::rhs(&fr, model, &scheme::Constant, t, &from.u, out),
+            (Some(cache), Some(slopes)) => {
+                slopes.compute(&fr, &from.u);
+                cache.rhs(&fr, model, &*slopes, t, &from.u, out);
+            }
+            (None, Some(slopes)) => {
+                slopes.compute(&fr, &from.u);
+                scheme::rhs(&fr, model, &*slopes, t, &from.u, out);
+            }
         }
         let (from, out) = match src {
             Src::State => (&self.state, &mut self.stages[0]),

@@ -314,6 +314,7 @@ mod tests {
             steps: n,
             l2: e,
             spacetime: e / 2.0,
+            l1: e / 3.0,
             neighbors: 4.0,
             first_dt: 0.5 / n as f64,
             wall: 0.0,

@@ -102,15 +102,16 @@ fn csv_opt(p: Option<f64>) -> String {
 pub fn results_csv(r: &StudyResult) -> String {
     let mut out = String::from(
         "study,variant,distribution,per_side,h,particles,steps,l2_error,spacetime_l2_error,eoc,\
-         spacetime_eoc,wall_seconds,total_seconds,neighbors_per_particle,first_dt\n",
+         spacetime_eoc,wall_seconds,total_seconds,neighbors_per_particle,first_dt,l1_error,l1_eoc\n",
     );
     for s in &r.series {
         let eoc = s.eocs(ErrorKind::Final);
         let st = s.eocs(ErrorKind::SpaceTime);
+        let l1 = s.eocs(ErrorKind::L1);
         for (k, l) in s.levels.iter().enumerate() {
             let _ = writeln!(
                 out,
-                "{},{},{},{},{:e},{},{},{:e},{:e},{},{},{:.4},{:.4},{:.3},{:e}",
+                "{},{},{},{},{:e},{},{},{:e},{:e},{},{},{:.4},{:.4},{:.3},{:e},{:e},{}",
                 r.study.name,
                 s.variant,
                 s.distribution,
@@ -125,7 +126,9 @@ pub fn results_csv(r: &StudyResult) -> String {
                 l.wall,
                 l.total,
                 l.neighbors,
-                l.first_dt
+                l.first_dt,
+                l.l1,
+                csv_opt(l1[k])
             );
         }
     }
@@ -135,7 +138,7 @@ pub fn results_csv(r: &StudyResult) -> String {
 /// `fits.csv`: one row per series.
 pub fn fits_csv(r: &StudyResult) -> String {
     let mut out = String::from(
-        "study,variant,distribution,levels,l2_order,spacetime_order,last_eoc,band_error,band_low,band_high,band_ok\n",
+        "study,variant,distribution,levels,l2_order,spacetime_order,last_eoc,band_error,band_low,band_high,band_ok,l1_order\n",
     );
     for s in &r.series {
         let (lo, hi, ok) = match s.band.filter(|_| r.quick) {
@@ -148,7 +151,7 @@ pub fn fits_csv(r: &StudyResult) -> String {
         };
         let _ = writeln!(
             out,
-            "{},{},{},{},{},{},{},{},{lo},{hi},{ok}",
+            "{},{},{},{},{},{},{},{},{lo},{hi},{ok},{}",
             r.study.name,
             s.variant,
             s.distribution,
@@ -161,6 +164,7 @@ pub fn fits_csv(r: &StudyResult) -> String {
             } else {
                 ""
             },
+            csv_opt(s.order(ErrorKind::L1)),
         );
     }
     out
@@ -382,10 +386,11 @@ pub fn read_back(study: Study, dir: &Path) -> Result<(StudyResult, RunContext)> 
         "first_dt",
         "wall_seconds",
         "total_seconds",
+        "l1_error",
     ]
     .map(col);
-    let [v, d, n, h, np, st, l2, stl2, nb, dt, wall, total] = {
-        let mut out = [0usize; 12];
+    let [v, d, n, h, np, st, l2, stl2, nb, dt, wall, total, l1] = {
+        let mut out = [0usize; 13];
         for (o, i) in out.iter_mut().zip(idx) {
             *o = i?;
         }
@@ -426,6 +431,7 @@ pub fn read_back(study: Study, dir: &Path) -> Result<(StudyResult, RunContext)> 
             steps: int(st)?,
             l2: num(l2)?,
             spacetime: num(stl2)?,
+            l1: num(l1)?,
             neighbors: num(nb)?,
             first_dt: num(dt)?,
             wall: num(wall)?,

@@ -145,6 +145,7 @@ fn draw<DB: DrawingBackend>(
     let what = match kind {
         ErrorKind::Final => "L2 error at the final time",
         ErrorKind::SpaceTime => "space–time L2 error",
+        ErrorKind::L1 => "L1 error at the final time",
     };
     let title = format!(
         "{}: {what} against h{}",
@@ -164,6 +165,7 @@ fn draw<DB: DrawingBackend>(
         let value = |l: &super::Level| match kind {
             ErrorKind::Final => l.l2,
             ErrorKind::SpaceTime => l.spacetime,
+            ErrorKind::L1 => l.l1,
         };
         let points = |s: &super::Series| -> Vec<(f64, f64)> {
             s.levels

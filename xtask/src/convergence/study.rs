@@ -5,7 +5,7 @@
 //! description = "…"
 //! resolutions = [50, 100, 200, 400, 800]  # particles.per_side of each level, increasing
 //! distributions = ["lattice", "mapped", "jittered"]
-//! check = "l2"                            # error the bands apply to: "l2" (default) or "spacetime"
+//! check = "l2"                            # error the bands apply to: "l2" (default), "spacetime" or "l1"
 //!
 //! [quick]
 //! resolutions = [100, 200, 400]           # the levels of --quick
@@ -68,6 +68,8 @@ pub enum ErrorKind {
     Final,
     /// The space–time L2 error.
     SpaceTime,
+    /// The discrete L1 error at the final time.
+    L1,
 }
 
 impl ErrorKind {
@@ -76,6 +78,7 @@ impl ErrorKind {
         match self {
             ErrorKind::Final => "l2",
             ErrorKind::SpaceTime => "spacetime",
+            ErrorKind::L1 => "l1",
         }
     }
 }
@@ -428,10 +431,11 @@ pub fn parse(text: &str, origin: &str) -> Result<Study> {
         v => match r.string(v, "check")?.as_str() {
             "l2" => ErrorKind::Final,
             "spacetime" => ErrorKind::SpaceTime,
+            "l1" => ErrorKind::L1,
             other => {
                 return Err(r.err(
                     "check",
-                    format!("unknown error '{other}' (known: l2, spacetime)"),
+                    format!("unknown error '{other}' (known: l2, spacetime, l1)"),
                 ));
             }
         },
