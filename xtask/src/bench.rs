@@ -5,7 +5,7 @@ use anyhow::{Context, Result, bail};
 use rsph::geometry::{DVec2, Distribution, Domain};
 use rsph::kernels::{Kernel, KernelKind};
 use rsph::models::Acoustics;
-use rsph::solver::{Integrator, Simulation, SolverOptions};
+use rsph::solver::{Integrator, Reconstruction, Simulation, SolverOptions};
 use std::f64::consts::TAU;
 use std::time::Instant;
 
@@ -13,6 +13,7 @@ pub fn run(args: &[String]) -> Result<()> {
     let mut per_side = 1000usize;
     let mut steps = 20usize;
     let mut integrator = Integrator::Euler;
+    let mut reconstruction = Reconstruction::Constant;
     let mut it = args.iter();
     while let Some(a) = it.next() {
         let mut value = || it.next().with_context(|| format!("{a} needs a value"));
@@ -20,6 +21,12 @@ pub fn run(args: &[String]) -> Result<()> {
             "--per-side" => per_side = value()?.parse().context("--per-side")?,
             "--steps" => steps = value()?.parse().context("--steps")?,
             "--integrator" => integrator = value()?.parse().context("--integrator")?,
+            "--muscl" => {
+                reconstruction = Reconstruction::Muscl {
+                    limiter: value()?.parse().context("--muscl")?,
+                    bounded: true,
+                }
+            }
             other => bail!("unknown option {other}"),
         }
     }
@@ -33,6 +40,7 @@ pub fn run(args: &[String]) -> Result<()> {
     let kernel = Kernel::new(KernelKind::WendlandC2, 2, 1.5 * set.spacing())?;
     let options = SolverOptions {
         integrator,
+        reconstruction,
         ..SolverOptions::default()
     };
     let u0 = |x: DVec2| {
@@ -55,7 +63,11 @@ pub fn run(args: &[String]) -> Result<()> {
         Integrator::SspRk3 => 3.0,
     };
     println!(
-        "2D acoustics, {per_side}² jittered lattice (±0.2h), Wendland C2, eta 1.5, {integrator}, {steps} steps"
+        "2D acoustics, {per_side}² jittered lattice (±0.2h), Wendland C2, eta 1.5, {integrator}, reconstruction {}, {steps} steps",
+        match reconstruction {
+            Reconstruction::Constant => "none".to_owned(),
+            Reconstruction::Muscl { limiter, .. } => format!("muscl ({limiter}, bounded)"),
+        }
     );
     println!(
         "threads                     {}",

@@ -395,12 +395,13 @@ fn run_study(
             format!("  band {b} {}", if ok { "ok" } else { "FAILED" })
         });
         println!(
-            "  {:<26} {:<16} {:<16} fitted order: l2 {}  space-time {}{band}",
+            "  {:<26} {:<22} {:<16} fitted order: l2 {}  space-time {}  l1 {}{band}",
             result.study.name,
             x.variant,
             x.distribution,
             output::fmt_order(x.order(ErrorKind::Final)),
             output::fmt_order(x.order(ErrorKind::SpaceTime)),
+            output::fmt_order(x.order(ErrorKind::L1)),
         );
     }
     Ok(result)

@@ -31,6 +31,6 @@ const USAGE: &str = "usage: cargo xtask <task>
         DIR/<study>/ (default target/convergence/, target/convergence-quick/ with --quick);
         --quick runs the reduced levels and fails when a fitted order leaves its band;
         --doc runs every study in full and writes docs/convergence.md and docs/convergence/
-  bench [--per-side N] [--steps N] [--integrator euler|ssp-rk2|ssp-rk3]
+  bench [--per-side N] [--steps N] [--integrator euler|ssp-rk2|ssp-rk3] [--muscl LIMITER]
         2D acoustics on a jittered lattice (default 1000 × 1000, 20 Euler steps): particle-steps/s,
-        pair interactions/s, memory";
+        pair interactions/s, memory; --muscl adds the bounded MUSCL reconstruction with LIMITER";

@@ -6,12 +6,13 @@
 //! final ratio `E/E(0)` (on disordered sets the energy may rise for a while before it decays,
 //! docs/theory.md §8).
 //!
-//! `cargo run --release -p rsph-solver --example cfl_scan`
+//! `cargo run --release -p rsph-solver --example cfl_scan [-- --muscl]`; with `--muscl` the
+//! scan covers the MUSCL reconstruction (docs/theory.md §10) with SSP-RK2 and SSP-RK3 instead.
 
 use rsph_geometry::{DVec2, Distribution, Domain};
 use rsph_kernels::{Kernel, KernelKind};
 use rsph_models::Acoustics;
-use rsph_solver::{Integrator, Simulation, SolverOptions};
+use rsph_solver::{Integrator, Limiter, Reconstruction, Simulation, SolverOptions};
 use std::f64::consts::TAU;
 
 fn main() {
@@ -34,17 +35,39 @@ fn main() {
         ("random", Distribution::Random { seed: 1 }),
     ];
     let cfls = [0.5, 0.8, 1.0, 1.2, 1.5, 2.0];
+    let muscl = std::env::args().any(|a| a == "--muscl");
+    let vl = Reconstruction::Muscl {
+        limiter: Limiter::VanLeer,
+        bounded: true,
+    };
+    let unlimited = Reconstruction::Muscl {
+        limiter: Limiter::Unlimited,
+        bounded: false,
+    };
+    let schemes: Vec<(Integrator, Reconstruction, &str)> = if muscl {
+        vec![
+            (Integrator::SspRk2, vl, "muscl van-leer bounded"),
+            (Integrator::SspRk3, vl, "muscl van-leer bounded"),
+            (Integrator::SspRk2, unlimited, "muscl unlimited"),
+            (Integrator::SspRk3, unlimited, "muscl unlimited"),
+        ]
+    } else {
+        vec![
+            (Integrator::Euler, Reconstruction::Constant, "paper"),
+            (Integrator::SspRk3, Reconstruction::Constant, "paper"),
+        ]
+    };
     println!(
-        "| set | integrator | {} |",
+        "| set | integrator | scheme | {} |",
         cfls.map(|c| format!("CFL {c}")).join(" | ")
     );
-    println!("|---|---|{}", "---|".repeat(cfls.len()));
+    println!("|---|---|---|{}", "---|".repeat(cfls.len()));
     for (name, dist) in sets {
-        for integrator in [Integrator::Euler, Integrator::SspRk3] {
+        for &(integrator, reconstruction, label) in &schemes {
             let cells: Vec<String> = cfls
                 .iter()
                 .map(|&cfl| {
-                    let (max, end) = energy_ratios(dist, integrator, cfl, 4000);
+                    let (max, end) = energy_ratios(dist, integrator, reconstruction, cfl, 4000);
                     if max.is_finite() && end <= 1.0 {
                         format!("stable (max {max:.3}, end {end:.1e})")
                     } else {
@@ -52,13 +75,22 @@ fn main() {
                     }
                 })
                 .collect();
-            println!("| {name} | {integrator} | {} |", cells.join(" | "));
+            println!(
+                "| {name} | {integrator} | {label} | {} |",
+                cells.join(" | ")
+            );
         }
     }
 }
 
 /// `(max_n E(t^n) / E(0), E(end) / E(0))` over `steps` steps (infinite once the state blows up).
-fn energy_ratios(dist: Distribution, integrator: Integrator, cfl: f64, steps: usize) -> (f64, f64) {
+fn energy_ratios(
+    dist: Distribution,
+    integrator: Integrator,
+    reconstruction: Reconstruction,
+    cfl: f64,
+    steps: usize,
+) -> (f64, f64) {
     let domain = Domain::<DVec2>::unit_periodic();
     let per_axis = if matches!(dist, Distribution::Random { .. }) {
         [48 * 48, 1]
@@ -77,6 +109,7 @@ fn energy_ratios(dist: Distribution, integrator: Integrator, cfl: f64, steps: us
     let options = SolverOptions {
         cfl: 1.0,
         integrator,
+        reconstruction,
         ..SolverOptions::default()
     };
     let u0 = |x: DVec2| {

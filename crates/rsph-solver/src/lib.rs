@@ -123,27 +123,39 @@ impl Limiter {
     pub fn apply(self, a: f64, b: f64) -> f64 {
         match self {
             Limiter::Unlimited => a,
-            Limiter::Minmod => {
-                if a * b > 0.0 {
-                    if a.abs() < b.abs() { a } else { b }
-                } else {
-                    0.0
-                }
-            }
-            Limiter::VanLeer => {
-                let ab = a * b;
-                if ab > 0.0 { 2.0 * ab / (a + b) } else { 0.0 }
-            }
-            Limiter::Mc => {
-                if a * b > 0.0 {
-                    let m = (2.0 * a.abs()).min(2.0 * b.abs()).min(0.5 * (a + b).abs());
-                    m.copysign(a)
-                } else {
-                    0.0
-                }
-            }
+            Limiter::Minmod => minmod(a, b),
+            Limiter::VanLeer => van_leer(a, b),
+            Limiter::Mc => mc(a, b),
         }
     }
+}
+
+/// `½ (sign a + sign b)`: 1 or −1 when `a` and `b` have the same strict sign, 0 otherwise
+/// (also when either is zero, since `min(|a|, |b|)` then vanishes in the callers).
+#[inline(always)]
+fn same_sign(a: f64, b: f64) -> f64 {
+    0.5 * (1f64.copysign(a) + 1f64.copysign(b))
+}
+
+/// `minmod(a, b)`, branch-free.
+#[inline(always)]
+pub(crate) fn minmod(a: f64, b: f64) -> f64 {
+    same_sign(a, b) * a.abs().min(b.abs())
+}
+
+/// van Leer's `2ab/(a + b)` for `ab > 0`, else 0; branch-free (the denominator is replaced by 1
+/// where the numerator vanishes, so `a = −b` gives 0, not NaN).
+#[inline(always)]
+pub(crate) fn van_leer(a: f64, b: f64) -> f64 {
+    let ab = a * b;
+    let den = if ab > 0.0 { a + b } else { 1.0 };
+    (ab + ab.abs()) / den
+}
+
+/// `minmod(2a, 2b, (a + b)/2)`, branch-free.
+#[inline(always)]
+pub(crate) fn mc(a: f64, b: f64) -> f64 {
+    same_sign(a, b) * (2.0 * a.abs()).min(2.0 * b.abs()).min(0.5 * (a + b).abs())
 }
 
 impl fmt::Display for Limiter {

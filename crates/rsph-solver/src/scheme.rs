@@ -342,20 +342,44 @@ impl<V: Vector, const P: usize> PairStates<V, P> for Slopes<V, P> {
         ui: &State<P>,
         uj: &State<P>,
     ) -> (State<P>, State<P>) {
+        // One predictable branch per pair; the component loop is specialised per limiter.
+        match self.limiter {
+            Limiter::Unlimited => self.limited(|a, _| a, i, j, r, ui, uj),
+            Limiter::Minmod => self.limited(crate::minmod, i, j, r, ui, uj),
+            Limiter::VanLeer => self.limited(crate::van_leer, i, j, r, ui, uj),
+            Limiter::Mc => self.limited(crate::mc, i, j, r, ui, uj),
+        }
+    }
+}
+
+impl<V: Vector, const P: usize> Slopes<V, P> {
+    #[inline(always)]
+    fn limited(
+        &self,
+        phi: impl Fn(f64, f64) -> f64,
+        i: usize,
+        j: usize,
+        r: V,
+        ui: &State<P>,
+        uj: &State<P>,
+    ) -> (State<P>, State<P>) {
         let (gi, gj) = (&self.grad[i], &self.grad[j]);
-        let (ri, rj) = (&self.room[i], &self.room[j]);
         let mut ul = *ui;
         let mut ur = *uj;
-        for k in 0..P {
-            let jump = uj[k] - ui[k];
-            let di = 0.5 * self.limiter.apply(-gi[k].dot(r), jump);
-            let dj = 0.5 * self.limiter.apply(gj[k].dot(r), -jump);
-            if self.bounded {
+        if self.bounded {
+            let (ri, rj) = (&self.room[i], &self.room[j]);
+            for k in 0..P {
+                let jump = uj[k] - ui[k];
+                let di = 0.5 * phi(-gi[k].dot(r), jump);
+                let dj = 0.5 * phi(gj[k].dot(r), -jump);
                 ul[k] += di.min(ri[k][0]).max(-ri[k][1]);
                 ur[k] += dj.min(rj[k][0]).max(-rj[k][1]);
-            } else {
-                ul[k] += di;
-                ur[k] += dj;
+            }
+        } else {
+            for k in 0..P {
+                let jump = uj[k] - ui[k];
+                ul[k] += 0.5 * phi(-gi[k].dot(r), jump);
+                ur[k] += 0.5 * phi(gj[k].dot(r), -jump);
             }
         }
         (ul, ur)

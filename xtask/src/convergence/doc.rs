@@ -10,7 +10,7 @@
 //!   by that of the first variant;
 //! - `{{studies}}`: one section per study (description, fitted orders, plot, tables per level);
 //! - `{{order:STUDY/VARIANT/DISTRIBUTION}}`, `{{storder:…}}`: fitted order of the L2(T) or the
-//!   space–time error; `{{eoc:…}}`: the last EOC of the L2(T) error; `{{error:…}}`: the
+//!   space–time error; `{{l1order:…}}`: of the L1(T) error; `{{eoc:…}}`: the last EOC of the L2(T) error; `{{error:…}}`: the
 //!   L2(T) error at the finest level; `{{ratio:STUDY/VARIANT/DISTRIBUTION/BASE}}`: that error
 //!   divided by the one of variant BASE on the same distribution.
 //!
@@ -103,6 +103,7 @@ pub fn render(
             "studies" => studies(results),
             "order" => fmt_order(find(results, key)?.order(ErrorKind::Final)),
             "storder" => fmt_order(find(results, key)?.order(ErrorKind::SpaceTime)),
+            "l1order" => fmt_order(find(results, key)?.order(ErrorKind::L1)),
             "eoc" => fmt_order(
                 find(results, key)?
                     .eocs(ErrorKind::Final)

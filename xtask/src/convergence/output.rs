@@ -173,12 +173,12 @@ pub fn fits_csv(r: &StudyResult) -> String {
 /// The Markdown table of fitted orders of a study.
 pub fn md_fits(r: &StudyResult) -> String {
     let mut out = String::from(
-        "| variant | distribution | per_side | fitted order, L2(T) | fitted order, space–time | last EOC, L2(T) | finest L2(T) error |",
+        "| variant | distribution | per_side | fitted order, L2(T) | fitted order, space–time | fitted order, L1(T) | last EOC, L2(T) | finest L2(T) error |",
     );
     if r.quick {
         out.push_str(" band (quick) |");
     }
-    out.push_str("\n|---|---|---|---:|---:|---:|---:|");
+    out.push_str("\n|---|---|---|---:|---:|---:|---:|---:|");
     if r.quick {
         out.push_str("---|");
     }
@@ -190,11 +190,12 @@ pub fn md_fits(r: &StudyResult) -> String {
         };
         let _ = write!(
             out,
-            "| {} | {} | {levels} | {} | {} | {} | {:.3e} |",
+            "| {} | {} | {levels} | {} | {} | {} | {} | {:.3e} |",
             s.variant,
             s.distribution,
             fmt_order(s.order(ErrorKind::Final)),
             fmt_order(s.order(ErrorKind::SpaceTime)),
+            fmt_order(s.order(ErrorKind::L1)),
             fmt_order(s.eocs(ErrorKind::Final).last().copied().flatten()),
             s.levels.last().map_or(f64::NAN, |l| l.l2),
         );

@@ -1,0 +1,1032 @@
+//! Consistent pair coefficients (beyond the paper; `docs/theory.md` §11): the minimal
+//! antisymmetric correction `δ_ij` of the pair coefficients `C_ij = w_i w_j A_ij` such that
+//! `C̃ = C + δ` is exact for constants and for linear functions at every particle:
+//!
+//! ```text
+//! Σ_j C̃_ij = 0,        Σ_j C̃_ij ⊗ (x_j − x_i) = w_i I        (every particle i).
+//! ```
+//!
+//! With the weight `ω_ij = |C_ij|` the minimiser of `Σ_{pairs} |δ_ij|² / ω_ij` is, per space
+//! direction α,
+//!
+//! ```text
+//! δ^α_ij = ω_ij (λ^α_i − λ^α_j + (x_j − x_i)·(μ^α_i + μ^α_j)),
+//! ```
+//!
+//! where the multipliers `(λ^α_i, μ^α_i) ∈ R^{1+d}` solve `G Ω Gᵀ (λ, μ)^α = r^α`, a positive
+//! semi-definite system with the block sparsity of the neighbour graph whose null space is the
+//! constant `λ` (§11). It is solved by a matrix-free block-Jacobi preconditioned conjugate
+//! gradient (the default; gather form, bitwise identical for any thread count) or, with the
+//! `sparse-cholesky` feature, by a sparse Cholesky factorisation.
+//!
+//! ```
+//! use rsph_geometry::{DVec2, Distribution, Domain, NeighborList, Vector};
+//! use rsph_kernels::{Kernel, KernelKind};
+//! use rsph_operators::{ConsistentPairs, Particles, Renormalization, corrected_derivative};
+//!
+//! let domain = Domain::<DVec2>::unit_periodic();
+//! let set = Distribution::Jittered { amplitude: 0.3, seed: 1 }.generate(&domain, &[16, 16])?;
+//! let kernel = Kernel::new(KernelKind::WendlandC2, 2, 1.5 * set.spacing())?;
+//! let neighbors = NeighborList::build(&domain, set.positions(), kernel.support_radius())?;
+//! let p = Particles::new(&domain, set.positions(), set.volumes(), &neighbors, &kernel);
+//! let b = Renormalization::compute(&p, Default::default())?;
+//! let (pairs, report) = ConsistentPairs::build(&p, &b, &Default::default())?;
+//! assert!(report.zero_order_residual < 1e-10 && report.first_order_residual < 1e-10);
+//!
+//! // D̃ is exact for constants at every particle, seam included.
+//! let f = vec![2.5; set.len()];
+//! let mut grad = vec![DVec2::ZERO; set.len()];
+//! corrected_derivative(&p, &pairs, &f, &mut grad);
+//! assert!(grad.iter().all(|g| g.norm() < 1e-12));
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+use crate::{Field, OperatorError, Particles, Renormalization};
+use rayon::prelude::*;
+use rsph_geometry::{Matrix, Vector};
+
+/// Particles per parallel task (fixed, so that partial sums do not depend on the thread count).
+const CHUNK: usize = 1024;
+
+/// Largest multiplier block `d (1 + d)` (d = 3).
+const MAX_BLOCK: usize = 12;
+
+/// The linear solver for the multipliers (`docs/theory.md` §11).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum CorrectionSolver {
+    /// Matrix-free conjugate gradient preconditioned by the `(1+d) × (1+d)` diagonal blocks of
+    /// `G Ω Gᵀ`, stopped when the relative constraint residual (see
+    /// [`CorrectionReport::zero_order_residual`]) is below `tolerance` for all d right-hand sides.
+    ///
+    /// The system's condition number grows like `(kh)^{-6}` for the smoothest mode
+    /// (`docs/theory.md` §11), so the iteration count grows like `N^{3/d}`: practical for small
+    /// sets (a few thousand particles in 2D) and for warm starts, not for large cold builds.
+    ConjugateGradient {
+        /// Relative residual at which to stop (e.g. `1e-12`).
+        tolerance: f64,
+        /// Iteration limit; [`OperatorError::CorrectionNotConverged`] beyond it.
+        max_iterations: usize,
+    },
+    /// Sparse Cholesky factorisation (`LLᵀ`, AMD ordering) of the assembled system, with the
+    /// null space removed by pinning `λ_0 = 0`, followed by up to two steps of iterative
+    /// refinement. Needs the `sparse-cholesky` feature (else [`OperatorError::InvalidOption`]).
+    Cholesky,
+}
+
+/// Options of [`ConsistentPairs::build`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CorrectionOptions {
+    /// The solver. Default: conjugate gradient, tolerance `1e-12`, at most 20 000 iterations.
+    pub solver: CorrectionSolver,
+    /// Whether [`ConsistentPairs::rebuild`] starts the conjugate gradient from the stored
+    /// multipliers of the previous build (moving particles). Default `true`.
+    pub warm_start: bool,
+}
+
+impl Default for CorrectionOptions {
+    fn default() -> Self {
+        Self {
+            solver: CorrectionSolver::ConjugateGradient {
+                tolerance: 1e-12,
+                max_iterations: 20_000,
+            },
+            warm_start: true,
+        }
+    }
+}
+
+/// What a build did and how well the constraints hold.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct CorrectionReport {
+    /// Conjugate-gradient iterations (refinement steps for Cholesky).
+    pub iterations: usize,
+    /// `max_i |Σ_j C̃_ij|_∞ / Σ_j |C_ij|` after the correction.
+    pub zero_order_residual: f64,
+    /// `max_i |Σ_j C̃_ij ⊗ (x_j − x_i) − w_i I|_∞ / w_i` after the correction.
+    pub first_order_residual: f64,
+    /// The same two measures before the correction (the larger of both).
+    pub initial_residual: f64,
+    /// `max_ij |δ_ij| / max_ij |C_ij|`: the size of the correction.
+    pub max_relative_correction: f64,
+    /// Stored entries of the Cholesky factor (0 for the conjugate gradient).
+    pub factor_nonzeros: usize,
+    /// Peak heap memory of the solver's work arrays (matrix and factor included), in bytes.
+    pub workspace_bytes: usize,
+}
+
+/// The corrected pair vectors `Ã_ij = C̃_ij / (w_i w_j) = A_ij + δ_ij / (w_i w_j)`, one per
+/// directed pair, laid out like the neighbour list's CSR indices (pair `k` of
+/// `neighbors.range(i)` is `(i, neighbors.indices()[k])`), antisymmetric bitwise
+/// (`Ã_ji = −Ã_ij`), with `A_ij = B_ij ∇ζ^ε(x_i − x_j)` as in [`crate::PairGeometry`]
+/// (`docs/theory.md` §11).
+///
+/// Memory: `8 d` bytes per directed pair plus `8 d (1 + d)` per particle for the multipliers
+/// kept for warm starts.
+#[derive(Clone, Debug)]
+pub struct ConsistentPairs<V: Vector> {
+    a: Vec<V>,
+    multipliers: Vec<f64>,
+}
+
+impl<V: Vector> ConsistentPairs<V> {
+    /// Computes the correction from cold multipliers (`λ = 0`).
+    ///
+    /// # Errors
+    /// - [`OperatorError::NonPeriodicAxis`] when an axis of the box is not periodic (the two
+    ///   constraints contradict each other in a closed box, `docs/theory.md` §11);
+    /// - [`OperatorError::DegenerateNeighbourhood`] when a particle's weighted neighbours do not
+    ///   span R^d affinely (its constraints cannot be met);
+    /// - [`OperatorError::CorrectionNotConverged`] when the conjugate gradient reaches its
+    ///   iteration limit, or the Cholesky solution misses `1e-8`;
+    /// - [`OperatorError::InvalidOption`] for a bad tolerance, or Cholesky without the
+    ///   `sparse-cholesky` feature.
+    pub fn build(
+        p: &Particles<'_, V>,
+        b: &Renormalization<V>,
+        options: &CorrectionOptions,
+    ) -> Result<(Self, CorrectionReport), OperatorError> {
+        let mut s = Self {
+            a: Vec::new(),
+            multipliers: Vec::new(),
+        };
+        let report = s.solve(p, b, options, None)?;
+        Ok((s, report))
+    }
+
+    /// As [`ConsistentPairs::build`], the conjugate gradient starting from `initial`
+    /// multipliers (layout of [`ConsistentPairs::multipliers`]; e.g. those of the previous time
+    /// step). Ignored by the Cholesky solver.
+    ///
+    /// # Errors
+    /// As [`ConsistentPairs::build`]; [`OperatorError::InvalidOption`] when `initial` does not
+    /// have `N d (1 + d)` entries.
+    pub fn build_from(
+        p: &Particles<'_, V>,
+        b: &Renormalization<V>,
+        options: &CorrectionOptions,
+        initial: &[f64],
+    ) -> Result<(Self, CorrectionReport), OperatorError> {
+        let mut s = Self {
+            a: Vec::new(),
+            multipliers: Vec::new(),
+        };
+        let report = s.solve(p, b, options, Some(initial))?;
+        Ok((s, report))
+    }
+
+    /// Recomputes in place for a moved set (same particles, new positions, volumes and
+    /// neighbour lists), reusing the buffers and, when [`CorrectionOptions::warm_start`] is set
+    /// and the particle count is unchanged, starting from the stored multipliers.
+    ///
+    /// # Errors
+    /// As [`ConsistentPairs::build`]. On error `self` is left in an unspecified but valid state.
+    pub fn rebuild(
+        &mut self,
+        p: &Particles<'_, V>,
+        b: &Renormalization<V>,
+        options: &CorrectionOptions,
+    ) -> Result<CorrectionReport, OperatorError> {
+        let m = V::DIM * (1 + V::DIM);
+        if options.warm_start && self.multipliers.len() == p.len() * m {
+            let initial = std::mem::take(&mut self.multipliers);
+            let r = self.solve(p, b, options, Some(&initial));
+            if self.multipliers.is_empty() {
+                self.multipliers = initial;
+            }
+            r
+        } else {
+            self.solve(p, b, options, None)
+        }
+    }
+
+    /// `Ã_ij` of directed pair `k` (CSR order).
+    #[inline]
+    pub fn pair_vector(&self, k: usize) -> V {
+        self.a[k]
+    }
+    /// All `Ã_ij`, in CSR order.
+    pub fn as_slice(&self) -> &[V] {
+        &self.a
+    }
+    /// The multipliers: for particle `i` and direction α, `λ^α_i` at `(i d + α)(1 + d)` followed
+    /// by the d components of `μ^α_i`. Defined up to a constant in every `λ^α`.
+    pub fn multipliers(&self) -> &[f64] {
+        &self.multipliers
+    }
+    /// Heap memory in bytes.
+    pub fn memory_bytes(&self) -> usize {
+        self.a.capacity() * std::mem::size_of::<V>() + self.multipliers.capacity() * 8
+    }
+
+    fn solve(
+        &mut self,
+        p: &Particles<'_, V>,
+        b: &Renormalization<V>,
+        options: &CorrectionOptions,
+        initial: Option<&[f64]>,
+    ) -> Result<CorrectionReport, OperatorError> {
+        for axis in 0..V::DIM {
+            if !p.domain.is_periodic(axis) {
+                return Err(OperatorError::NonPeriodicAxis { axis });
+            }
+        }
+        assert_eq!(
+            b.matrices().len(),
+            p.len(),
+            "renormalization computed for another particle set"
+        );
+        if let CorrectionSolver::ConjugateGradient { tolerance, .. } = options.solver
+            && !(tolerance.is_finite() && tolerance > 0.0)
+        {
+            return Err(OperatorError::InvalidOption(format!(
+                "correction tolerance = {tolerance} must be finite and > 0"
+            )));
+        }
+        let d = V::DIM;
+        let m = d * (1 + d);
+        let n = p.len();
+        if let Some(init) = initial
+            && init.len() != n * m
+        {
+            return Err(OperatorError::InvalidOption(format!(
+                "{} initial multipliers given, {} needed ({n} particles × {m})",
+                init.len(),
+                n * m
+            )));
+        }
+        let sys = System::new(p, b, &mut self.a)?;
+        let mut lambda = vec![0.0; n * m];
+        if let Some(init) = initial {
+            lambda.copy_from_slice(init);
+        }
+        let (iterations, factor_nonzeros, extra_bytes) = match options.solver {
+            CorrectionSolver::ConjugateGradient {
+                tolerance,
+                max_iterations,
+            } => {
+                let it = sys.conjugate_gradient(&mut lambda, tolerance, max_iterations)?;
+                // r, z, p, q and the preconditioner.
+                (it, 0, 4 * n * m * 8 + sys.precond.len() * 8 * 16)
+            }
+            CorrectionSolver::Cholesky => {
+                #[cfg(feature = "sparse-cholesky")]
+                {
+                    sys.cholesky(&mut lambda)?
+                }
+                #[cfg(not(feature = "sparse-cholesky"))]
+                {
+                    return Err(OperatorError::InvalidOption(
+                        "the Cholesky correction solver needs the `sparse-cholesky` feature of \
+                         rsph-operators; use the conjugate gradient"
+                            .into(),
+                    ));
+                }
+            }
+        };
+        let (max_c, max_delta) = sys.apply_correction(&lambda, &mut self.a);
+        let (zero, first) = sys.residuals(&self.a);
+        self.multipliers = lambda;
+        let report = CorrectionReport {
+            iterations,
+            zero_order_residual: zero,
+            first_order_residual: first,
+            initial_residual: sys.initial_residual,
+            max_relative_correction: if max_c > 0.0 { max_delta / max_c } else { 0.0 },
+            factor_nonzeros,
+            workspace_bytes: extra_bytes + sys.memory_bytes() + n * m * 8,
+        };
+        if let CorrectionSolver::Cholesky = options.solver {
+            let res = zero.max(first);
+            if !(res <= 1e-8) {
+                return Err(OperatorError::CorrectionNotConverged {
+                    iterations,
+                    residual: res,
+                    tolerance: 1e-8,
+                });
+            }
+        }
+        Ok(report)
+    }
+}
+
+/// The corrected derivative `D̃_α f(x_i) = Σ_j w_j (f(x_j) − f(x_i)) Ã_ij^α
+/// = (1/w_i) Σ_j C̃^α_ij (f(x_j) − f(x_i))`, exact for constants and linear functions at every
+/// particle of a periodic set (`docs/theory.md` §11). Gather form, parallel, bitwise identical
+/// for any thread count.
+///
+/// # Panics
+/// If the lengths do not match the particle set or `pairs` was built for another neighbour list.
+pub fn corrected_derivative<V: Vector, F: Field>(
+    p: &Particles<'_, V>,
+    pairs: &ConsistentPairs<V>,
+    f: &[F],
+    out: &mut [F::Grad<V>],
+) {
+    assert!(
+        f.len() == p.len() && out.len() == p.len(),
+        "field has {} values and output {} slots for {} particles",
+        f.len(),
+        out.len(),
+        p.len()
+    );
+    assert_eq!(
+        pairs.a.len(),
+        p.neighbors.num_pairs(),
+        "consistent pairs built for another neighbour list"
+    );
+    out.par_iter_mut()
+        .with_min_len(512)
+        .enumerate()
+        .for_each(|(i, o)| {
+            let fi = f[i];
+            let mut acc = F::zero_grad::<V>();
+            for (k, &j) in p.neighbors.range(i).zip(p.neighbors.neighbors(i)) {
+                let j = j as usize;
+                f[j].minus(fi)
+                    .accumulate(p.volumes[j], pairs.a[k], &mut acc);
+            }
+            *o = acc;
+        });
+}
+
+/// The system `G Ω Gᵀ λ = r` of one particle set, matrix-free.
+struct System<'a, 'p, V: Vector> {
+    p: &'a Particles<'p, V>,
+    /// `ω_ij = |C_ij|` per directed pair.
+    omega: Vec<f64>,
+    /// Right-hand sides `r^α` (layout of the multipliers).
+    rhs: Vec<f64>,
+    /// Per-row scales of the residual: `Σ_j |C_ij|` (zero order), `w_i` (first order).
+    scale0: Vec<f64>,
+    /// Inverse diagonal blocks, `(1+d) × (1+d)` row-major in a 4 × 4 array.
+    precond: Vec<[f64; 16]>,
+    initial_residual: f64,
+}
+
+impl<'a, 'p, V: Vector> System<'a, 'p, V> {
+    /// Stores `A_ij` into `a`, computes `ω`, the right-hand sides and the preconditioner.
+    fn new(
+        p: &'a Particles<'p, V>,
+        b: &Renormalization<V>,
+        a: &mut Vec<V>,
+    ) -> Result<Self, OperatorError> {
+        let d = V::DIM;
+        let bs = 1 + d;
+        let m = d * bs;
+        let n = p.len();
+        let pairs = p.neighbors.num_pairs();
+        a.clear();
+        a.resize(pairs, V::ZERO);
+        let mut omega = vec![0.0; pairs];
+        let offsets = p.neighbors.offsets();
+        // Pair loop: A_ij and ω_ij, in chunks of particles.
+        {
+            let mut chunks = Vec::with_capacity(n.div_ceil(CHUNK));
+            let (mut ra, mut ro) = (&mut a[..], &mut omega[..]);
+            let mut first = 0;
+            while first < n {
+                let last = (first + CHUNK).min(n);
+                let len = offsets[last] - offsets[first];
+                let (a0, a1) = ra.split_at_mut(len);
+                let (o0, o1) = ro.split_at_mut(len);
+                chunks.push((first, last, a0, o0));
+                (ra, ro) = (a1, o1);
+                first = last;
+            }
+            chunks.into_par_iter().for_each(|(first, last, a, o)| {
+                let mut k = 0;
+                for i in first..last {
+                    let xi = p.positions[i];
+                    let wi = p.volumes[i];
+                    for &j in p.neighbors.neighbors(i) {
+                        let j = j as usize;
+                        let r = p.domain.displacement(xi, p.positions[j]);
+                        let v = b.pair_matrix(i, j).mul_vec(p.kernel.gradient(r, r.norm()));
+                        a[k] = v;
+                        o[k] = (wi * p.volumes[j]) * v.norm();
+                        k += 1;
+                    }
+                }
+            });
+        }
+        // Per particle: right-hand sides, scales, preconditioner.
+        let mut rhs = vec![0.0; n * m];
+        let mut scale0 = vec![0.0; n];
+        let mut precond = vec![[0.0; 16]; n];
+        let bad: Vec<Option<usize>> = rhs
+            .par_chunks_mut(m * CHUNK)
+            .zip(scale0.par_chunks_mut(CHUNK))
+            .zip(precond.par_chunks_mut(CHUNK))
+            .enumerate()
+            .map(|(c, ((r, s0), pc))| {
+                let mut bad = None;
+                for (li, i) in (c * CHUNK..(c * CHUNK + s0.len())).enumerate() {
+                    let xi = p.positions[i];
+                    let wi = p.volumes[i];
+                    let r = &mut r[li * m..(li + 1) * m];
+                    let mut diag = [0.0; 16];
+                    let mut sum_abs = 0.0;
+                    for al in 0..d {
+                        r[al * bs + 1 + al] = wi;
+                    }
+                    for (k, &j) in p.neighbors.range(i).zip(p.neighbors.neighbors(i)) {
+                        let j = j as usize;
+                        let s = p.domain.displacement(p.positions[j], xi);
+                        let c = a[k] * (wi * p.volumes[j]);
+                        let w = omega[k];
+                        sum_abs += w;
+                        for al in 0..d {
+                            let ca = c.get(al);
+                            r[al * bs] -= ca;
+                            for be in 0..d {
+                                r[al * bs + 1 + be] -= ca * s.get(be);
+                            }
+                        }
+                        let v = unit_and(s);
+                        for x in 0..bs {
+                            for y in 0..bs {
+                                diag[x * 4 + y] += w * v[x] * v[y];
+                            }
+                        }
+                    }
+                    s0[li] = sum_abs;
+                    match invert_spd(&diag, bs) {
+                        Some(inv) if sum_abs > 0.0 => pc[li] = inv,
+                        _ => {
+                            bad.get_or_insert(i);
+                        }
+                    }
+                }
+                bad
+            })
+            .collect();
+        if let Some(i) = bad.into_iter().flatten().next() {
+            return Err(OperatorError::DegenerateNeighbourhood {
+                particle: i,
+                position: format!("{:?}", p.positions[i]),
+                neighbors: p.neighbors.neighbors(i).len(),
+            });
+        }
+        // The zero-order right-hand sides sum to zero (C is antisymmetric) up to round-off:
+        // remove the round-off so that the system is compatible.
+        for al in 0..d {
+            let mean = rhs.iter().skip(al * bs).step_by(m).sum::<f64>() / n as f64;
+            rhs.iter_mut()
+                .skip(al * bs)
+                .step_by(m)
+                .for_each(|x| *x -= mean);
+        }
+        let mut sys = Self {
+            p,
+            omega,
+            rhs,
+            scale0,
+            precond,
+            initial_residual: 0.0,
+        };
+        sys.initial_residual = sys.residual_norm(&sys.rhs).into_iter().fold(0.0, f64::max);
+        Ok(sys)
+    }
+
+    fn memory_bytes(&self) -> usize {
+        self.omega.capacity() * 8
+            + self.rhs.capacity() * 8
+            + self.scale0.capacity() * 8
+            + self.precond.capacity() * 16 * 8
+    }
+
+    /// `out = G Ω Gᵀ x`: for every particle, `Σ_j y_ij (1, s_ij)` with
+    /// `y_ij = ω_ij (λ_i − λ_j + s_ij·(μ_i + μ_j))`, `s_ij = x_j − x_i`.
+    fn apply(&self, x: &[f64], out: &mut [f64]) {
+        let d = V::DIM;
+        let bs = 1 + d;
+        let m = d * bs;
+        let p = self.p;
+        out.par_chunks_mut(m * CHUNK)
+            .enumerate()
+            .for_each(|(c, o)| {
+                for (li, i) in (c * CHUNK..c * CHUNK + o.len() / m).enumerate() {
+                    let xi = p.positions[i];
+                    let ui = &x[i * m..(i + 1) * m];
+                    let mut acc = [0.0; MAX_BLOCK];
+                    for (k, &j) in p.neighbors.range(i).zip(p.neighbors.neighbors(i)) {
+                        let w = self.omega[k];
+                        if w == 0.0 {
+                            continue;
+                        }
+                        let j = j as usize;
+                        let s = p.domain.displacement(p.positions[j], xi);
+                        let uj = &x[j * m..(j + 1) * m];
+                        for al in 0..d {
+                            let o = al * bs;
+                            let mut y = ui[o] - uj[o];
+                            for be in 0..d {
+                                y += s.get(be) * (ui[o + 1 + be] + uj[o + 1 + be]);
+                            }
+                            y *= w;
+                            acc[o] += y;
+                            for be in 0..d {
+                                acc[o + 1 + be] += y * s.get(be);
+                            }
+                        }
+                    }
+                    o[li * m..(li + 1) * m].copy_from_slice(&acc[..m]);
+                }
+            });
+    }
+
+    /// Per right-hand side, the relative max-norm of a residual vector.
+    fn residual_norm(&self, r: &[f64]) -> [f64; 3] {
+        let d = V::DIM;
+        let bs = 1 + d;
+        let m = d * bs;
+        let p = self.p;
+        r.par_chunks(m * CHUNK)
+            .enumerate()
+            .map(|(c, r)| {
+                let mut out = [0.0f64; 3];
+                for (li, i) in (c * CHUNK..c * CHUNK + r.len() / m).enumerate() {
+                    for al in 0..d {
+                        let o = li * m + al * bs;
+                        let mut v = r[o].abs() / self.scale0[i];
+                        for be in 0..d {
+                            v = v.max(r[o + 1 + be].abs() / p.volumes[i]);
+                        }
+                        out[al] = out[al].max(v);
+                    }
+                }
+                out
+            })
+            .reduce(|| [0.0; 3], |a, b| std::array::from_fn(|k| a[k].max(b[k])))
+    }
+
+    /// Per right-hand side, `Σ_i a_i·b_i` over the particles (fixed chunks summed in order:
+    /// bitwise independent of the thread count).
+    fn dots(&self, a: &[f64], b: &[f64]) -> [f64; 3] {
+        let d = V::DIM;
+        let bs = 1 + d;
+        let m = d * bs;
+        let partial: Vec<[f64; 3]> = a
+            .par_chunks(m * CHUNK)
+            .zip(b.par_chunks(m * CHUNK))
+            .map(|(a, b)| {
+                let mut s = [0.0; 3];
+                for (x, y) in a.chunks_exact(m).zip(b.chunks_exact(m)) {
+                    for al in 0..d {
+                        for c in 0..bs {
+                            s[al] += x[al * bs + c] * y[al * bs + c];
+                        }
+                    }
+                }
+                s
+            })
+            .collect();
+        partial
+            .iter()
+            .fold([0.0; 3], |acc, s| std::array::from_fn(|k| acc[k] + s[k]))
+    }
+
+    /// `z = M⁻¹ r` with the inverse diagonal blocks.
+    fn precondition(&self, r: &[f64], z: &mut [f64]) {
+        let d = V::DIM;
+        let bs = 1 + d;
+        let m = d * bs;
+        z.par_chunks_mut(m * CHUNK)
+            .zip(r.par_chunks(m * CHUNK))
+            .enumerate()
+            .for_each(|(c, (z, r))| {
+                for (li, (zi, ri)) in z.chunks_exact_mut(m).zip(r.chunks_exact(m)).enumerate() {
+                    let inv = &self.precond[c * CHUNK + li];
+                    for al in 0..d {
+                        for x in 0..bs {
+                            let mut s = 0.0;
+                            for y in 0..bs {
+                                s += inv[x * 4 + y] * ri[al * bs + y];
+                            }
+                            zi[al * bs + x] = s;
+                        }
+                    }
+                }
+            });
+    }
+
+    /// `r = rhs − K λ`.
+    fn true_residual(&self, lambda: &[f64], r: &mut [f64]) {
+        self.apply(lambda, r);
+        r.par_iter_mut()
+            .zip(self.rhs.par_iter())
+            .for_each(|(r, b)| *r = b - *r);
+    }
+
+    /// Block-Jacobi preconditioned conjugate gradient, the d right-hand sides in one sweep.
+    fn conjugate_gradient(
+        &self,
+        lambda: &mut [f64],
+        tolerance: f64,
+        max_iterations: usize,
+    ) -> Result<usize, OperatorError> {
+        let d = V::DIM;
+        let bs = 1 + d;
+        let m = d * bs;
+        let len = lambda.len();
+        let mut r = vec![0.0; len];
+        let mut z = vec![0.0; len];
+        let mut dir = vec![0.0; len];
+        let mut q = vec![0.0; len];
+        self.true_residual(lambda, &mut r);
+        let mut res = self.residual_norm(&r);
+        let mut iterations = 0;
+        let not_converged =
+            |iterations: usize, res: [f64; 3]| OperatorError::CorrectionNotConverged {
+                iterations,
+                residual: res.into_iter().take(d).fold(0.0, f64::max),
+                tolerance,
+            };
+        // The recursive residual drifts from the true one: when it meets the tolerance the true
+        // residual is checked, and the iteration restarted from it if it does not.
+        loop {
+            let mut done: [bool; 3] = std::array::from_fn(|al| al >= d || res[al] <= tolerance);
+            if done.iter().all(|&x| x) {
+                return Ok(iterations);
+            }
+            if iterations >= max_iterations {
+                return Err(not_converged(iterations, res));
+            }
+            self.precondition(&r, &mut z);
+            dir.copy_from_slice(&z);
+            let mut rho = self.dots(&r, &z);
+            let mut stagnated = false;
+            while !done.iter().all(|&x| x) && iterations < max_iterations {
+                iterations += 1;
+                self.apply(&dir, &mut q);
+                let pq = self.dots(&dir, &q);
+                let step: [f64; 3] = std::array::from_fn(|al| {
+                    if done[al] || !(pq[al] > 0.0) {
+                        0.0
+                    } else {
+                        rho[al] / pq[al]
+                    }
+                });
+                if step.iter().all(|&s| s == 0.0) {
+                    stagnated = true;
+                    break;
+                }
+                lambda
+                    .par_chunks_mut(m * CHUNK)
+                    .zip(r.par_chunks_mut(m * CHUNK))
+                    .zip(dir.par_chunks(m * CHUNK).zip(q.par_chunks(m * CHUNK)))
+                    .for_each(|((l, r), (p, q))| {
+                        for k in 0..l.len() {
+                            let a = step[(k % m) / bs];
+                            l[k] += a * p[k];
+                            r[k] -= a * q[k];
+                        }
+                    });
+                let new_res = self.residual_norm(&r);
+                for al in 0..d {
+                    if !done[al] {
+                        res[al] = new_res[al];
+                        done[al] = res[al] <= tolerance;
+                    }
+                }
+                self.precondition(&r, &mut z);
+                let rho_new = self.dots(&r, &z);
+                let beta: [f64; 3] = std::array::from_fn(|al| {
+                    if done[al] || rho[al] == 0.0 {
+                        0.0
+                    } else {
+                        rho_new[al] / rho[al]
+                    }
+                });
+                rho = rho_new;
+                dir.par_chunks_mut(m * CHUNK)
+                    .zip(z.par_chunks(m * CHUNK))
+                    .for_each(|(p, z)| {
+                        for k in 0..p.len() {
+                            let bta = beta[(k % m) / bs];
+                            p[k] = z[k] + bta * p[k];
+                        }
+                    });
+            }
+            let before = res;
+            self.true_residual(lambda, &mut r);
+            res = self.residual_norm(&r);
+            if stagnated && res.iter().zip(&before).all(|(a, b)| a >= b) {
+                return Err(not_converged(iterations, res));
+            }
+        }
+    }
+
+    /// Overwrites `A_ij` by `Ã_ij = A_ij + δ_ij / (w_i w_j)`; returns `max |C_ij|` and
+    /// `max |δ_ij|`.
+    fn apply_correction(&self, lambda: &[f64], a: &mut [V]) -> (f64, f64) {
+        let d = V::DIM;
+        let bs = 1 + d;
+        let m = d * bs;
+        let p = self.p;
+        let n = p.len();
+        let offsets = p.neighbors.offsets();
+        let mut chunks = Vec::with_capacity(n.div_ceil(CHUNK));
+        let mut ra = a;
+        let mut first = 0;
+        while first < n {
+            let last = (first + CHUNK).min(n);
+            let (a0, a1) = ra.split_at_mut(offsets[last] - offsets[first]);
+            chunks.push((first, last, a0));
+            ra = a1;
+            first = last;
+        }
+        chunks
+            .into_par_iter()
+            .map(|(first, last, a)| {
+                let mut max_c = 0.0f64;
+                let mut max_delta = 0.0f64;
+                let mut k = 0;
+                for i in first..last {
+                    let xi = p.positions[i];
+                    let wi = p.volumes[i];
+                    let ui = &lambda[i * m..(i + 1) * m];
+                    for (kk, &j) in p.neighbors.range(i).zip(p.neighbors.neighbors(i)) {
+                        let w = self.omega[kk];
+                        max_c = max_c.max(w);
+                        if w != 0.0 {
+                            let j = j as usize;
+                            let s = p.domain.displacement(p.positions[j], xi);
+                            let uj = &lambda[j * m..(j + 1) * m];
+                            let ww = wi * p.volumes[j];
+                            let delta = V::from_fn(|al| {
+                                let o = al * bs;
+                                let mut y = ui[o] - uj[o];
+                                for be in 0..d {
+                                    y += s.get(be) * (ui[o + 1 + be] + uj[o + 1 + be]);
+                                }
+                                w * y
+                            });
+                            max_delta = max_delta.max(delta.norm());
+                            a[k] += delta * (1.0 / ww);
+                        }
+                        k += 1;
+                    }
+                }
+                (max_c, max_delta)
+            })
+            .reduce(|| (0.0, 0.0), |a, b| (a.0.max(b.0), a.1.max(b.1)))
+    }
+
+    /// The true constraint residuals of the corrected pairs (zero order, first order).
+    fn residuals(&self, a: &[V]) -> (f64, f64) {
+        let d = V::DIM;
+        let p = self.p;
+        (0..p.len())
+            .into_par_iter()
+            .with_min_len(CHUNK)
+            .map(|i| {
+                let xi = p.positions[i];
+                let wi = p.volumes[i];
+                let mut zero = V::ZERO;
+                let mut first = V::Matrix::ZERO;
+                for (k, &j) in p.neighbors.range(i).zip(p.neighbors.neighbors(i)) {
+                    let j = j as usize;
+                    let s = p.domain.displacement(p.positions[j], xi);
+                    let ww = wi * p.volumes[j];
+                    let c = a[k] * ww;
+                    zero += c;
+                    first += c.outer(s);
+                }
+                let z = (0..d).map(|al| zero.get(al).abs()).fold(0.0, f64::max) / self.scale0[i];
+                let mut f = 0.0f64;
+                for x in 0..d {
+                    for y in 0..d {
+                        let target = if x == y { wi } else { 0.0 };
+                        f = f.max((first.get(x, y) - target).abs());
+                    }
+                }
+                (z, f / wi)
+            })
+            .reduce(|| (0.0, 0.0), |a, b| (a.0.max(b.0), a.1.max(b.1)))
+    }
+}
+
+#[cfg(feature = "sparse-cholesky")]
+impl<V: Vector> System<'_, '_, V> {
+    /// Sparse Cholesky of the assembled system (lower triangle, CSC), `λ_0 = 0` pinned; then
+    /// iterative refinement. Returns (refinement steps, factor entries, bytes).
+    fn cholesky(&self, lambda: &mut [f64]) -> Result<(usize, usize, usize), OperatorError> {
+        use faer::dyn_stack::{MemBuffer, MemStack};
+        use faer::linalg::cholesky::llt::factor::LltRegularization;
+        use faer::sparse::linalg::cholesky::factorize_symbolic_cholesky;
+        use faer::sparse::{SparseColMat, SymbolicSparseColMat};
+        use faer::{Conj, Mat, Par, Side};
+
+        let d = V::DIM;
+        let bs = 1 + d;
+        let m = d * bs;
+        let p = self.p;
+        let n = p.len();
+        let dofs = n * bs;
+        let fail = |what: String| OperatorError::CholeskyFailed(what);
+        // Column pointers: per particle j, bs columns with (bs − b) diagonal-block rows plus
+        // bs rows per neighbour i > j.
+        let upper: Vec<usize> = (0..n)
+            .map(|j| {
+                p.neighbors
+                    .neighbors(j)
+                    .iter()
+                    .filter(|&&i| i as usize > j)
+                    .count()
+            })
+            .collect();
+        let mut col_ptr = Vec::with_capacity(dofs + 1);
+        col_ptr.push(0usize);
+        for j in 0..n {
+            for b in 0..bs {
+                let len = if j == 0 && b == 0 {
+                    1
+                } else {
+                    (bs - b) + bs * upper[j]
+                };
+                col_ptr.push(col_ptr.last().copied().unwrap_or(0) + len);
+            }
+        }
+        let nnz = *col_ptr.last().unwrap_or(&0);
+        let mut row_idx = vec![0usize; nnz];
+        let mut values = vec![0.0f64; nnz];
+        let mut sorted: Vec<(usize, usize)> = Vec::new();
+        for j in 0..n {
+            let xj = p.positions[j];
+            sorted.clear();
+            sorted.extend(
+                p.neighbors
+                    .range(j)
+                    .zip(p.neighbors.neighbors(j))
+                    .filter(|&(_, &i)| i as usize > j)
+                    .map(|(k, &i)| (i as usize, k)),
+            );
+            sorted.sort_unstable();
+            // Diagonal block of particle j.
+            let mut diag = [0.0; 16];
+            for (k, &i) in p.neighbors.range(j).zip(p.neighbors.neighbors(j)) {
+                let s = p.domain.displacement(p.positions[i as usize], xj);
+                let v = unit_and(s);
+                for x in 0..bs {
+                    for y in 0..bs {
+                        diag[x * 4 + y] += self.omega[k] * v[x] * v[y];
+                    }
+                }
+            }
+            for b in 0..bs {
+                let col = j * bs + b;
+                let mut at = col_ptr[col];
+                if col == 0 {
+                    row_idx[at] = 0;
+                    values[at] = 1.0;
+                    continue;
+                }
+                for a in b..bs {
+                    row_idx[at] = j * bs + a;
+                    values[at] = diag[a * 4 + b];
+                    at += 1;
+                }
+                // Block (row i, column j) = ω (1, s_ij)(−1, s_ij)ᵀ with s_ij = x_j − x_i
+                // = −s_ji, s_ji = x_i − x_j.
+                for &(i, k) in &sorted {
+                    let s_ji = p.domain.displacement(p.positions[i], xj);
+                    let v = unit_and(-s_ji);
+                    let mut u = unit_and(-s_ji);
+                    u[0] = -1.0;
+                    for a in 0..bs {
+                        row_idx[at] = i * bs + a;
+                        values[at] = self.omega[k] * v[a] * u[b];
+                        at += 1;
+                    }
+                }
+            }
+        }
+        let symbolic = SymbolicSparseColMat::new_checked(dofs, dofs, col_ptr, None, row_idx);
+        let mat = SparseColMat::new(symbolic, values);
+        let sym = factorize_symbolic_cholesky(
+            mat.symbolic(),
+            Side::Lower,
+            Default::default(),
+            Default::default(),
+        )
+        .map_err(|e| fail(format!("symbolic factorisation: {e:?}")))?;
+        let par = Par::Seq;
+        let mut l_values = vec![0.0f64; sym.len_val()];
+        let mut mem = MemBuffer::try_new(
+            sym.factorize_numeric_llt_scratch::<f64>(par, Default::default())
+                .or(sym.solve_in_place_scratch::<f64>(d, par)),
+        )
+        .map_err(|_| fail("out of memory for the factorisation workspace".into()))?;
+        let llt = sym
+            .factorize_numeric_llt::<f64>(
+                &mut l_values,
+                mat.as_ref(),
+                Side::Lower,
+                LltRegularization::default(),
+                par,
+                MemStack::new(&mut mem),
+                Default::default(),
+            )
+            .map_err(|e| fail(format!("numeric factorisation: {e:?}")))?;
+        let bytes = nnz * 16 + sym.len_val() * 8 + mem.len() + n * m * 8 * 2;
+        // Solve K λ = r, then refine with the matrix-free residual.
+        let mut r = self.rhs.clone();
+        let mut rhs = Mat::<f64>::zeros(dofs, d);
+        let mut steps = 0;
+        let mut best = f64::INFINITY;
+        loop {
+            for i in 0..n {
+                for al in 0..d {
+                    for c in 0..bs {
+                        rhs[(i * bs + c, al)] = r[i * m + al * bs + c];
+                    }
+                }
+            }
+            rhs[(0, 0)] = 0.0;
+            for al in 1..d {
+                rhs[(0, al)] = 0.0;
+            }
+            llt.solve_in_place_with_conj(Conj::No, rhs.as_mut(), par, MemStack::new(&mut mem));
+            for i in 0..n {
+                for al in 0..d {
+                    for c in 0..bs {
+                        lambda[i * m + al * bs + c] += rhs[(i * bs + c, al)];
+                    }
+                }
+            }
+            self.true_residual(lambda, &mut r);
+            let res = self.residual_norm(&r).into_iter().fold(0.0, f64::max);
+            if steps >= 2 || !(res < 0.5 * best) || res < 1e-14 {
+                break;
+            }
+            best = res;
+            steps += 1;
+        }
+        Ok((steps, sym.len_val(), bytes))
+    }
+}
+
+/// `(1, s)` padded to four entries.
+#[inline]
+fn unit_and<V: Vector>(s: V) -> [f64; 4] {
+    let mut v = [0.0; 4];
+    v[0] = 1.0;
+    for be in 0..V::DIM {
+        v[1 + be] = s.get(be);
+    }
+    v
+}
+
+/// Inverse of a symmetric positive definite `n × n` matrix (row-major in a 4 × 4 array) by
+/// Cholesky; `None` when a pivot falls below `1e-12` of the largest diagonal entry after
+/// scaling to unit diagonal (the block is singular: the neighbours do not span R^d affinely).
+fn invert_spd(a: &[f64; 16], n: usize) -> Option<[f64; 16]> {
+    // Symmetric diagonal scaling to unit diagonal, so the pivot test is scale-free.
+    let mut sc = [0.0; 4];
+    for i in 0..n {
+        if !(a[i * 4 + i] > 0.0) || !a[i * 4 + i].is_finite() {
+            return None;
+        }
+        sc[i] = 1.0 / a[i * 4 + i].sqrt();
+    }
+    let mut l = [0.0; 16];
+    for i in 0..n {
+        for j in 0..=i {
+            let mut s = a[i * 4 + j] * sc[i] * sc[j];
+            for k in 0..j {
+                s -= l[i * 4 + k] * l[j * 4 + k];
+            }
+            if i == j {
+                if !(s > 1e-12) {
+                    return None;
+                }
+                l[i * 4 + i] = s.sqrt();
+            } else {
+                l[i * 4 + j] = s / l[j * 4 + j];
+            }
+        }
+    }
+    // inv(L) by forward substitution, then inv(A_scaled) = inv(L)ᵀ inv(L).
+    let mut li = [0.0; 16];
+    for c in 0..n {
+        for i in c..n {
+            let mut s = if i == c { 1.0 } else { 0.0 };
+            for k in c..i {
+                s -= l[i * 4 + k] * li[k * 4 + c];
+            }
+            li[i * 4 + c] = s / l[i * 4 + i];
+        }
+    }
+    let mut inv = [0.0; 16];
+    for i in 0..n {
+        for j in 0..n {
+            let mut s = 0.0;
+            for k in i.max(j)..n {
+                s += li[k * 4 + i] * li[k * 4 + j];
+            }
+            inv[i * 4 + j] = s * sc[i] * sc[j];
+        }
+    }
+    Some(inv)
+}
