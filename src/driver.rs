@@ -9,9 +9,9 @@ use rsph_kernels::{Kernel, KernelKind};
 use rsph_models::catalogue::{self, ParameterDefault};
 use rsph_models::exact::{box_wave_vector, gaussian_pulse, plane_wave};
 use rsph_models::{
-    Acoustics, Advection, Damping, Elastodynamics, ExactSolution, General, LagrangianAdvection,
-    LinearizedEuler, Maxwell, MaxwellTe, MaxwellTm, Model, State, VariableAcoustics, VariableKind,
-    Waves,
+    Acoustics, Advection, CompressiveAdvection, Damping, Elastodynamics, ExactSolution, General,
+    LagrangianAdvection, LinearizedEuler, Maxwell, MaxwellTe, MaxwellTm, Model, State,
+    VariableAcoustics, VariableKind, Waves,
 };
 use rsph_solver::{
     ExactSolutionFn, Integrator, Limiter, Reconstruction, RenormalizationOptions, Simulation,
@@ -495,7 +495,7 @@ fn initial<V: Vector, M: Model<V, P>, const P: usize>(
             .context("key `initial`")?
         }
         "manufactured" => bail!(
-            "key `initial.solution`: \"manufactured\" needs a model with variable coefficients (variable-acoustics), not '{}'",
+            "key `initial.solution`: \"manufactured\" needs a model with a manufactured source (variable-acoustics, advection-compressive), not '{}'",
             c.model.name
         ),
         "formula" => return formula_initial::<V, P>(c),
@@ -591,6 +591,31 @@ macro_rules! common_models {
                     .context("key `model`")?;
                 let i = initial(&$c, &m)?;
                 execute::<$v, _, 1>($c, $o, $mode, m, i)
+            }
+            "advection-compressive" => {
+                let m = CompressiveAdvection::<$v>::new(
+                    $p.vector("velocity")?,
+                    $p.scalar("amplitude")?,
+                    $p.vector("wave_vector")?,
+                )
+                .context("key `model`")?;
+                let m = if $p.choice("frame")? == "eulerian" {
+                    m.eulerian()
+                } else {
+                    m
+                };
+                if $c.initial.solution != "manufactured" {
+                    bail!(
+                        "key `initial.solution`: model 'advection-compressive' needs \"manufactured\" (its exact solution has a source), not '{}'",
+                        $c.initial.solution
+                    );
+                }
+                let l = $c.domain.length();
+                let field = m
+                    .convergence_solution(<$v>::from_fn(|a| l[a]))
+                    .context("key `initial`")?;
+                let m = m.with_manufactured_source(field.clone());
+                execute::<$v, _, 1>($c, $o, $mode, m, Initial::exact_of(Arc::new(field)))
             }
             "acoustics" => {
                 let m = Acoustics::new($p.scalar("c0")?).context("key `model.c0`")?;

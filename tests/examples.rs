@@ -297,3 +297,55 @@ final = 0.5
         r.errors
     );
 }
+
+#[test]
+fn compressive_transport_moves_the_particles_and_converges() {
+    // 1D advection at c = 1 on particles moving with a(x) = 0.2 sin(2πx) (div a ≠ 0), with the
+    // manufactured source of u* = sin(2π(x − t/2)) (docs/models.md, `advection-compressive`).
+    let config = |n: usize| {
+        let text = format!(
+            r#"
+[domain]
+dimension = 1
+[particles]
+distribution = "lattice"
+per_side = {n}
+[model]
+name = "advection-compressive"
+velocity = [1.0]
+amplitude = 0.2
+[initial]
+solution = "manufactured"
+[time]
+final = 0.5
+"#
+        );
+        RunConfig::from_toml(&text, "compressive", &[]).unwrap()
+    };
+    let coarse = run(&config(100), &RunOptions::default()).unwrap();
+    let fine = run(&config(200), &RunOptions::default()).unwrap();
+    // The particles follow dx/dt = A sin(2πx): tan(πx(t)) = tan(πx0) exp(2πA t), up to the
+    // O(Δt) error of the explicit Euler step.
+    let growth = (TAU * 0.2 * 0.5).exp();
+    let mut moved = 0.0f64;
+    for (i, &x) in fine.positions.iter().enumerate() {
+        let x0 = (i as f64 + 0.5) / 200.0;
+        let exact = ((std::f64::consts::PI * x0).tan() * growth)
+            .atan()
+            .rem_euclid(std::f64::consts::PI)
+            / std::f64::consts::PI;
+        let d = (x - exact).abs();
+        assert!(d.min(1.0 - d) < 2e-3, "particle {i}: {x} vs {exact}");
+        moved = moved.max((x - x0).abs());
+    }
+    assert!(moved > 0.09, "largest displacement {moved}");
+    // First order: the error halves with h.
+    let (e1, e2) = (
+        coarse.summary.l2_error.unwrap(),
+        fine.summary.l2_error.unwrap(),
+    );
+    assert!(
+        e2 < 0.05 && (1.8..2.2).contains(&(e1 / e2)),
+        "errors {e1}, {e2}"
+    );
+}

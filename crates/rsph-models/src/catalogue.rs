@@ -92,7 +92,7 @@ const fn vector(name: &'static str, value: &'static [f64], meaning: &'static str
     }
 }
 
-static CATALOGUE: [ModelInfo; 10] = [
+static CATALOGUE: [ModelInfo; 11] = [
     ModelInfo {
         name: "advection",
         pde: "∂t u + Σα ∂α(c^α u) = 0, Eulerian: F̃^α = c^α",
@@ -116,6 +116,45 @@ static CATALOGUE: [ModelInfo; 10] = [
             "transport velocity a = c (finite)",
         )],
         exact_solutions: WAVES,
+    },
+    ModelInfo {
+        name: "advection-compressive",
+        pde: "∂t u + Σα ∂α(c^α u) = S, particles moving with a^α = A sin(κ^α x^α), \
+              F̃^α = c^α − a^α(x)",
+        dimensions: &[1, 2, 3],
+        unknowns: "u",
+        parameters: &[
+            vector(
+                "velocity",
+                &[1.0, 0.5, 0.25],
+                "advection velocity c of the PDE (finite)",
+            ),
+            scalar(
+                "amplitude",
+                0.2,
+                "amplitude A of the transport field (finite; spacings change by up to \
+                 exp(±A κ^α t))",
+            ),
+            vector(
+                "wave_vector",
+                &[TAU, TAU, TAU],
+                "wave vector κ of the transport field (2π(1, 1, 1) fits the unit box)",
+            ),
+            ParameterInfo {
+                name: "frame",
+                default: ParameterDefault::Choice {
+                    default: "moving",
+                    options: &["moving", "eulerian"],
+                },
+                meaning: "moving: particles follow a, div a ≠ 0; eulerian: particles fixed, \
+                          F̃ = c",
+            },
+        ],
+        exact_solutions: &[ExactFamily {
+            name: "manufactured",
+            description: "u* = sin(k·x − (c·k)t/2), k = 2π(1/L_1, …), with the source \
+                          S = ∂t u* + c·∇u* computed by automatic differentiation",
+        }],
     },
     ModelInfo {
         name: "acoustics",

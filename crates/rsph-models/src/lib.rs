@@ -7,10 +7,11 @@
 //! - [`Model`] is everything the scheme needs from a system: `F̃^α(x, t)`, the transport field
 //!   `a`, `B0`, `S`, and the normal flux `M(n) = Σα F̃^α n^α` applied to a state, `|M(n)|`
 //!   applied to a state and `ρ(M(n))`.
-//! - The built-in models ([`Advection`], [`LagrangianAdvection`], [`Acoustics`], [`Maxwell`],
-//!   [`MaxwellTe`], [`MaxwellTm`], [`Elastodynamics`], [`LinearizedEuler`], [`General`],
-//!   [`VariableAcoustics`], and the [`Transported`] wrapper) give `M(n) u` and `|M(n)| u` in closed
-//!   form, except [`General`], which uses the symmetric eigendecomposition of [`eigen`].
+//! - The built-in models ([`Advection`], [`LagrangianAdvection`], [`CompressiveAdvection`],
+//!   [`Acoustics`], [`Maxwell`], [`MaxwellTe`], [`MaxwellTm`], [`Elastodynamics`],
+//!   [`LinearizedEuler`], [`General`], [`VariableAcoustics`], and the [`Transported`] wrapper)
+//!   give `M(n) u` and `|M(n)| u` in closed form, except [`General`], which uses the symmetric
+//!   eigendecomposition of [`eigen`].
 //! - [`exact`] holds the exact solutions: plane waves `r g(k·x − λ|k| t)` from the eigenpairs of
 //!   `M(k̂)`, Gaussian pulses and manufactured fields whose source is computed by automatic
 //!   differentiation.
@@ -64,6 +65,7 @@ pub use exact::{ExactSolution, Scalar, SmoothField, Waves};
 pub use model::{Mat, Model, State, Variable, VariableKind, mat_vec};
 pub use models::acoustics::Acoustics;
 pub use models::advection::{Advection, LagrangianAdvection};
+pub use models::compressive_advection::CompressiveAdvection;
 pub use models::elastodynamics::Elastodynamics;
 pub use models::general::General;
 pub use models::linearized_euler::LinearizedEuler;

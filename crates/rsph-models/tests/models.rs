@@ -16,9 +16,9 @@ use rsph_models::exact::{
 };
 use rsph_models::models::elastodynamics::stress_basis;
 use rsph_models::{
-    Acoustics, Advection, Damping, Elastodynamics, General, LagrangianAdvection, LinearizedEuler,
-    Mat, Maxwell, MaxwellTe, MaxwellTm, Model, ModelError, State, Transported, VariableAcoustics,
-    mat_vec,
+    Acoustics, Advection, CompressiveAdvection, Damping, Dual64, Elastodynamics, General,
+    LagrangianAdvection, LinearizedEuler, Mat, Maxwell, MaxwellTe, MaxwellTm, Model, ModelError,
+    State, Transported, VariableAcoustics, mat_vec,
 };
 
 /// splitmix64: a seeded, reproducible generator.
@@ -479,6 +479,98 @@ fn source_in_one_dimension_matches_hand_derivative() {
     }
 }
 
+/// The compressive-advection model in one frame: `div a` against automatic differentiation of
+/// the model's `a(x)`, `F̃ + a = c`, and the manufactured residual
+/// `∂t u* + Σα ∂α(a^α u*) + Σα ∂α(F̃^α u*) − S` by 8th-order finite differences of the trait's own
+/// `transport` and `flux_matrix` (independent of the automatic differentiation inside the model).
+fn check_compressive<V: Vector>(model: &CompressiveAdvection<V>, seed: u64) {
+    let field = model.manufactured().unwrap().clone();
+    let c = model.velocity();
+    let mut rng = Rng(seed);
+    let h = 1e-3;
+    for _ in 0..20 {
+        let x: V = rng.vector(-1.0, 1.0);
+        let t = rng.uniform(0.0, 1.0);
+        let transport = |y: V| Model::<V, 1>::transport(model, y, t);
+        let (a, div) = transport(x).unwrap_or((V::from_fn(|_| 0.0), 0.0));
+        // div a by automatic differentiation of the model's own a(x).
+        let xs = x.to_array3();
+        let mut div_ad = 0.0;
+        for al in 0..V::DIM {
+            let seeded: [Dual64; 3] =
+                std::array::from_fn(|b| Dual64::new(xs[b], if b == al { 1.0 } else { 0.0 }));
+            let ad = model.transport_at(&seeded[..V::DIM]);
+            if model.is_moving() {
+                assert!((ad[al].re - a.get(al)).abs() < 1e-15, "a(x)");
+            }
+            div_ad += ad[al].eps;
+        }
+        let div_expected = if model.is_moving() { div_ad } else { 0.0 };
+        assert!(
+            (div - div_expected).abs() < 1e-12,
+            "div a: {div} vs {div_expected}"
+        );
+        // The total flux is c in both frames.
+        for al in 0..V::DIM {
+            let f = Model::<V, 1>::flux_matrix(model, al, x, t)[0][0];
+            assert!((f + a.get(al) - c.get(al)).abs() < 1e-15, "F̃ + a = c");
+        }
+        // The manufactured residual, by finite differences.
+        let u = |y: V, s: f64| ExactSolution::<V, 1>::value(&field, y, s)[0];
+        let mut r = diff8(|s| u(x, t + s), h);
+        for al in 0..V::DIM {
+            r += diff8(
+                |s| {
+                    let mut y = x;
+                    y.set(al, x.get(al) + s);
+                    let ay = transport(y).map_or(0.0, |(a, _)| a.get(al));
+                    (ay + Model::<V, 1>::flux_matrix(model, al, y, t)[0][0]) * u(y, t)
+                },
+                h,
+            );
+        }
+        r -= Model::<V, 1>::source(model, x, t).unwrap()[0];
+        assert!(r.abs() <= 1e-10, "manufactured residual {r}");
+    }
+}
+
+#[test]
+fn compressive_advection_is_manufactured_and_compressive() {
+    let tau = 2.0 * std::f64::consts::PI;
+    let m1 = CompressiveAdvection::new(1.0, 0.2, tau).unwrap();
+    let u1 = m1.convergence_solution(1.0).unwrap();
+    let m1 = m1.with_manufactured_source(u1);
+    check_compressive(&m1, 90);
+    check_compressive(&m1.clone().eulerian(), 91);
+    let c2 = DVec2::new(1.0, -0.5);
+    let m2 = CompressiveAdvection::new(c2, 0.7, DVec2::new(tau, 2.0 * tau)).unwrap();
+    let u2 = m2.convergence_solution(DVec2::new(1.0, 0.5)).unwrap();
+    let m2 = m2.with_manufactured_source(u2);
+    check_compressive(&m2, 92);
+    check_compressive(&m2.clone().eulerian(), 93);
+    let m3 = CompressiveAdvection::new(DVec3::new(0.3, -0.5, 1.2), 0.3, DVec3::splat(tau)).unwrap();
+    let u3 = m3.convergence_solution(DVec3::ONE).unwrap();
+    check_compressive(&m3.with_manufactured_source(u3), 94);
+    // div a ≠ 0: the particles really are compressed (1D, κ = 2π: div a = 2πA cos 2πx).
+    let (a, div) = Model::<f64, 1>::transport(&m1, 0.5, 0.0).unwrap();
+    assert!(a.abs() < 1e-15 && (div + tau * 0.2).abs() < 1e-14);
+    assert!(Model::<f64, 1>::transport(&m1.clone().eulerian(), 0.5, 0.0).is_none());
+    assert!(!Model::<f64, 1>::constant_flux(&m1));
+    assert!(Model::<f64, 1>::constant_flux(&m1.clone().eulerian()));
+    // Hand-derived source, 1D: u* = sin(kx − ωt), ω = ck/2, S = ∂t u* + c ∂x u* = (ck/2) cos.
+    for &(x, t) in &[(0.1, 0.2), (0.7, 1.3), (-0.4, 0.05)] {
+        let th = tau * x - 0.5 * tau * t;
+        let s = Model::<f64, 1>::source(&m1, x, t).unwrap()[0];
+        assert!((s - 0.5 * tau * th.cos()).abs() < 1e-13, "hand source");
+    }
+    // Closed forms: M(n) = (c − a(x))·n.
+    let (ca, ka) = (DVec2::new(1.0, -0.5), DVec2::new(tau, 2.0 * tau));
+    let m = CompressiveAdvection::new(ca, 0.7, ka).unwrap();
+    let rel = move |x: DVec2| ca - 0.7 * DVec2::new((ka.x * x.x).sin(), (ka.y * x.y).sin());
+    check_closed_forms(&m, move |x, n| vec![rel(x).dot(n)], 95);
+    check_closed_forms(&m.eulerian(), move |_, n| vec![ca.dot(n)], 96);
+}
+
 #[test]
 fn maxwell_te_is_acoustics() {
     // (q, v_x, v_y) = (H_z, E_y, −E_x) maps Maxwell TE (c = 1) onto acoustics (c0 = 1).
@@ -734,6 +826,9 @@ fn bad_input_is_rejected_with_a_named_error() {
     assert!(plane_wave(&var, 1.0, 0, 1.0, 0.0).is_err());
     let w = var.convergence_solution(1.0).unwrap();
     assert!(exact::residual(&var, &w, 0.0, 0.0).is_err());
+    assert!(CompressiveAdvection::new(1.0, f64::NAN, 1.0).is_err());
+    assert!(CompressiveAdvection::new(DVec2::new(1.0, f64::INFINITY), 0.1, DVec2::ONE).is_err());
+    assert!(CompressiveAdvection::new(1.0, 0.1, f64::NAN).is_err());
 }
 
 #[test]
@@ -745,6 +840,7 @@ fn catalogue_lists_every_model() {
     let expected = [
         "advection",
         "advection-lagrangian",
+        "advection-compressive",
         "acoustics",
         "maxwell",
         "maxwell-te",
@@ -759,6 +855,7 @@ fn catalogue_lists_every_model() {
     let built: Vec<&str> = vec![
         Model::<f64, 1>::name(&Advection::new(1.0).unwrap()),
         Model::<f64, 1>::name(&LagrangianAdvection::new(1.0).unwrap()),
+        Model::<f64, 1>::name(&CompressiveAdvection::new(1.0, 0.2, 1.0).unwrap()),
         Model::<f64, 2>::name(&Acoustics::new(1.0).unwrap()),
         Maxwell::new(1.0, 1.0).unwrap().name(),
         MaxwellTe::new(1.0, 1.0).unwrap().name(),

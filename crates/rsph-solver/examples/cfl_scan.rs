@@ -1,9 +1,9 @@
 //! Measures the largest stable CFL number of the scheme on lattices and disordered sets (the
 //! step is `CFL · min Δx_i / max ρ(M_ij)`, docs/theory.md §7, probed beyond 1):
 //! 2D acoustics (plane wave, wave vector 2π(1, 2)) on 48² particles, Wendland C2, ε = 1.5h,
-//! explicit Euler and SSP-RK3, 4000 steps per run. A run counts as stable when the energy
-//! `Σ w |u|²` stays finite and ends below its initial value; the cells give the largest and the
-//! final ratio `E/E(0)` (on disordered sets the energy may rise for a while before it decays,
+//! explicit Euler and SSP-RK3, 4000 steps per run (1000 with `--muscl`). A run counts as stable
+//! when the energy `Σ w |u|²` stays finite and ends below its initial value; the cells give the
+//! largest and the final ratio `E/E(0)` (on disordered sets the energy may rise for a while before it decays,
 //! docs/theory.md §8).
 //!
 //! `cargo run --release -p rsph-solver --example cfl_scan [-- --muscl]`; with `--muscl` the
@@ -36,6 +36,8 @@ fn main() {
     ];
     let cfls = [0.5, 0.8, 1.0, 1.2, 1.5, 2.0];
     let muscl = std::env::args().any(|a| a == "--muscl");
+    // MUSCL steps cost 2–4 times more: 1000 steps, enough for an unstable mode to show.
+    let steps = if muscl { 1000 } else { 4000 };
     let vl = Reconstruction::Muscl {
         limiter: Limiter::VanLeer,
         bounded: true,
@@ -67,7 +69,7 @@ fn main() {
             let cells: Vec<String> = cfls
                 .iter()
                 .map(|&cfl| {
-                    let (max, end) = energy_ratios(dist, integrator, reconstruction, cfl, 4000);
+                    let (max, end) = energy_ratios(dist, integrator, reconstruction, cfl, steps);
                     if max.is_finite() && end <= 1.0 {
                         format!("stable (max {max:.3}, end {end:.1e})")
                     } else {

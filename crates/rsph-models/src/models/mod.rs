@@ -4,6 +4,7 @@
 
 pub mod acoustics;
 pub mod advection;
+pub mod compressive_advection;
 pub mod elastodynamics;
 pub mod general;
 pub mod linearized_euler;
