@@ -541,17 +541,14 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         }
         let fr = frame(&self.domain, &self.kernel, from, &self.geometry);
         let (model, out) = (&self.model, &mut self.rhs);
-        match (&self.pair_cache, &mut self.slopes) {
+        if let Some(slopes) = &mut self.slopes {
+            slopes.compute(&fr, &from.u);
+        }
+        match (&self.pair_cache, &self.slopes) {
             (Some(cache), None) => cache.rhs(&fr, model, &scheme::Constant, t, &from.u, out),
             (None, None) => scheme::rhs(&fr, model, &scheme::Constant, t, &from.u, out),
-            (Some(cache), Some(slopes)) => {
-                slopes.compute(&fr, &from.u);
-                cache.rhs(&fr, model, &*slopes, t, &from.u, out);
-            }
-            (None, Some(slopes)) => {
-                slopes.compute(&fr, &from.u);
-                scheme::rhs(&fr, model, &*slopes, t, &from.u, out);
-            }
+            (Some(cache), Some(slopes)) => cache.rhs(&fr, model, slopes, t, &from.u, out),
+            (None, Some(slopes)) => scheme::rhs(&fr, model, slopes, t, &from.u, out),
         }
         let (from, out) = match src {
             Src::State => (&self.state, &mut self.stages[0]),

@@ -2,43 +2,13 @@
 //! conservation, no new extrema with the bounded minmod limiter on a square wave, second order
 //! on a smooth wave, thread independence, and the refusal of explicit Euler.
 
-use rsph_geometry::{DVec2, Distribution, Domain, Vector};
+use rsph_geometry::{DVec2, Distribution, Domain};
 use rsph_kernels::{Kernel, KernelKind};
-use rsph_models::{Mat, Model, State, Variable, VariableKind};
 use rsph_solver::{Integrator, Limiter, Reconstruction, Simulation, SolverError, SolverOptions};
 use std::f64::consts::TAU;
 
-/// `∂t u + c·∇u = 0`, written here from the PDE.
-#[derive(Clone, Copy)]
-struct Advection<V> {
-    c: V,
-}
-
-impl<V: Vector> Model<V, 1> for Advection<V> {
-    fn name(&self) -> &'static str {
-        "test-advection"
-    }
-    fn variables(&self) -> Vec<Variable> {
-        vec![Variable {
-            name: "u",
-            offset: 0,
-            len: 1,
-            kind: VariableKind::Scalar,
-        }]
-    }
-    fn flux_matrix(&self, axis: usize, _x: V, _t: f64) -> Mat<1> {
-        [[self.c.get(axis)]]
-    }
-    fn normal_flux(&self, _x: V, _t: f64, n: V, u: &State<1>) -> State<1> {
-        [self.c.dot(n) * u[0]]
-    }
-    fn normal_flux_abs(&self, _x: V, _t: f64, n: V, u: &State<1>) -> State<1> {
-        [self.c.dot(n).abs() * u[0]]
-    }
-    fn max_speed(&self, _x: V, _t: f64, n: V) -> f64 {
-        self.c.dot(n).abs()
-    }
-}
+mod common;
+use common::Advection;
 
 fn muscl(limiter: Limiter, bounded: bool, integrator: Integrator) -> SolverOptions {
     SolverOptions {
@@ -58,9 +28,19 @@ fn run_1d(
     let d = Domain::<f64>::unit_periodic();
     let s = Distribution::Lattice.generate(&d, &[n]).unwrap();
     let k = Kernel::new(KernelKind::WendlandC2, 1, 1.5 / n as f64).unwrap();
-    let mut sim = Simulation::new(Advection { c: 1.0 }, d, k, s, move |x| [u0(x)], options)
-        .unwrap()
-        .with_exact_solution(Box::new(move |x: f64, t| [u0((x - t).rem_euclid(1.0))]));
+    let mut sim = Simulation::new(
+        Advection {
+            c: 1.0,
+            lagrangian: false,
+        },
+        d,
+        k,
+        s,
+        move |x| [u0(x)],
+        options,
+    )
+    .unwrap()
+    .with_exact_solution(Box::new(move |x: f64, t| [u0((x - t).rem_euclid(1.0))]));
     sim.advance_to(1.0, |s| each(s)).unwrap();
     sim
 }
@@ -153,6 +133,7 @@ fn jittered_2d(n: usize, options: SolverOptions) -> Simulation<DVec2, Advection<
     Simulation::new(
         Advection {
             c: DVec2::new(1.0, 0.5),
+            lagrangian: false,
         },
         d,
         k,
@@ -207,7 +188,10 @@ fn explicit_euler_with_reconstruction_is_refused() {
     let s = Distribution::Lattice.generate(&d, &[50]).unwrap();
     let k = Kernel::new(KernelKind::WendlandC2, 1, 1.5 / 50.0).unwrap();
     let err = Simulation::new(
-        Advection { c: 1.0 },
+        Advection {
+            c: 1.0,
+            lagrangian: false,
+        },
         d,
         k,
         s,
