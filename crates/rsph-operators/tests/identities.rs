@@ -491,7 +491,10 @@ proptest! {
             (0.5 + ((s >> 11) as f64 / (1u64 << 53) as f64)) / n as f64
         }).collect();
         let set = ParticleSet::new(base.positions().to_vec(), volumes).unwrap();
-        let fx = Fixture::from_set(domain, set, eta.min(0.24 * (n as f64).sqrt()));
+        // Cap ε = η h so that the support 2ε stays below half the periodic box (0.48 < 0.5),
+        // with h the spacing of these volumes, which can exceed 1/√n.
+        let eta = eta.min(0.24 / set.spacing());
+        let fx = Fixture::from_set(domain, set, eta);
         check_identities(&fx, 1e-12);
     }
 }
