@@ -194,13 +194,46 @@ impl Kernel {
     /// `F(r) = (dζ^ε/dr)(r) / r = σ_d ε^{-d-2} φ'(q)/q`, so that `∇ζ^ε(r) = F(|r|) r`. `φ'(q)/q`
     /// is evaluated in closed form (no division for the Wendland kernels, the Gaussian and the
     /// inner cubic piece); at `r = 0` it is finite, so `∇ζ^ε(0) = F(0) · 0 = 0`.
-    #[inline]
+    #[inline(always)]
     pub fn gradient_factor(&self, r: f64) -> f64 {
         self.factor_scale * shape_derivative_over_q(self.kind, self.dim, r * self.inv_eps)
     }
 
+    /// `out_k = F(r_k)` for every distance of `r` (the pair loops of a solver evaluate the kernel
+    /// a block of neighbours at a time). Bitwise the same values as [`Kernel::gradient_factor`];
+    /// the family is dispatched once per call, so the loop over `r` is branch-light and
+    /// vectorisable. Only the first `min(r.len(), out.len())` entries are written.
+    pub fn gradient_factors(&self, r: &[f64], out: &mut [f64]) {
+        #[inline(always)]
+        fn fill(
+            kind: KernelKind,
+            dim: usize,
+            scale: f64,
+            inv_eps: f64,
+            r: &[f64],
+            out: &mut [f64],
+        ) {
+            for (o, &r) in out.iter_mut().zip(r) {
+                *o = scale * shape_derivative_over_q(kind, dim, r * inv_eps);
+            }
+        }
+        use KernelKind::*;
+        let (scale, inv) = (self.factor_scale, self.inv_eps);
+        match (self.kind, self.dim) {
+            (WendlandC2, 1) => fill(WendlandC2, 1, scale, inv, r, out),
+            (WendlandC2, _) => fill(WendlandC2, 2, scale, inv, r, out),
+            (WendlandC4, 1) => fill(WendlandC4, 1, scale, inv, r, out),
+            (WendlandC4, _) => fill(WendlandC4, 2, scale, inv, r, out),
+            (WendlandC6, 1) => fill(WendlandC6, 1, scale, inv, r, out),
+            (WendlandC6, _) => fill(WendlandC6, 2, scale, inv, r, out),
+            (CubicSpline, d) => fill(CubicSpline, d, scale, inv, r, out),
+            (QuinticSpline, d) => fill(QuinticSpline, d, scale, inv, r, out),
+            (Gaussian, d) => fill(Gaussian, d, scale, inv, r, out),
+        }
+    }
+
     /// `∇ζ^ε(r) = (dζ^ε/dr)(|r|) r/|r|`, given the vector `r` and its norm `|r|`.
-    #[inline]
+    #[inline(always)]
     pub fn gradient<V: std::ops::Mul<f64, Output = V>>(&self, r: V, norm: f64) -> V {
         r * self.gradient_factor(norm)
     }
@@ -338,16 +371,15 @@ fn shape_derivative(kind: KernelKind, dim: usize, q: f64) -> f64 {
 }
 
 /// `φ'(q)/q`, finite at `q = 0`.
-#[inline]
+#[inline(always)]
 fn shape_derivative_over_q(kind: KernelKind, dim: usize, q: f64) -> f64 {
     use KernelKind::*;
     match kind {
         WendlandC2 | WendlandC4 | WendlandC6 => {
             let s = 0.5 * q;
-            if s >= 1.0 {
-                return 0.0;
-            }
-            let t = 1.0 - s;
+            // t = 0 outside the support (s ≥ 1) makes the polynomial vanish without a branch
+            // (a select; a NaN distance stays NaN).
+            let t = if s >= 1.0 { 0.0 } else { 1.0 - s };
             // φ'(q)/q = ¼ f'(s)/s with f' the s-derivative of the Wendland polynomial.
             match (kind, dim) {
                 (WendlandC2, 1) => -3.0 * t * t,
@@ -516,6 +548,30 @@ mod tests {
                     (k.gradient_factor(0.0) - limit).abs() <= 1e-6 * k.factor_scale,
                     "{kind} d={dim} at 0"
                 );
+            }
+        }
+    }
+
+    #[test]
+    fn batch_factors_are_the_scalar_ones() {
+        // Inside, on and outside the support, and a NaN distance.
+        for kind in KernelKind::ALL {
+            for dim in 1..=3 {
+                let k = Kernel::new(kind, dim, 0.3).unwrap();
+                let mut r: Vec<f64> = (0..=40)
+                    .map(|m| 1.2 * k.support_radius() * m as f64 / 40.0)
+                    .collect();
+                r.push(f64::NAN);
+                let mut out = vec![1.0; r.len()];
+                k.gradient_factors(&r, &mut out);
+                for (&x, &f) in r.iter().zip(&out) {
+                    let g = k.gradient_factor(x);
+                    assert!(
+                        f.to_bits() == g.to_bits() || (f.is_nan() && g.is_nan()),
+                        "{kind} d={dim} r={x}: {f} vs {g}"
+                    );
+                }
+                assert_eq!(out[40], 0.0, "{kind} d={dim}: outside the support");
             }
         }
     }

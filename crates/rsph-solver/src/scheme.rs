@@ -23,6 +23,10 @@ use crate::Limiter;
 /// Particles per rayon task in the particle loops.
 pub(crate) const MIN_LEN: usize = 256;
 
+/// Neighbours per block in the pair loops: the pair geometry of a block is computed first, in
+/// independent iterations the core can overlap, then its fluxes are summed in neighbour order.
+const BLOCK: usize = 8;
+
 /// Borrowed geometry of one evaluation of the operator.
 #[derive(Clone, Copy)]
 pub(crate) struct Frame<'a, V: Vector> {
@@ -40,14 +44,72 @@ impl<V: Vector> Frame<'_, V> {
     #[inline(always)]
     fn pair(&self, bi: V::Matrix, xi: V, j: usize) -> (V, V) {
         let r = self.domain.displacement(xi, self.positions[j]);
-        let g = self.kernel.gradient(r, r.norm());
-        (((bi + self.renorm.matrix(j)) * 0.5).mul_vec(g), r)
+        let f = self.kernel.gradient_factor(r.norm());
+        ((bi + self.renorm.matrix(j)).mul_vec(r * (0.5 * f)), r)
+    }
+
+    /// [`Frame::pair`] for a block of at most [`BLOCK`] neighbours of `i`, with `|A_ij|` and
+    /// `1/|A_ij|`, into `out` (entry `k` for `block[k]`). Each quantity is computed for the whole
+    /// block in a loop of its own (displacements, distances, kernel factors, renormalized
+    /// vectors, norms): independent iterations that the core overlaps and, for the square roots
+    /// and the kernel, vectorises; the kernel family is dispatched once per block. Bitwise the
+    /// values of [`Frame::pair`].
+    #[inline(always)]
+    fn pairs(&self, bi: V::Matrix, xi: V, block: &[u32], out: &mut PairBlock<V>) {
+        // Local copies and slices of one length: the loops keep them in registers and check
+        // each neighbour index once.
+        let (domain, kernel) = (*self.domain, *self.kernel);
+        let n = self.positions.len();
+        let (positions, matrices) = (self.positions, &self.renorm.matrices()[..n]);
+        let PairBlock { a, r, len, inv } = out;
+        // `len` holds |x_i − x_j| and `inv` the kernel factor until the last two loops.
+        for ((rk, d), &j) in r.iter_mut().zip(len.iter_mut()).zip(block) {
+            *rk = domain.displacement(xi, positions[j as usize]);
+            *d = rk.norm_squared();
+        }
+        for d in len.iter_mut() {
+            *d = d.sqrt();
+        }
+        let m = block.len();
+        kernel.gradient_factors(&len[..m], &mut inv[..m]);
+        for (((ak, &rk), &f), &j) in a.iter_mut().zip(r.iter()).zip(inv.iter()).zip(block) {
+            // (B_i + B_j)(½ f r): halving is exact, so these are the bits of ½(B_i + B_j) f r.
+            *ak = (bi + matrices[j as usize]).mul_vec(rk * (0.5 * f));
+        }
+        for (l, ak) in len.iter_mut().zip(a.iter()) {
+            *l = ak.norm_squared();
+        }
+        for (l, v) in len.iter_mut().zip(inv.iter_mut()) {
+            *l = l.sqrt();
+            *v = 1.0 / *l;
+        }
     }
 
     /// The pair midpoint `x_ij = x_j + (x_i − x_j)/2`, wrapped into the box.
     #[inline(always)]
     fn midpoint(&self, j: usize, r: V) -> V {
         self.domain.wrap(self.positions[j] + r * 0.5)
+    }
+}
+
+/// The geometry of a block of pairs of one particle (stack scratch of [`Frame::pairs`]):
+/// `A_ij`, `x_i − x_j`, `|A_ij|` and `1/|A_ij|` (infinite where `A_ij = 0`).
+struct PairBlock<V: Vector> {
+    a: [V; BLOCK],
+    r: [V; BLOCK],
+    len: [f64; BLOCK],
+    inv: [f64; BLOCK],
+}
+
+impl<V: Vector> PairBlock<V> {
+    #[inline(always)]
+    fn new() -> Self {
+        Self {
+            a: [V::ZERO; BLOCK],
+            r: [V::ZERO; BLOCK],
+            len: [0.0; BLOCK],
+            inv: [0.0; BLOCK],
+        }
     }
 }
 
@@ -70,23 +132,28 @@ pub(crate) fn rhs<V: Vector, M: Model<V, P>, S: PairStates<V, P>, const P: usize
             let bi = frame.renorm.matrix(i);
             let ui = u[i];
             let mut acc = [0.0; P];
-            for &j in frame.neighbors.neighbors(i) {
-                let j = j as usize;
-                let (a, r) = frame.pair(bi, xi, j);
-                let len = a.norm();
-                if len == 0.0 {
-                    continue;
-                }
-                let n = a * (1.0 / len);
-                let x = if constant { xi } else { frame.midpoint(j, r) };
-                let (ul, ur) = states.states(i, j, r, &ui, &u[j]);
-                let sum: State<P> = std::array::from_fn(|k| ul[k] + ur[k]);
-                let jump: State<P> = std::array::from_fn(|k| ur[k] - ul[k]);
-                let centred = model.normal_flux(x, t, n, &sum);
-                let viscous = model.normal_flux_abs(x, t, n, &jump);
-                let s = frame.volumes[j] * len;
-                for k in 0..P {
-                    acc[k] += s * (centred[k] - viscous[k]);
+            let mut g = PairBlock::new();
+            for block in frame.neighbors.neighbors(i).chunks(BLOCK) {
+                frame.pairs(bi, xi, block, &mut g);
+                let PairBlock { a, r, len, inv } = &g;
+                for ((&a, &r), (&len, (&inv, &j))) in
+                    a.iter().zip(r).zip(len.iter().zip(inv.iter().zip(block)))
+                {
+                    let j = j as usize;
+                    if len == 0.0 {
+                        continue;
+                    }
+                    let n = a * inv;
+                    let x = if constant { xi } else { frame.midpoint(j, r) };
+                    let (ul, ur) = states.states(i, j, r, &ui, &u[j]);
+                    let sum: State<P> = std::array::from_fn(|k| ul[k] + ur[k]);
+                    let jump: State<P> = std::array::from_fn(|k| ur[k] - ul[k]);
+                    let centred = model.normal_flux(x, t, n, &sum);
+                    let viscous = model.normal_flux_abs(x, t, n, &jump);
+                    let s = frame.volumes[j] * len;
+                    for k in 0..P {
+                        acc[k] += s * (centred[k] - viscous[k]);
+                    }
                 }
             }
             *o = finish(model, xi, t, &ui, acc);

@@ -183,14 +183,28 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             last: first.clone(),
             initial: first,
         };
-        if !moving && sim.model.constant_flux() {
-            sim.cached_cfl = Some(sim.cfl_quantities());
-            if !sim.model.closed_form() {
-                let fr = frame(&sim.domain, &sim.kernel, &sim.state, &sim.geometry);
-                sim.pair_cache = Some(scheme::PairCache::build(&fr, &sim.model, 0.0));
+        sim.fixed_geometry();
+        Ok(sim)
+    }
+
+    /// For fixed particles: the stage buffers take the positions and weights of the state (they
+    /// never change afterwards), and the CFL quantities and the pair matrices of a general
+    /// constant-coefficient model are computed once.
+    fn fixed_geometry(&mut self) {
+        if self.moving {
+            return;
+        }
+        for s in self.stages.iter_mut().filter(|s| !s.x.is_empty()) {
+            s.x.clone_from(&self.state.x);
+            s.w.clone_from(&self.state.w);
+        }
+        if self.model.constant_flux() {
+            self.cached_cfl = Some(self.cfl_quantities());
+            if !self.model.closed_form() {
+                let fr = frame(&self.domain, &self.kernel, &self.state, &self.geometry);
+                self.pair_cache = Some(scheme::PairCache::build(&fr, &self.model, 0.0));
             }
         }
-        Ok(sim)
     }
 
     /// Attaches an exact solution: diagnostics then include the L2 error at every step and the
@@ -391,9 +405,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         self.time = snap.time;
         self.step = snap.step;
         self.spacetime_error_squared = snap.spacetime_error_squared;
-        if !self.moving && self.model.constant_flux() {
-            self.cached_cfl = Some(self.cfl_quantities());
-        }
+        self.fixed_geometry();
         self.refresh_diagnostics();
         Ok(())
     }
@@ -560,7 +572,16 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         let model = &self.model;
         let domain = &self.domain;
         let rhs = &self.rhs;
-        let moving = self.moving;
+        if !self.moving {
+            // Fixed particles: every buffer holds the same x and w, only u changes.
+            out.u
+                .par_iter_mut()
+                .with_min_len(MIN_LEN)
+                .zip(&from.u)
+                .zip(rhs)
+                .for_each(|((u, ui), l)| *u = std::array::from_fn(|k| ui[k] + dt * l[k]));
+            return Ok(());
+        }
         out.u
             .par_iter_mut()
             .zip(out.x.par_iter_mut())
@@ -571,7 +592,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
                 let (xi, wi, ui) = (from.x[i], from.w[i], from.u[i]);
                 let l = rhs[i];
                 let mut factor = 1.0;
-                if moving && let Some((a, div)) = model.transport(xi, t) {
+                if let Some((a, div)) = model.transport(xi, t) {
                     *x = domain.wrap(xi + a * dt);
                     factor = 1.0 + dt * div;
                 } else {
@@ -587,13 +608,13 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
     /// `stages[1] ← c state + (1 − c) stages[0]` in the conserved variables `(x, w, w u)`.
     fn combine_into_stage1(&mut self, c: f64) {
         let [s0, s1] = &mut self.stages;
-        convex(&self.domain, c, &self.state, s0, s1);
+        convex(&self.domain, self.moving, c, &self.state, s0, s1);
     }
 
     /// `state ← c state + (1 − c) stages[0]`, checked for finiteness.
     fn combine(&mut self, c: f64) -> Result<(), SolverError> {
         let [s0, s1] = &mut self.stages;
-        convex(&self.domain, c, &self.state, s0, s1);
+        convex(&self.domain, self.moving, c, &self.state, s0, s1);
         self.stages.swap(0, 1);
         self.commit()
     }
@@ -602,9 +623,12 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
     fn commit(&mut self) -> Result<(), SolverError> {
         let s = &self.stages[0];
         if let Some(i) =
-            s.u.iter()
-                .position(|ui| !ui.iter().all(|c| c.is_finite()))
-                .or_else(|| s.w.iter().position(|w| !(w.is_finite() && *w > 0.0)))
+            s.u.par_iter()
+                .position_first(|ui| !ui.iter().all(|c| c.is_finite()))
+                .or_else(|| {
+                    s.w.par_iter()
+                        .position_first(|w| !(w.is_finite() && *w > 0.0))
+                })
         {
             return Err(SolverError::NonFinite {
                 step: self.step + 1,
@@ -641,14 +665,25 @@ enum Src {
     Stage1,
 }
 
-/// `out ← c a + (1 − c) b` in `(x, w, w u)`; positions along the minimum image from `a`.
+/// `out ← c a + (1 − c) b` in `(x, w, w u)`; positions along the minimum image from `a`. Fixed
+/// particles keep their `x` and `w` (the same in every buffer) exactly: `u ← c u_a + (1 − c) u_b`.
 fn convex<V: Vector, const P: usize>(
     domain: &Domain<V>,
+    moving: bool,
     c: f64,
     a: &Stage<V, P>,
     b: &Stage<V, P>,
     out: &mut Stage<V, P>,
 ) {
+    if !moving {
+        out.u
+            .par_iter_mut()
+            .with_min_len(MIN_LEN)
+            .zip(&a.u)
+            .zip(&b.u)
+            .for_each(|((u, ua), ub)| *u = std::array::from_fn(|k| c * ua[k] + (1.0 - c) * ub[k]));
+        return;
+    }
     out.u
         .par_iter_mut()
         .zip(out.x.par_iter_mut())

@@ -628,3 +628,44 @@ fn a_general_system_with_cached_pair_matrices_matches_the_closed_form_model() {
         "the general system holds its pair matrices"
     );
 }
+
+#[test]
+fn a_snapshot_restored_into_another_set_continues_the_run_bitwise() {
+    // Fixed particles, SSP-RK3 (two stage buffers) and a general system (per-pair matrices
+    // cached at setup): the snapshot of run `a` at step 10 is restored into `b`, built on another
+    // jittered set of the same size. Everything `b` computed from its own set — neighbours,
+    // B_i, the pair cache, the positions and weights of its stage buffers — must be replaced, so
+    // the next 10 steps equal `a`'s bit for bit.
+    use rsph_models::General;
+    let d = Domain::<DVec2>::unit_periodic();
+    let set = |seed| {
+        Distribution::Jittered {
+            amplitude: 0.3,
+            seed,
+        }
+        .generate(&d, &[16, 16])
+        .unwrap()
+    };
+    let (sa, sb) = (set(1), set(2));
+    let k = Kernel::new(KernelKind::WendlandC2, 2, 1.5 * sa.spacing()).unwrap();
+    let u0 = |x: DVec2| [(TAU * x.x).sin(), (TAU * x.y).cos(), 0.0];
+    let flux = [
+        vec![vec![0.0, 1.0, 0.0], vec![1.0, 0.0, 0.0], vec![0.0; 3]],
+        vec![vec![0.0, 0.0, 1.0], vec![0.0; 3], vec![1.0, 0.0, 0.0]],
+    ];
+    let general = || General::<DVec2, 3>::new(&flux, None).unwrap();
+    let options = opts(0.5, Integrator::SspRk3);
+    let mut a = Simulation::new(general(), d, k, sa, u0, options).unwrap();
+    let mut b = Simulation::new(general(), d, k, sb, u0, options).unwrap();
+    let dt = a.stable_time_step();
+    for _ in 0..10 {
+        a.step(dt).unwrap();
+    }
+    b.restore(a.snapshot()).unwrap();
+    for _ in 0..10 {
+        a.step(dt).unwrap();
+        b.step(dt).unwrap();
+    }
+    assert_eq!(a.states(), b.states());
+    assert_eq!(a.positions(), b.positions());
+}
