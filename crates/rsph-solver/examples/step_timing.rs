@@ -1,20 +1,36 @@
-//! Time per explicit Euler step of 2D acoustics on a jittered lattice (single run, no criterion):
-//! `cargo run --release -p rsph-solver --example step_timing -- 500 10`.
+//! Time per step of 2D acoustics on a jittered lattice (single run, no criterion):
+//! `cargo run --release -p rsph-solver --example step_timing -- 500 10` (explicit Euler), or
+//! `-- 500 10 van-leer` (SSP-RK3 with the bounded MUSCL reconstruction and that limiter, or
+//! `none` for SSP-RK3 with the paper's scheme).
 use rsph_geometry::{DVec2, Distribution, Domain};
 use rsph_kernels::{Kernel, KernelKind};
 use rsph_models::Acoustics;
-use rsph_solver::{Simulation, SolverOptions};
+use rsph_solver::{Integrator, Reconstruction, Simulation, SolverOptions};
 use std::f64::consts::TAU;
 
 fn main() {
-    let args: Vec<usize> = std::env::args()
-        .skip(1)
-        .map(|a| a.parse().expect("a number"))
-        .collect();
-    let (n, steps) = (
-        args.first().copied().unwrap_or(500),
-        args.get(1).copied().unwrap_or(10),
-    );
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let number = |k: usize, default| {
+        args.get(k).map_or(default, |a| {
+            a.parse()
+                .expect("a number of particles per side, then of steps")
+        })
+    };
+    let (n, steps) = (number(0, 500), number(1, 10));
+    let options = match args.get(2).map(String::as_str) {
+        None => SolverOptions::default(),
+        Some(name) => SolverOptions {
+            integrator: Integrator::SspRk3,
+            reconstruction: match name {
+                "none" => Reconstruction::Constant,
+                limiter => Reconstruction::Muscl {
+                    limiter: limiter.parse().expect("a limiter name"),
+                    bounded: true,
+                },
+            },
+            ..SolverOptions::default()
+        },
+    };
     let domain = Domain::<DVec2>::unit_periodic();
     let set = Distribution::Jittered {
         amplitude: 0.2,
@@ -33,7 +49,7 @@ fn main() {
         kernel,
         set,
         u0,
-        SolverOptions::default(),
+        options,
     )
     .expect("setup");
     let dt = sim.stable_time_step();

@@ -137,10 +137,24 @@ fn same_sign(a: f64, b: f64) -> f64 {
     0.5 * (1f64.copysign(a) + 1f64.copysign(b))
 }
 
+/// `min(a, b)` as one compare-and-select (`f64::min` also orders NaN, which costs extra
+/// instructions in the limiters; a NaN state still reaches the flux through the states
+/// themselves, where the step's finiteness check catches it).
+#[inline(always)]
+pub(crate) fn lesser(a: f64, b: f64) -> f64 {
+    if a < b { a } else { b }
+}
+
+/// `max(a, b)` as one compare-and-select (see [`lesser`]).
+#[inline(always)]
+pub(crate) fn greater(a: f64, b: f64) -> f64 {
+    if a > b { a } else { b }
+}
+
 /// `minmod(a, b)`, branch-free.
 #[inline(always)]
 pub(crate) fn minmod(a: f64, b: f64) -> f64 {
-    same_sign(a, b) * a.abs().min(b.abs())
+    same_sign(a, b) * lesser(a.abs(), b.abs())
 }
 
 /// van Leer's `2ab/(a + b)` for `ab > 0`, else 0; branch-free (the denominator is replaced by 1
@@ -155,7 +169,7 @@ pub(crate) fn van_leer(a: f64, b: f64) -> f64 {
 /// `minmod(2a, 2b, (a + b)/2)`, branch-free.
 #[inline(always)]
 pub(crate) fn mc(a: f64, b: f64) -> f64 {
-    same_sign(a, b) * (2.0 * a.abs()).min(2.0 * b.abs()).min(0.5 * (a + b).abs())
+    same_sign(a, b) * lesser(2.0 * lesser(a.abs(), b.abs()), 0.5 * (a + b).abs())
 }
 
 impl fmt::Display for Limiter {

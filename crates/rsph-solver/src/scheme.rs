@@ -18,7 +18,7 @@ use rsph_kernels::Kernel;
 use rsph_models::{Mat, Model, State};
 use rsph_operators::Renormalization;
 
-use crate::Limiter;
+use crate::{Limiter, greater, lesser};
 
 /// Particles per rayon task in the particle loops.
 pub(crate) const MIN_LEN: usize = 256;
@@ -48,30 +48,37 @@ impl<V: Vector> Frame<'_, V> {
         ((bi + self.renorm.matrix(j)).mul_vec(r * (0.5 * f)), r)
     }
 
-    /// [`Frame::pair`] for a block of at most [`BLOCK`] neighbours of `i`, with `|A_ij|` and
-    /// `1/|A_ij|`, into `out` (entry `k` for `block[k]`). Each quantity is computed for the whole
-    /// block in a loop of its own (displacements, distances, kernel factors, renormalized
-    /// vectors, norms): independent iterations that the core overlaps and, for the square roots
-    /// and the kernel, vectorises; the kernel family is dispatched once per block. Bitwise the
-    /// values of [`Frame::pair`].
+    /// For a block of at most [`BLOCK`] neighbours of `i`: `r[k] = x_i − x_j` (minimum image)
+    /// and `f[k] = F(|r[k]|)`, the kernel factor of `∇ζ^ε(r) = F(|r|) r`, for `j = block[k]`.
+    /// Each quantity is computed for the whole block in a loop of its own (displacements,
+    /// distances, kernel factors): independent iterations the core overlaps and, for the square
+    /// roots and the kernel, vectorises; the kernel family is dispatched once per block.
     #[inline(always)]
-    fn pairs(&self, bi: V::Matrix, xi: V, block: &[u32], out: &mut PairBlock<V>) {
-        // Local copies and slices of one length: the loops keep them in registers and check
-        // each neighbour index once.
-        let (domain, kernel) = (*self.domain, *self.kernel);
-        let n = self.positions.len();
-        let (positions, matrices) = (self.positions, &self.renorm.matrices()[..n]);
-        let PairBlock { a, r, len, inv } = out;
-        // `len` holds |x_i − x_j| and `inv` the kernel factor until the last two loops.
-        for ((rk, d), &j) in r.iter_mut().zip(len.iter_mut()).zip(block) {
+    fn kernel_block(&self, xi: V, block: &[u32], r: &mut [V; BLOCK], f: &mut [f64; BLOCK]) {
+        // Local copies: the loops keep them in registers.
+        let (domain, positions) = (*self.domain, self.positions);
+        let mut dist = [0.0; BLOCK];
+        for ((rk, d), &j) in r.iter_mut().zip(dist.iter_mut()).zip(block) {
             *rk = domain.displacement(xi, positions[j as usize]);
             *d = rk.norm_squared();
         }
-        for d in len.iter_mut() {
+        for d in dist.iter_mut() {
             *d = d.sqrt();
         }
         let m = block.len();
-        kernel.gradient_factors(&len[..m], &mut inv[..m]);
+        self.kernel.gradient_factors(&dist[..m], &mut f[..m]);
+    }
+
+    /// [`Frame::pair`] for a block of neighbours of `i`, with `|A_ij|` and `1/|A_ij|`, into
+    /// `out` (entry `k` for `block[k]`), computed loop by loop as in [`Frame::kernel_block`].
+    /// Bitwise the values of [`Frame::pair`].
+    #[inline(always)]
+    fn pairs(&self, bi: V::Matrix, xi: V, block: &[u32], out: &mut PairBlock<V>) {
+        let PairBlock { a, r, len, inv } = out;
+        // `inv` holds the kernel factors until the last loop.
+        self.kernel_block(xi, block, r, inv);
+        // One slice length for the positions and the matrices: one index check per neighbour.
+        let matrices = &self.renorm.matrices()[..self.positions.len()];
         for (((ak, &rk), &f), &j) in a.iter_mut().zip(r.iter()).zip(inv.iter()).zip(block) {
             // (B_i + B_j)(½ f r): halving is exact, so these are the bits of ½(B_i + B_j) f r.
             *ak = (bi + matrices[j as usize]).mul_vec(rk * (0.5 * f));
@@ -344,8 +351,16 @@ impl<V: Vector, const P: usize> PairStates<V, P> for Constant {
 pub(crate) struct Slopes<V: Vector, const P: usize> {
     limiter: Limiter,
     bounded: bool,
-    grad: Vec<[V; P]>,
-    room: Vec<[[f64; 2]; P]>,
+    /// Per particle, together (one neighbour's data in consecutive bytes).
+    slopes: Vec<Slope<V, P>>,
+}
+
+/// The reconstruction data of one particle: `∇u_i` per component and the room
+/// `[u_i − m_i, M_i − u_i]`.
+#[derive(Clone, Copy)]
+struct Slope<V: Vector, const P: usize> {
+    grad: [V; P],
+    room: [[f64; 2]; P],
 }
 
 impl<V: Vector, const P: usize> Slopes<V, P> {
@@ -353,43 +368,50 @@ impl<V: Vector, const P: usize> Slopes<V, P> {
         Self {
             limiter,
             bounded,
-            grad: vec![[V::ZERO; P]; n],
-            room: vec![[[0.0; 2]; P]; n],
+            slopes: vec![
+                Slope {
+                    grad: [V::ZERO; P],
+                    room: [[0.0; 2]; P],
+                };
+                n
+            ],
         }
     }
 
     pub(crate) fn memory_bytes(&self) -> usize {
-        self.grad.capacity() * std::mem::size_of::<[V; P]>()
-            + self.room.capacity() * std::mem::size_of::<[[f64; 2]; P]>()
+        self.slopes.capacity() * std::mem::size_of::<Slope<V, P>>()
     }
 
     /// Gradients and rooms of the states `u` on the geometry of `frame`.
     pub(crate) fn compute(&mut self, frame: &Frame<'_, V>, u: &[State<P>]) {
-        self.grad
+        self.slopes
             .par_iter_mut()
-            .zip(self.room.par_iter_mut())
             .with_min_len(MIN_LEN)
             .enumerate()
-            .for_each(|(i, (g, room))| {
+            .for_each(|(i, s)| {
                 let xi = frame.positions[i];
                 let ui = u[i];
                 let mut acc = [V::ZERO; P];
                 let (mut lo, mut hi) = (ui, ui);
-                for &j in frame.neighbors.neighbors(i) {
-                    let j = j as usize;
-                    let r = frame.domain.displacement(xi, frame.positions[j]);
-                    let dz = frame.kernel.gradient(r, r.norm()) * frame.volumes[j];
-                    let uj = u[j];
-                    for k in 0..P {
-                        acc[k] += dz * (uj[k] - ui[k]);
-                        lo[k] = lo[k].min(uj[k]);
-                        hi[k] = hi[k].max(uj[k]);
+                let (mut r, mut f) = ([V::ZERO; BLOCK], [0.0; BLOCK]);
+                let volumes = &frame.volumes[..u.len()];
+                for block in frame.neighbors.neighbors(i).chunks(BLOCK) {
+                    frame.kernel_block(xi, block, &mut r, &mut f);
+                    for ((&rk, &fk), &j) in r.iter().zip(&f).zip(block) {
+                        let j = j as usize;
+                        let dz = rk * (fk * volumes[j]);
+                        let uj = u[j];
+                        for k in 0..P {
+                            acc[k] += dz * (uj[k] - ui[k]);
+                            lo[k] = lesser(lo[k], uj[k]);
+                            hi[k] = greater(hi[k], uj[k]);
+                        }
                     }
                 }
                 let b = frame.renorm.matrix(i);
                 for k in 0..P {
-                    g[k] = b.mul_vec(acc[k]);
-                    room[k] = [ui[k] - lo[k], hi[k] - ui[k]];
+                    s.grad[k] = b.mul_vec(acc[k]);
+                    s.room[k] = [ui[k] - lo[k], hi[k] - ui[k]];
                 }
             });
     }
@@ -430,26 +452,39 @@ impl<V: Vector, const P: usize> Slopes<V, P> {
         ui: &State<P>,
         uj: &State<P>,
     ) -> (State<P>, State<P>) {
-        let (gi, gj) = (&self.grad[i], &self.grad[j]);
-        let mut ul = *ui;
-        let mut ur = *uj;
+        let (si, sj) = (&self.slopes[i], &self.slopes[j]);
+        let (gi, gj) = (&si.grad, &sj.grad);
+        // Side 0 is `i`, side 1 is `j`: φ(slope, jump) for both sides and every component in
+        // one flat loop of 2P, which the compiler vectorises (two limiters per instruction).
+        let mut slope = [[0.0; P]; 2];
+        let mut jump = [[0.0; P]; 2];
+        for k in 0..P {
+            let d = uj[k] - ui[k];
+            slope[0][k] = -gi[k].dot(r);
+            slope[1][k] = gj[k].dot(r);
+            jump[0][k] = d;
+            jump[1][k] = -d;
+        }
+        let mut delta = [[0.0; P]; 2];
+        for ((d, &a), &b) in delta
+            .as_flattened_mut()
+            .iter_mut()
+            .zip(slope.as_flattened())
+            .zip(jump.as_flattened())
+        {
+            *d = 0.5 * phi(a, b);
+        }
         if self.bounded {
-            let (ri, rj) = (&self.room[i], &self.room[j]);
-            for k in 0..P {
-                let jump = uj[k] - ui[k];
-                let di = 0.5 * phi(-gi[k].dot(r), jump);
-                let dj = 0.5 * phi(gj[k].dot(r), -jump);
-                ul[k] += di.min(ri[k][0]).max(-ri[k][1]);
-                ur[k] += dj.min(rj[k][0]).max(-rj[k][1]);
-            }
-        } else {
-            for k in 0..P {
-                let jump = uj[k] - ui[k];
-                ul[k] += 0.5 * phi(-gi[k].dot(r), jump);
-                ur[k] += 0.5 * phi(gj[k].dot(r), -jump);
+            for (side, room) in [&si.room, &sj.room].into_iter().enumerate() {
+                for (d, room) in delta[side].iter_mut().zip(room) {
+                    *d = greater(lesser(*d, room[0]), -room[1]);
+                }
             }
         }
-        (ul, ur)
+        (
+            std::array::from_fn(|k| ui[k] + delta[0][k]),
+            std::array::from_fn(|k| uj[k] + delta[1][k]),
+        )
     }
 }
 
