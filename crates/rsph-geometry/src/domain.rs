@@ -105,6 +105,21 @@ impl<V: Vector> Domain<V> {
         r
     }
 
+    /// Whether `x` lies at least `radius` inside the box on every periodic axis. Then for any
+    /// `y` of the box within `radius` of `x` (minimum-image distance) the plain difference `x − y`
+    /// is the minimum image, bitwise, and for any other `y` of the box `|x − y| ≥ radius` as
+    /// well: pair loops over a compactly supported kernel of that radius may skip the
+    /// minimum image for such `x`.
+    #[inline]
+    pub fn is_far_from_seams(&self, x: V, radius: f64) -> bool {
+        (0..V::DIM).all(|axis| {
+            !self.periodic[axis] || {
+                let (lo, c) = (self.lower.get(axis), x.get(axis));
+                c - lo >= radius && lo + self.length.get(axis) - c >= radius
+            }
+        })
+    }
+
     /// Displacement `x − y`, minimum image on periodic axes.
     #[inline]
     pub fn displacement(&self, x: V, y: V) -> V {
@@ -170,6 +185,38 @@ mod tests {
         let m = d.midpoint(DVec2::new(0.9, 1.0), DVec2::new(-0.9, 2.0));
         assert!((m.x - 1.0).abs() < 1e-15 || (m.x + 1.0).abs() < 1e-15);
         assert!((m.y - 1.5).abs() < 1e-15);
+    }
+
+    #[test]
+    fn far_from_the_seams_the_plain_difference_is_the_minimum_image() {
+        // x periodic (L = 2), y closed: points on a grid over the box, radius 0.35.
+        let d = Domain::new(
+            DVec2::new(-1.0, 0.0),
+            DVec2::new(2.0, 3.0),
+            [true, false, false],
+        )
+        .unwrap();
+        let radius = 0.35;
+        let grid: Vec<DVec2> = (0..40)
+            .flat_map(|a| (0..30).map(move |b| DVec2::new(-1.0 + 0.05 * a as f64, 0.1 * b as f64)))
+            .collect();
+        let mut far = 0;
+        for &x in &grid {
+            if !d.is_far_from_seams(x, radius) {
+                assert!(x.x < -1.0 + radius || x.x > 1.0 - radius, "{x}");
+                continue;
+            }
+            far += 1;
+            for &y in &grid {
+                let (plain, image) = (x - y, d.displacement(x, y));
+                if image.length() < radius {
+                    assert_eq!(plain, image, "{x} {y}");
+                } else {
+                    assert!(plain.length() >= radius, "{x} {y}");
+                }
+            }
+        }
+        assert!(far > 500, "{far} points far from the seam");
     }
 
     #[test]

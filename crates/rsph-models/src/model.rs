@@ -39,7 +39,8 @@ pub struct Variable {
 /// reject non-symmetric matrices and non-finite parameters.
 ///
 /// Every method but [`Model::flux_matrix`] has a default; built-in models override
-/// [`Model::normal_flux`], [`Model::normal_flux_abs`] and [`Model::max_speed`] with closed forms.
+/// [`Model::normal_flux`], [`Model::normal_flux_abs`] and [`Model::max_speed`] with closed forms
+/// (acoustics also [`Model::pair_flux`]).
 pub trait Model<V: Vector, const P: usize>: Send + Sync {
     /// A short identifier, e.g. `acoustics`.
     fn name(&self) -> &'static str;
@@ -106,6 +107,29 @@ pub trait Model<V: Vector, const P: usize>: Send + Sync {
     /// eigendecomposition of `M(n)`.
     fn normal_flux_abs(&self, x: V, t: f64, n: V, u: &State<P>) -> State<P> {
         mat_vec(&crate::eigen::abs_matrix(&self.normal_matrix(x, t, n)), u)
+    }
+
+    /// The bracket of the scheme for one pair scaled by `|a|`:
+    /// `|a| [M(n) s − |M(n)| d]` with `n = a/|a|`, given `a`, `len = |a|`, `inv = 1/|a|`, the
+    /// sum `s` and the jump `d` of the two states (`docs/theory.md` §6). The default combines
+    /// [`Model::normal_flux`] and [`Model::normal_flux_abs`]; a closed form can save the
+    /// normalisation of `a`.
+    #[inline]
+    #[allow(clippy::too_many_arguments)]
+    fn pair_flux(
+        &self,
+        x: V,
+        t: f64,
+        a: V,
+        len: f64,
+        inv: f64,
+        sum: &State<P>,
+        jump: &State<P>,
+    ) -> State<P> {
+        let n = a * inv;
+        let c = self.normal_flux(x, t, n, sum);
+        let v = self.normal_flux_abs(x, t, n, jump);
+        std::array::from_fn(|k| len * (c[k] - v[k]))
     }
 
     /// The spectral radius `ρ(M(n))` (the fastest wave speed along `n` times `|n|`).

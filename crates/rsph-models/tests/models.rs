@@ -104,6 +104,16 @@ fn check_closed_forms<V: Vector, const P: usize, M: Model<V, P>>(
             (model.max_speed(x, t, n) - spectral_radius(&m)).abs() < 1e-12,
             "{name}"
         );
+        // The pair bracket |a| [M(n) s − |M(n)| d] for a = |a| n, |a| ∈ [0.1, 10), from the
+        // matrices (relative 1e-12 of the O(|a|) values).
+        let len = rng.uniform(0.1, 10.0);
+        let d: State<P> = rng.state();
+        let (cm, am) = (mat_vec(&m, &u), mat_vec(&abs_matrix(&m), &d));
+        let expected: State<P> = std::array::from_fn(|k| len * (cm[k] - am[k]));
+        let got = model.pair_flux(x, t, n * len, len, 1.0 / len, &u, &d);
+        let scaled: State<P> = std::array::from_fn(|k| got[k] / len);
+        let unit: State<P> = std::array::from_fn(|k| expected[k] / len);
+        close(&scaled, &unit, 1e-12, name);
         let e = SymmetricEigen::new(&m);
         close(&e.values, &sorted(speeds(x, n)), 1e-12, name);
     }

@@ -58,9 +58,18 @@ impl<V: Vector> Frame<'_, V> {
         // Local copies: the loops keep them in registers.
         let (domain, positions) = (*self.domain, self.positions);
         let mut dist = [0.0; BLOCK];
-        for ((rk, d), &j) in r.iter_mut().zip(dist.iter_mut()).zip(block) {
-            *rk = domain.displacement(xi, positions[j as usize]);
-            *d = rk.norm_squared();
+        // Away from the periodic seams the plain difference is the minimum image wherever the
+        // kernel is non-zero (and the kernel vanishes elsewhere for both).
+        if domain.is_far_from_seams(xi, self.kernel.support_radius()) {
+            for ((rk, d), &j) in r.iter_mut().zip(dist.iter_mut()).zip(block) {
+                *rk = xi - positions[j as usize];
+                *d = rk.norm_squared();
+            }
+        } else {
+            for ((rk, d), &j) in r.iter_mut().zip(dist.iter_mut()).zip(block) {
+                *rk = domain.displacement(xi, positions[j as usize]);
+                *d = rk.norm_squared();
+            }
         }
         for d in dist.iter_mut() {
             *d = d.sqrt();
@@ -150,16 +159,14 @@ pub(crate) fn rhs<V: Vector, M: Model<V, P>, S: PairStates<V, P>, const P: usize
                     if len == 0.0 {
                         continue;
                     }
-                    let n = a * inv;
                     let x = if constant { xi } else { frame.midpoint(j, r) };
                     let (ul, ur) = states.states(i, j, r, &ui, &u[j]);
                     let sum: State<P> = std::array::from_fn(|k| ul[k] + ur[k]);
                     let jump: State<P> = std::array::from_fn(|k| ur[k] - ul[k]);
-                    let centred = model.normal_flux(x, t, n, &sum);
-                    let viscous = model.normal_flux_abs(x, t, n, &jump);
-                    let s = frame.volumes[j] * len;
+                    let flux = model.pair_flux(x, t, a, len, inv, &sum, &jump);
+                    let w = frame.volumes[j];
                     for k in 0..P {
-                        acc[k] += s * (centred[k] - viscous[k]);
+                        acc[k] += w * flux[k];
                     }
                 }
             }

@@ -140,6 +140,32 @@ macro_rules! impl_acoustics {
                 acoustic_flux_abs(self.c0, n, u)
             }
 
+            /// `c0 (a·v_s − |a| q_d, q_s a − (a·v_d) a/|a|)`.
+            #[inline]
+            fn pair_flux(
+                &self,
+                _x: $v,
+                _t: f64,
+                a: $v,
+                len: f64,
+                inv: f64,
+                sum: &State<$p>,
+                jump: &State<$p>,
+            ) -> State<$p> {
+                let (mut av_s, mut av_d) = (0.0, 0.0);
+                for k in 0..<$v as Vector>::DIM {
+                    av_s += a.get(k) * sum[1 + k];
+                    av_d += a.get(k) * jump[1 + k];
+                }
+                let (c, g) = (self.c0, av_d * inv);
+                let mut out = [0.0; $p];
+                out[0] = c * (av_s - len * jump[0]);
+                for k in 0..<$v as Vector>::DIM {
+                    out[1 + k] = c * (sum[0] - g) * a.get(k);
+                }
+                out
+            }
+
             /// `ρ(M(n)) = c0 |n|`.
             #[inline]
             fn max_speed(&self, _x: $v, _t: f64, n: $v) -> f64 {

@@ -103,6 +103,20 @@ impl<V: Vector, const P: usize, M: Model<V, P>> Model<V, P> for Transported<M, V
     }
 
     #[inline]
+    fn pair_flux(
+        &self,
+        x: V,
+        t: f64,
+        a: V,
+        len: f64,
+        inv: f64,
+        sum: &State<P>,
+        jump: &State<P>,
+    ) -> State<P> {
+        self.model.pair_flux(x, t, a, len, inv, sum, jump)
+    }
+
+    #[inline]
     fn max_speed(&self, x: V, t: f64, n: V) -> f64 {
         self.model.max_speed(x, t, n)
     }
