@@ -140,18 +140,20 @@ pub(crate) fn rhs<V: Vector, M: Model<V, P>, S: PairStates<V, P>, const P: usize
     out: &mut [State<P>],
 ) {
     let constant = model.constant_flux();
+    // One length for the per-particle slices: one index check per neighbour.
+    let (u, volumes) = (&u[..frame.positions.len()], &frame.volumes[..frame.positions.len()]);
     out.par_iter_mut()
         .with_min_len(MIN_LEN)
         .enumerate()
-        .for_each(|(i, o)| {
+        // One scratch block per task: every entry is written before it is read.
+        .for_each_init(PairBlock::new, |g, (i, o)| {
             let xi = frame.positions[i];
             let bi = frame.renorm.matrix(i);
             let ui = u[i];
             let mut acc = [0.0; P];
-            let mut g = PairBlock::new();
             for block in frame.neighbors.neighbors(i).chunks(BLOCK) {
-                frame.pairs(bi, xi, block, &mut g);
-                let PairBlock { a, r, len, inv } = &g;
+                frame.pairs(bi, xi, block, g);
+                let PairBlock { a, r, len, inv } = &*g;
                 for ((&a, &r), (&len, (&inv, &j))) in
                     a.iter().zip(r).zip(len.iter().zip(inv.iter().zip(block)))
                 {
@@ -164,7 +166,7 @@ pub(crate) fn rhs<V: Vector, M: Model<V, P>, S: PairStates<V, P>, const P: usize
                     let sum: State<P> = std::array::from_fn(|k| ul[k] + ur[k]);
                     let jump: State<P> = std::array::from_fn(|k| ur[k] - ul[k]);
                     let flux = model.pair_flux(x, t, a, len, inv, &sum, &jump);
-                    let w = frame.volumes[j];
+                    let w = volumes[j];
                     for k in 0..P {
                         acc[k] += w * flux[k];
                     }
@@ -395,16 +397,17 @@ impl<V: Vector, const P: usize> Slopes<V, P> {
             .par_iter_mut()
             .with_min_len(MIN_LEN)
             .enumerate()
-            .for_each(|(i, s)| {
+            // One scratch block per task: every entry is written before it is read.
+            .for_each_init(PairBlock::new, |g, (i, s)| {
                 let xi = frame.positions[i];
                 let ui = u[i];
                 let mut acc = [V::ZERO; P];
                 let (mut lo, mut hi) = (ui, ui);
-                let (mut r, mut f) = ([V::ZERO; BLOCK], [0.0; BLOCK]);
                 let volumes = &frame.volumes[..u.len()];
+                let PairBlock { r, inv: f, .. } = g;
                 for block in frame.neighbors.neighbors(i).chunks(BLOCK) {
-                    frame.kernel_block(xi, block, &mut r, &mut f);
-                    for ((&rk, &fk), &j) in r.iter().zip(&f).zip(block) {
+                    frame.kernel_block(xi, block, r, f);
+                    for ((&rk, &fk), &j) in r.iter().zip(f.iter()).zip(block) {
                         let j = j as usize;
                         let dz = rk * (fk * volumes[j]);
                         let uj = u[j];

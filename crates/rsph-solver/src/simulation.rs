@@ -626,7 +626,10 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             s.u.par_iter()
                 .position_first(|ui| !ui.iter().all(|c| c.is_finite()))
                 .or_else(|| {
-                    s.w.par_iter()
+                    // Fixed particles keep the weights they were checked with at setup.
+                    let weights = if self.moving { &s.w[..] } else { &[] };
+                    weights
+                        .par_iter()
                         .position_first(|w| !(w.is_finite() && *w > 0.0))
                 })
         {
