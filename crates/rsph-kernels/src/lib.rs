@@ -20,6 +20,10 @@
 //! let f = w.gradient_factor(0.05);
 //! let g = r.map(|c| c * f);
 //! assert!(g[0] < 0.0 && g[1] < 0.0);
+//! // A block of distances in one call (the family is dispatched once, the loop vectorises).
+//! let mut fs = [1.0; 3];
+//! w.gradient_factors(&[0.0, 0.05, 0.3], &mut fs);
+//! assert_eq!((fs[1], fs[2]), (f, 0.0));
 //! // Any type with `* f64` works directly, e.g. f64 in 1D.
 //! let k1 = Kernel::new(KernelKind::CubicSpline, 1, 0.1)?;
 //! assert_eq!(k1.gradient(-0.05, 0.05), -0.05 * k1.gradient_factor(0.05));
