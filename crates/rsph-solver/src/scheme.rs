@@ -141,7 +141,8 @@ pub(crate) fn rhs<V: Vector, M: Model<V, P>, S: PairStates<V, P>, const P: usize
 ) {
     let constant = model.constant_flux();
     // One length for the per-particle slices: one index check per neighbour.
-    let (u, volumes) = (&u[..frame.positions.len()], &frame.volumes[..frame.positions.len()]);
+    let n = frame.positions.len();
+    let (u, volumes) = (&u[..n], &frame.volumes[..n]);
     out.par_iter_mut()
         .with_min_len(MIN_LEN)
         .enumerate()
