@@ -109,7 +109,10 @@ impl<V: Vector> Frame<'_, V> {
 }
 
 /// The geometry of a block of pairs of one particle (stack scratch of [`Frame::pairs`]):
-/// `A_ij`, `x_i − x_j`, `|A_ij|` and `1/|A_ij|` (infinite where `A_ij = 0`).
+/// `A_ij`, `x_i − x_j`, `|A_ij|` and `1/|A_ij|` (infinite where `A_ij = 0`). Entries past the
+/// block's length hold stale values that the norm loops process and the callers never read:
+/// loops over the whole fixed-size block vectorise, loops cut to the block's length do not
+/// (0.18 against 0.22 s per step in the benchmark of `docs/performance.md`).
 struct PairBlock<V: Vector> {
     a: [V; BLOCK],
     r: [V; BLOCK],
