@@ -291,6 +291,19 @@ pub struct SchemeConfig {
     /// lattice (default true).
     #[serde(default = "yes")]
     pub bounded: bool,
+    /// Pair vectors: `none` (default, the paper's operator) or `consistent` (the minimal
+    /// antisymmetric correction exact for constants and linear functions; periodic boxes).
+    #[serde(default = "default_pair_correction")]
+    pub pair_correction: String,
+    /// Solver of `consistent`: `cg` (default) or `cholesky` (when built with it).
+    #[serde(default = "default_correction_solver")]
+    pub correction_solver: String,
+    /// Relative constraint residual at which `cg` stops (default 1e-12).
+    #[serde(default = "default_correction_tolerance")]
+    pub correction_tolerance: f64,
+    /// Iteration limit of `cg` (default 20000).
+    #[serde(default = "default_correction_iterations")]
+    pub correction_max_iterations: usize,
 }
 
 fn yes() -> bool {
@@ -314,6 +327,18 @@ fn default_reconstruction() -> String {
 fn default_limiter() -> String {
     "van-leer".to_owned()
 }
+fn default_pair_correction() -> String {
+    "none".to_owned()
+}
+fn default_correction_solver() -> String {
+    "cg".to_owned()
+}
+fn default_correction_tolerance() -> f64 {
+    1e-12
+}
+fn default_correction_iterations() -> usize {
+    20_000
+}
 
 impl Default for SchemeConfig {
     fn default() -> Self {
@@ -326,6 +351,10 @@ impl Default for SchemeConfig {
             reconstruction: default_reconstruction(),
             limiter: default_limiter(),
             bounded: true,
+            pair_correction: default_pair_correction(),
+            correction_solver: default_correction_solver(),
+            correction_tolerance: default_correction_tolerance(),
+            correction_max_iterations: default_correction_iterations(),
         }
     }
 }
@@ -612,6 +641,33 @@ impl RunConfig {
         if let Err(e) = s.limiter.parse::<rsph_solver::Limiter>() {
             return invalid("scheme.limiter", e.to_string());
         }
+        if !["none", "consistent"].contains(&s.pair_correction.as_str()) {
+            return invalid(
+                "scheme.pair_correction",
+                format!(
+                    "unknown pair correction '{}' (known: none, consistent)",
+                    s.pair_correction
+                ),
+            );
+        }
+        if !["cg", "cholesky"].contains(&s.correction_solver.as_str()) {
+            return invalid(
+                "scheme.correction_solver",
+                format!(
+                    "unknown correction solver '{}' (known: cg, cholesky)",
+                    s.correction_solver
+                ),
+            );
+        }
+        if !(s.correction_tolerance.is_finite() && s.correction_tolerance > 0.0) {
+            return invalid(
+                "scheme.correction_tolerance",
+                format!("{} is not a finite positive number", s.correction_tolerance),
+            );
+        }
+        if s.correction_max_iterations == 0 {
+            return invalid("scheme.correction_max_iterations", "must be ≥ 1".to_owned());
+        }
         if s.reconstruction == "muscl" && t.integrator == "euler" {
             return invalid(
                 "scheme.reconstruction",
@@ -804,5 +860,18 @@ final = 0.5
         assert!(err(BASE, &["time.final.x=1"]).contains("time.final"));
         assert!(err("[domain\n", &[]).contains("case.toml"));
         assert!(err(&BASE.replace("final = 0.5", ""), &[]).contains("final"));
+        let pc = err(BASE, &["scheme.pair_correction=exact"]);
+        assert!(
+            pc.contains("scheme.pair_correction") && pc.contains("consistent"),
+            "{pc}"
+        );
+        assert!(err(BASE, &["scheme.correction_solver=lu"]).contains("scheme.correction_solver"));
+        assert!(
+            err(BASE, &["scheme.correction_tolerance=0"]).contains("scheme.correction_tolerance")
+        );
+        assert!(
+            err(BASE, &["scheme.correction_max_iterations=0"])
+                .contains("scheme.correction_max_iterations")
+        );
     }
 }

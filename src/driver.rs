@@ -14,8 +14,9 @@ use rsph_models::{
     VariableAcoustics, VariableKind, Waves,
 };
 use rsph_solver::{
-    ExactSolutionFn, Integrator, Limiter, Reconstruction, RenormalizationOptions, Simulation,
-    SingularPolicy, Snapshot, SolverOptions,
+    CorrectionOptions, CorrectionReport, CorrectionSolver, ExactSolutionFn, Integrator, Limiter,
+    PairCorrection, Reconstruction, RenormalizationOptions, Simulation, SingularPolicy, Snapshot,
+    SolverOptions,
 };
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -55,6 +56,10 @@ pub struct RunSummary {
     pub renormalization_corrected: usize,
     /// Smallest reciprocal condition number of the `E_i`.
     pub renormalization_min_rcond: f64,
+    /// With `scheme.pair_correction = "consistent"`: the last build of the consistent pair
+    /// vectors (iterations, constraint residuals, size of the correction).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub correction: Option<CorrectionSummary>,
     /// The first time step.
     pub first_dt: f64,
     /// The characteristic spacing h.
@@ -63,6 +68,33 @@ pub struct RunSummary {
     pub bytes_per_particle: f64,
     /// Threads of the rayon pool.
     pub threads: usize,
+}
+
+/// The last build of the consistent pair vectors (`docs/theory.md` §11).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct CorrectionSummary {
+    /// Conjugate-gradient iterations (refinement steps for Cholesky).
+    pub iterations: usize,
+    /// `max_i |Σ_j C̃_ij|_∞ / Σ_j |C_ij|`.
+    pub zero_order_residual: f64,
+    /// `max_i |Σ_j C̃_ij ⊗ (x_j − x_i) − w_i I|_∞ / w_i`.
+    pub first_order_residual: f64,
+    /// The larger of both measures before the correction.
+    pub initial_residual: f64,
+    /// `max |δ_ij| / max |C_ij|`.
+    pub max_relative_correction: f64,
+}
+
+impl From<&CorrectionReport> for CorrectionSummary {
+    fn from(r: &CorrectionReport) -> Self {
+        Self {
+            iterations: r.iterations,
+            zero_order_residual: r.zero_order_residual,
+            first_order_residual: r.first_order_residual,
+            initial_residual: r.initial_residual,
+            max_relative_correction: r.max_relative_correction,
+        }
+    }
 }
 
 /// Where and how a run writes its files.
@@ -265,6 +297,19 @@ fn setup<V: Vector>(c: &RunConfig) -> Result<Setup<V>> {
                 bounded: c.scheme.bounded,
             },
             _ => Reconstruction::Constant,
+        },
+        pair_correction: match c.scheme.pair_correction.as_str() {
+            "consistent" => PairCorrection::Consistent(CorrectionOptions {
+                solver: match c.scheme.correction_solver.as_str() {
+                    "cholesky" => CorrectionSolver::Cholesky,
+                    _ => CorrectionSolver::ConjugateGradient {
+                        tolerance: c.scheme.correction_tolerance,
+                        max_iterations: c.scheme.correction_max_iterations,
+                    },
+                },
+                warm_start: true,
+            }),
+            _ => PairCorrection::Paper,
         },
     };
     Ok(Setup {
@@ -823,6 +868,18 @@ fn execute<V: Vector, M: Model<V, P> + 'static, const P: usize>(
             r.corrected,
             sim.stable_time_step()
         );
+        let msg = match sim.correction_report() {
+            Some(c) => format!(
+                "{msg}; consistent pairs after {} iteration(s): constraint residuals {:.1e} / {:.1e} \
+                 (from {:.1e}), max |δ|/|C| = {:.2}",
+                c.iterations,
+                c.zero_order_residual,
+                c.first_order_residual,
+                c.initial_residual,
+                c.max_relative_correction
+            ),
+            None => msg,
+        };
         return Ok(Outcome::Checked(msg));
     }
     if let Some(path) = &o.restart {
@@ -948,6 +1005,7 @@ fn execute<V: Vector, M: Model<V, P> + 'static, const P: usize>(
         neighbors_per_particle: sim.neighbors().num_pairs() as f64 / sim.len() as f64,
         renormalization_corrected: report.corrected,
         renormalization_min_rcond: report.min_rcond,
+        correction: sim.correction_report().map(CorrectionSummary::from),
         first_dt,
         h,
         bytes_per_particle: sim.memory_bytes() as f64 / sim.len() as f64,

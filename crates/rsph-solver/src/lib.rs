@@ -41,7 +41,9 @@ mod scheme;
 mod simulation;
 
 pub use diagnostics::{Diagnostics, ExactFn};
-pub use rsph_operators::{RenormalizationOptions, SingularPolicy};
+pub use rsph_operators::{
+    CorrectionOptions, CorrectionReport, CorrectionSolver, RenormalizationOptions, SingularPolicy,
+};
 pub use simulation::{ExactSolutionFn, Simulation, Snapshot};
 
 use std::fmt;
@@ -121,20 +123,21 @@ impl Limiter {
     /// `φ(a, b)` of the limiter (`docs/theory.md` §10).
     #[inline(always)]
     pub fn apply(self, a: f64, b: f64) -> f64 {
-        match self {
-            Limiter::Unlimited => a,
-            Limiter::Minmod => minmod(a, b),
-            Limiter::VanLeer => van_leer(a, b),
-            Limiter::Mc => mc(a, b),
+        // Doubling is exact: these are the bits of the formulas written with φ.
+        2.0 * match self {
+            Limiter::Unlimited => 0.5 * a,
+            Limiter::Minmod => half_minmod(a, b),
+            Limiter::VanLeer => half_van_leer(a, b),
+            Limiter::Mc => half_mc(a, b),
         }
     }
 }
 
-/// `½ (sign a + sign b)`: 1 or −1 when `a` and `b` have the same strict sign, 0 otherwise
-/// (also when either is zero, since `min(|a|, |b|)` then vanishes in the callers).
+/// `m` with the sign of `b` when `a` and `b` have the same strict sign, else 0: one compare
+/// and three bitwise operations.
 #[inline(always)]
-fn same_sign(a: f64, b: f64) -> f64 {
-    0.5 * (1f64.copysign(a) + 1f64.copysign(b))
+fn signed_if_same_sign(m: f64, a: f64, b: f64) -> f64 {
+    if a * b > 0.0 { m.copysign(b) } else { 0.0 }
 }
 
 /// `min(a, b)` as one compare-and-select (`f64::min` also orders NaN, which costs extra
@@ -151,25 +154,29 @@ pub(crate) fn greater(a: f64, b: f64) -> f64 {
     if a > b { a } else { b }
 }
 
-/// `minmod(a, b)`, branch-free.
+/// `½ minmod(a, b)`, branch-free. The limiters are written halved, as the reconstruction uses
+/// them (`u_i→ij = u_i + ½ φ`): scaling by a power of two is exact (above the subnormal
+/// range), so these are the bits of `½ φ` and they save the operations the factors cost.
 #[inline(always)]
-pub(crate) fn minmod(a: f64, b: f64) -> f64 {
-    same_sign(a, b) * lesser(a.abs(), b.abs())
+pub(crate) fn half_minmod(a: f64, b: f64) -> f64 {
+    signed_if_same_sign(0.5 * lesser(a.abs(), b.abs()), a, b)
 }
 
-/// van Leer's `2ab/(a + b)` for `ab > 0`, else 0; branch-free (the denominator is replaced by 1
-/// where the numerator vanishes, so `a = −b` gives 0, not NaN).
+/// `½` van Leer: `ab/(a + b)` for `ab > 0`, else 0; branch-free (the denominator is replaced
+/// by 1 where the numerator vanishes, so `a = −b` gives 0, not NaN).
 #[inline(always)]
-pub(crate) fn van_leer(a: f64, b: f64) -> f64 {
+pub(crate) fn half_van_leer(a: f64, b: f64) -> f64 {
     let ab = a * b;
     let den = if ab > 0.0 { a + b } else { 1.0 };
-    (ab + ab.abs()) / den
+    greater(ab, 0.0) / den
 }
 
-/// `minmod(2a, 2b, (a + b)/2)`, branch-free.
+/// `½ minmod(2a, 2b, (a + b)/2) = sign · min(|a|, |b|, |a + b|/4)`, branch-free; where the
+/// signs agree `|a + b| = |a| + |b|` exactly (rounding is symmetric), which saves an operation.
 #[inline(always)]
-pub(crate) fn mc(a: f64, b: f64) -> f64 {
-    same_sign(a, b) * lesser(2.0 * lesser(a.abs(), b.abs()), 0.5 * (a + b).abs())
+pub(crate) fn half_mc(a: f64, b: f64) -> f64 {
+    let (x, y) = (a.abs(), b.abs());
+    signed_if_same_sign(lesser(lesser(x, y), 0.25 * (x + y)), a, b)
 }
 
 impl fmt::Display for Limiter {
@@ -225,6 +232,30 @@ impl Reconstruction {
     }
 }
 
+/// The pair vectors of the scheme (`docs/theory.md` §6 and §11).
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub enum PairCorrection {
+    /// `A_ij = B_ij ∇ζ^ε(x_i − x_j)`: the paper's operator (Lanson & Vila 2005, eq. (4)).
+    #[default]
+    Paper,
+    /// `Ã_ij`, the paper's pair vectors with the minimal antisymmetric correction that makes
+    /// `Σ_j w_j Ã_ij = 0` and `Σ_j w_j Ã_ij ⊗ (x_j − x_i) = I` at every particle
+    /// (`docs/theory.md` §11): constants are preserved and the energy can only decrease on
+    /// any set. Needs a periodic box; computed once for fixed particles, at every stage (warm
+    /// started) for moving ones.
+    Consistent(CorrectionOptions),
+}
+
+impl PairCorrection {
+    /// The configuration name: `none` or `consistent`.
+    pub fn name(self) -> &'static str {
+        match self {
+            PairCorrection::Paper => "none",
+            PairCorrection::Consistent(_) => "consistent",
+        }
+    }
+}
+
 /// Options of a run.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SolverOptions {
@@ -245,6 +276,8 @@ pub struct SolverOptions {
     pub max_dt: f64,
     /// The states of the pair flux: the paper's (default) or MUSCL.
     pub reconstruction: Reconstruction,
+    /// The pair vectors: the paper's (default) or consistent ones.
+    pub pair_correction: PairCorrection,
 }
 
 impl Default for SolverOptions {
@@ -257,6 +290,7 @@ impl Default for SolverOptions {
             skin: 0.2,
             max_dt: f64::INFINITY,
             reconstruction: Reconstruction::Constant,
+            pair_correction: PairCorrection::Paper,
         }
     }
 }

@@ -26,6 +26,8 @@ pub(crate) const MIN_LEN: usize = 256;
 /// Neighbours per block in the pair loops: the pair geometry of a block is computed first, in
 /// independent iterations the core can overlap, then its fluxes are summed in neighbour order.
 const BLOCK: usize = 8;
+// The distances of a block are taken two by two.
+const _: () = assert!(BLOCK % 2 == 0);
 
 /// Borrowed geometry of one evaluation of the operator.
 #[derive(Clone, Copy)]
@@ -36,16 +38,42 @@ pub(crate) struct Frame<'a, V: Vector> {
     pub volumes: &'a [f64],
     pub neighbors: &'a NeighborList,
     pub renorm: &'a Renormalization<V>,
+    /// The consistent pair vectors `Ã_ij` in CSR order (`docs/theory.md` §11), replacing the
+    /// paper's `A_ij` when present.
+    pub corrected: Option<&'a [V]>,
 }
 
 impl<V: Vector> Frame<'_, V> {
-    /// The renormalized pair vector `A_ij = B_ij ∇ζ^ε(x_i − x_j)` and the minimum-image
-    /// displacement `x_i − x_j`; `A_ij = 0` outside the support (pairs kept by a Verlet skin).
+    /// The pair vector of directed pair `k = (i, j)` (CSR order) — the renormalized
+    /// `A_ij = B_ij ∇ζ^ε(x_i − x_j)`, or `Ã_ij` when corrected — and the minimum-image
+    /// displacement `x_i − x_j`; the pair vector is 0 outside the support (pairs kept by a
+    /// Verlet skin).
     #[inline(always)]
-    fn pair(&self, bi: V::Matrix, xi: V, j: usize) -> (V, V) {
+    fn pair(&self, bi: V::Matrix, xi: V, k: usize, j: usize) -> (V, V) {
         let r = self.domain.displacement(xi, self.positions[j]);
+        if let Some(c) = self.corrected {
+            return (c[k], r);
+        }
         let f = self.kernel.gradient_factor(r.norm());
         ((bi + self.renorm.matrix(j)).mul_vec(r * (0.5 * f)), r)
+    }
+
+    /// `x_i − x_j` (minimum image) for a block of neighbours of `i`.
+    #[inline(always)]
+    fn displacements(&self, xi: V, block: &[u32], r: &mut [V; BLOCK]) {
+        // Local copies: the loops keep them in registers.
+        let (domain, positions) = (*self.domain, self.positions);
+        // Away from the periodic seams the plain difference is the minimum image wherever the
+        // kernel is non-zero (and the kernel vanishes elsewhere for both).
+        if domain.is_far_from_seams(xi, self.kernel.support_radius()) {
+            for (rk, &j) in r.iter_mut().zip(block) {
+                *rk = xi - positions[j as usize];
+            }
+        } else {
+            for (rk, &j) in r.iter_mut().zip(block) {
+                *rk = domain.displacement(xi, positions[j as usize]);
+            }
+        }
     }
 
     /// For a block of at most [`BLOCK`] neighbours of `i`: `r[k] = x_i − x_j` (minimum image)
@@ -55,42 +83,41 @@ impl<V: Vector> Frame<'_, V> {
     /// roots and the kernel, vectorises; the kernel family is dispatched once per block.
     #[inline(always)]
     fn kernel_block(&self, xi: V, block: &[u32], r: &mut [V; BLOCK], f: &mut [f64; BLOCK]) {
-        // Local copies: the loops keep them in registers.
-        let (domain, positions) = (*self.domain, self.positions);
         let mut dist = [0.0; BLOCK];
-        // Away from the periodic seams the plain difference is the minimum image wherever the
-        // kernel is non-zero (and the kernel vanishes elsewhere for both).
-        if domain.is_far_from_seams(xi, self.kernel.support_radius()) {
-            for ((rk, d), &j) in r.iter_mut().zip(dist.iter_mut()).zip(block) {
-                *rk = xi - positions[j as usize];
-                *d = rk.norm_squared();
-            }
-        } else {
-            for ((rk, d), &j) in r.iter_mut().zip(dist.iter_mut()).zip(block) {
-                *rk = domain.displacement(xi, positions[j as usize]);
-                *d = rk.norm_squared();
-            }
-        }
-        for d in dist.iter_mut() {
-            *d = d.sqrt();
+        self.displacements(xi, block, r);
+        // Two distances at a time, in registers: the square roots then run two per instruction
+        // without reading back values just stored one by one.
+        for (d, r) in dist.chunks_exact_mut(2).zip(r.chunks_exact(2)) {
+            let sq = [r[0].norm_squared(), r[1].norm_squared()];
+            d[0] = sq[0].sqrt();
+            d[1] = sq[1].sqrt();
         }
         let m = block.len();
         self.kernel.gradient_factors(&dist[..m], &mut f[..m]);
     }
 
-    /// [`Frame::pair`] for a block of neighbours of `i`, with `|A_ij|` and `1/|A_ij|`, into
-    /// `out` (entry `k` for `block[k]`), computed loop by loop as in [`Frame::kernel_block`].
-    /// Bitwise the values of [`Frame::pair`].
+    /// [`Frame::pair`] for a block of neighbours of `i` whose first pair has CSR index
+    /// `first`, with the norms `|A_ij|` and `1/|A_ij|`, into `out` (entry `k` for `block[k]`),
+    /// computed loop by loop as in [`Frame::kernel_block`]. Bitwise the values of
+    /// [`Frame::pair`].
     #[inline(always)]
-    fn pairs(&self, bi: V::Matrix, xi: V, block: &[u32], out: &mut PairBlock<V>) {
+    fn pairs(&self, bi: V::Matrix, xi: V, first: usize, block: &[u32], out: &mut PairBlock<V>) {
         let PairBlock { a, r, len, inv } = out;
-        // `inv` holds the kernel factors until the last loop.
-        self.kernel_block(xi, block, r, inv);
-        // One slice length for the positions and the matrices: one index check per neighbour.
-        let matrices = &self.renorm.matrices()[..self.positions.len()];
-        for (((ak, &rk), &f), &j) in a.iter_mut().zip(r.iter()).zip(inv.iter()).zip(block) {
-            // (B_i + B_j)(½ f r): halving is exact, so these are the bits of ½(B_i + B_j) f r.
-            *ak = (bi + matrices[j as usize]).mul_vec(rk * (0.5 * f));
+        if let Some(c) = self.corrected {
+            self.displacements(xi, block, r);
+            for (ak, &ck) in a.iter_mut().zip(&c[first..first + block.len()]) {
+                *ak = ck;
+            }
+        } else {
+            // `inv` holds the kernel factors until the last loop.
+            self.kernel_block(xi, block, r, inv);
+            // One slice length for the positions and the matrices: one index check per
+            // neighbour.
+            let matrices = &self.renorm.matrices()[..self.positions.len()];
+            for (((ak, &rk), &f), &j) in a.iter_mut().zip(r.iter()).zip(inv.iter()).zip(block) {
+                // (B_i + B_j)(½ f r): halving is exact, so these are the bits of ½(B_i + B_j) f r.
+                *ak = (bi + matrices[j as usize]).mul_vec(rk * (0.5 * f));
+            }
         }
         for (l, ak) in len.iter_mut().zip(a.iter()) {
             *l = ak.norm_squared();
@@ -155,8 +182,9 @@ pub(crate) fn rhs<V: Vector, M: Model<V, P>, S: PairStates<V, P>, const P: usize
             let bi = frame.renorm.matrix(i);
             let ui = u[i];
             let mut acc = [0.0; P];
-            for block in frame.neighbors.neighbors(i).chunks(BLOCK) {
-                frame.pairs(bi, xi, block, g);
+            let first = frame.neighbors.range(i).start;
+            for (b, block) in frame.neighbors.neighbors(i).chunks(BLOCK).enumerate() {
+                frame.pairs(bi, xi, first + b * BLOCK, block, g);
                 let PairBlock { a, r, len, inv } = &*g;
                 for ((&a, &r), (&len, (&inv, &j))) in
                     a.iter().zip(r).zip(len.iter().zip(inv.iter().zip(block)))
@@ -196,9 +224,9 @@ pub(crate) fn cfl_quantities<V: Vector, M: Model<V, P>, const P: usize>(
             let xi = frame.positions[i];
             let bi = frame.renorm.matrix(i);
             let (mut inv_dx, mut speed) = (0.0f64, 0.0f64);
-            for &j in frame.neighbors.neighbors(i) {
+            for (k, &j) in frame.neighbors.range(i).zip(frame.neighbors.neighbors(i)) {
                 let j = j as usize;
-                let (a, r) = frame.pair(bi, xi, j);
+                let (a, r) = frame.pair(bi, xi, k, j);
                 let len = a.norm();
                 if len == 0.0 {
                     continue;
@@ -252,13 +280,13 @@ impl<const P: usize> PairCache<P> {
             .for_each(|(i, cp, cm)| {
                 let xi = frame.positions[i];
                 let bi = frame.renorm.matrix(i);
-                for ((p, m), &j) in cp
+                for ((p, m), (k, &j)) in cp
                     .iter_mut()
                     .zip(cm.iter_mut())
-                    .zip(frame.neighbors.neighbors(i))
+                    .zip(frame.neighbors.range(i).zip(frame.neighbors.neighbors(i)))
                 {
                     let j = j as usize;
-                    let (a, _) = frame.pair(bi, xi, j);
+                    let (a, _) = frame.pair(bi, xi, k, j);
                     let len = a.norm();
                     if len == 0.0 {
                         continue;
@@ -359,8 +387,8 @@ impl<V: Vector, const P: usize> PairStates<V, P> for Constant {
 
 /// The MUSCL reconstruction of `docs/theory.md` §10: per particle the renormalized gradient
 /// `∇u_i = B_i Σ_j w_j (u_j − u_i) ∇ζ^ε(x_i − x_j)` of every component (Lanson & Vila 2005,
-/// eq. (2); exact for linear data) and the room `[u_i − m_i, M_i − u_i]` to the smallest and
-/// largest value `m_i`, `M_i` among `i` and its neighbours.
+/// eq. (2); exact for linear data) and the room `[u_i − M_i, u_i − m_i]` of the increments,
+/// from the smallest and largest value `m_i`, `M_i` among `i` and its neighbours.
 pub(crate) struct Slopes<V: Vector, const P: usize> {
     limiter: Limiter,
     bounded: bool,
@@ -369,7 +397,8 @@ pub(crate) struct Slopes<V: Vector, const P: usize> {
 }
 
 /// The reconstruction data of one particle: `∇u_i` per component and the room
-/// `[u_i − m_i, M_i − u_i]`.
+/// `[u_i − M_i, u_i − m_i]`, the interval an increment `δ` may take for its reflection
+/// `u_i − δ` to stay within `[m_i, M_i]`.
 #[derive(Clone, Copy)]
 struct Slope<V: Vector, const P: usize> {
     grad: [V; P],
@@ -408,12 +437,12 @@ impl<V: Vector, const P: usize> Slopes<V, P> {
                 let mut acc = [V::ZERO; P];
                 let (mut lo, mut hi) = (ui, ui);
                 let volumes = &frame.volumes[..u.len()];
-                let PairBlock { r, inv: f, .. } = g;
-                for block in frame.neighbors.neighbors(i).chunks(BLOCK) {
-                    frame.kernel_block(xi, block, r, f);
-                    for ((&rk, &fk), &j) in r.iter().zip(f.iter()).zip(block) {
+                let neighbors = frame.neighbors.neighbors(i);
+                if let Some(c) = frame.corrected {
+                    // `∇u_i = Σ_j w_j Ã_ij (u_j − u_i)`, exact for linear data by construction.
+                    for (&ck, &j) in c[frame.neighbors.range(i)].iter().zip(neighbors) {
                         let j = j as usize;
-                        let dz = rk * (fk * volumes[j]);
+                        let dz = ck * volumes[j];
                         let uj = u[j];
                         for k in 0..P {
                             acc[k] += dz * (uj[k] - ui[k]);
@@ -421,11 +450,29 @@ impl<V: Vector, const P: usize> Slopes<V, P> {
                             hi[k] = greater(hi[k], uj[k]);
                         }
                     }
+                } else {
+                    let PairBlock { r, inv: f, .. } = g;
+                    for block in neighbors.chunks(BLOCK) {
+                        frame.kernel_block(xi, block, r, f);
+                        for ((&rk, &fk), &j) in r.iter().zip(f.iter()).zip(block) {
+                            let j = j as usize;
+                            let dz = rk * (fk * volumes[j]);
+                            let uj = u[j];
+                            for k in 0..P {
+                                acc[k] += dz * (uj[k] - ui[k]);
+                                lo[k] = lesser(lo[k], uj[k]);
+                                hi[k] = greater(hi[k], uj[k]);
+                            }
+                        }
+                    }
                 }
                 let b = frame.renorm.matrix(i);
                 for k in 0..P {
-                    s.grad[k] = b.mul_vec(acc[k]);
-                    s.room[k] = [ui[k] - lo[k], hi[k] - ui[k]];
+                    s.grad[k] = match frame.corrected {
+                        Some(_) => acc[k],
+                        None => b.mul_vec(acc[k]),
+                    };
+                    s.room[k] = [ui[k] - hi[k], ui[k] - lo[k]];
                 }
             });
     }
@@ -447,10 +494,10 @@ impl<V: Vector, const P: usize> PairStates<V, P> for Slopes<V, P> {
     ) -> (State<P>, State<P>) {
         // One predictable branch per pair; the component loop is specialised per limiter.
         match self.limiter {
-            Limiter::Unlimited => self.limited(|a, _| a, i, j, r, ui, uj),
-            Limiter::Minmod => self.limited(crate::minmod, i, j, r, ui, uj),
-            Limiter::VanLeer => self.limited(crate::van_leer, i, j, r, ui, uj),
-            Limiter::Mc => self.limited(crate::mc, i, j, r, ui, uj),
+            Limiter::Unlimited => self.limited(|a, _| 0.5 * a, i, j, r, ui, uj),
+            Limiter::Minmod => self.limited(crate::half_minmod, i, j, r, ui, uj),
+            Limiter::VanLeer => self.limited(crate::half_van_leer, i, j, r, ui, uj),
+            Limiter::Mc => self.limited(crate::half_mc, i, j, r, ui, uj),
         }
     }
 }
@@ -459,7 +506,7 @@ impl<V: Vector, const P: usize> Slopes<V, P> {
     #[inline(always)]
     fn limited(
         &self,
-        phi: impl Fn(f64, f64) -> f64,
+        half_phi: impl Fn(f64, f64) -> f64,
         i: usize,
         j: usize,
         r: V,
@@ -486,12 +533,12 @@ impl<V: Vector, const P: usize> Slopes<V, P> {
             .zip(slope.as_flattened())
             .zip(jump.as_flattened())
         {
-            *d = 0.5 * phi(a, b);
+            *d = half_phi(a, b);
         }
         if self.bounded {
             for (side, room) in [&si.room, &sj.room].into_iter().enumerate() {
                 for (d, room) in delta[side].iter_mut().zip(room) {
-                    *d = greater(lesser(*d, room[0]), -room[1]);
+                    *d = lesser(greater(*d, room[0]), room[1]);
                 }
             }
         }
@@ -558,6 +605,7 @@ mod tests {
             volumes: set.volumes(),
             neighbors: &neighbors,
             renorm: &renorm,
+            corrected: None,
         };
         let f = |x: DVec2| [0.3 + 2.0 * x.x - 1.5 * x.y, -x.x + 0.25 * x.y];
         let u: Vec<State<2>> = set.positions().iter().map(|&x| f(x)).collect();
@@ -597,6 +645,59 @@ mod tests {
                     }
                 }
                 assert!(pairs > 1000, "{pairs} interior pairs checked");
+            }
+        }
+    }
+
+    #[test]
+    fn halved_limiters_are_bitwise_half_the_textbook_formulas() {
+        // The hot loops use ½φ directly; compare with φ written as in the literature, on
+        // values of both signs and of mixed magnitude, including zeros and a = −b.
+        let textbook = |l: Limiter, a: f64, b: f64| -> f64 {
+            let minmod = |x: f64, y: f64| {
+                if x * y > 0.0 {
+                    x.signum() * x.abs().min(y.abs())
+                } else {
+                    0.0
+                }
+            };
+            match l {
+                Limiter::Unlimited => a,
+                Limiter::Minmod => minmod(a, b),
+                Limiter::VanLeer => {
+                    if a * b > 0.0 {
+                        2.0 * a * b / (a + b)
+                    } else {
+                        0.0
+                    }
+                }
+                Limiter::Mc => minmod(minmod(2.0 * a, 2.0 * b), 0.5 * (a + b)),
+            }
+        };
+        let values = [0.0, 1e-9, 0.3, 1.0 / 3.0, 1.0, 2.5, 7.1e3];
+        let signed: Vec<f64> = values.iter().flat_map(|&v| [v, -v]).collect();
+        for l in [
+            Limiter::Unlimited,
+            Limiter::Minmod,
+            Limiter::VanLeer,
+            Limiter::Mc,
+        ] {
+            let half = |a, b| match l {
+                Limiter::Unlimited => 0.5 * a,
+                Limiter::Minmod => crate::half_minmod(a, b),
+                Limiter::VanLeer => crate::half_van_leer(a, b),
+                Limiter::Mc => crate::half_mc(a, b),
+            };
+            for &a in &signed {
+                for &b in &signed {
+                    let want = 0.5 * textbook(l, a, b);
+                    assert!(
+                        half(a, b) == want,
+                        "{l}: ({a}, {b}): {} against {want}",
+                        half(a, b)
+                    );
+                    assert!(l.apply(a, b) == 2.0 * want, "{l}: ({a}, {b})");
+                }
             }
         }
     }

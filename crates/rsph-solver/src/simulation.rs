@@ -2,12 +2,12 @@
 
 use crate::diagnostics::{self, Diagnostics};
 use crate::scheme::{self, Frame, MIN_LEN};
-use crate::{Integrator, Reconstruction, SolverError, SolverOptions};
+use crate::{Integrator, PairCorrection, Reconstruction, SolverError, SolverOptions};
 use rayon::prelude::*;
 use rsph_geometry::{CellGrid, Domain, NeighborList, ParticleSet, Vector};
 use rsph_kernels::Kernel;
 use rsph_models::{Model, State};
-use rsph_operators::{Particles, Renormalization};
+use rsph_operators::{ConsistentPairs, CorrectionReport, Particles, Renormalization};
 
 /// An exact solution `u(x, t)` owned by a simulation (for error norms).
 pub type ExactSolutionFn<V, const P: usize> = Box<dyn Fn(V, f64) -> State<P> + Send + Sync>;
@@ -52,6 +52,9 @@ struct Geometry<V: Vector> {
     reference: Vec<V>,
     /// Neighbour search radius: the kernel support times `1 + skin`.
     radius: f64,
+    /// The consistent pair vectors `Ã_ij` and the report of their last build
+    /// (`docs/theory.md` §11), with [`PairCorrection::Consistent`].
+    pairs: Option<(ConsistentPairs<V>, CorrectionReport)>,
 }
 
 /// A run of the scheme on one particle set: the model, the kernel, the particles and their
@@ -139,6 +142,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             // Only moving particles need the positions of the last build (Verlet skin).
             reference: if moving { x.clone() } else { Vec::new() },
             radius,
+            pairs: None,
         };
         geometry
             .grid
@@ -316,6 +320,17 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             + self.pair_cache.as_ref().map_or(0, |c| c.memory_bytes())
             + self.slopes.as_ref().map_or(0, |s| s.memory_bytes())
             + self.geometry.reference.capacity() * std::mem::size_of::<V>()
+            + self
+                .geometry
+                .pairs
+                .as_ref()
+                .map_or(0, |(p, _)| p.memory_bytes())
+    }
+
+    /// What the last build of the consistent pair vectors did (iterations, constraint
+    /// residuals, size of the correction), with [`PairCorrection::Consistent`].
+    pub fn correction_report(&self) -> Option<&CorrectionReport> {
+        self.geometry.pairs.as_ref().map(|(_, r)| r)
     }
 
     /// The state needed to continue this run bitwise.
@@ -389,6 +404,8 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         if self.moving {
             g.reference = snap.reference_positions;
         }
+        // A cold build, as at setup: for fixed particles the same bits as the original run.
+        g.pairs = None;
         self.state = Stage {
             x: snap.positions,
             w: snap.volumes,
@@ -715,11 +732,12 @@ fn frame<'a, V: Vector, const P: usize>(
         volumes: &s.w,
         neighbors: &g.neighbors,
         renorm: &g.renorm,
+        corrected: g.pairs.as_ref().map(|(p, _)| p.as_slice()),
     }
 }
 
 /// Rebuilds the neighbour lists when a particle moved more than half the skin since the last
-/// build, then recomputes `B_i`.
+/// build, then recomputes `B_i` (and `Ã_ij`).
 fn refresh_geometry<V: Vector, const P: usize>(
     domain: &Domain<V>,
     kernel: &Kernel,
@@ -748,11 +766,18 @@ fn update_renormalization<V: Vector>(
     g: &mut Geometry<V>,
     options: &SolverOptions,
 ) -> Result<(), SolverError> {
-    if !options.renormalize {
-        g.renorm = Renormalization::identity(x.len());
-        return Ok(());
-    }
     let p = Particles::new(domain, x, w, &g.neighbors, kernel);
-    g.renorm.recompute(&p, options.renormalization)?;
+    if options.renormalize {
+        g.renorm.recompute(&p, options.renormalization)?;
+    } else {
+        g.renorm = Renormalization::identity(x.len());
+    }
+    if let PairCorrection::Consistent(c) = options.pair_correction {
+        match &mut g.pairs {
+            // Moving particles: warm started from the previous multipliers.
+            Some((pairs, report)) => *report = pairs.rebuild(&p, &g.renorm, &c)?,
+            None => g.pairs = Some(ConsistentPairs::build(&p, &g.renorm, &c)?),
+        }
+    }
     Ok(())
 }
