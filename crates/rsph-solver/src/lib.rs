@@ -133,11 +133,11 @@ impl Limiter {
     }
 }
 
-/// `m` with the sign of `b` when `a` and `b` have the same strict sign, else 0: one compare
-/// and three bitwise operations.
+/// `minmod(a, b) = median(a, b, 0)`: the argument of smaller magnitude when `a` and `b` have
+/// the same sign, else 0 — four compare-and-selects.
 #[inline(always)]
-fn signed_if_same_sign(m: f64, a: f64, b: f64) -> f64 {
-    if a * b > 0.0 { m.copysign(b) } else { 0.0 }
+fn minmod(a: f64, b: f64) -> f64 {
+    greater(lesser(a, b), lesser(greater(a, b), 0.0))
 }
 
 /// `min(a, b)` as one compare-and-select (`f64::min` also orders NaN, which costs extra
@@ -159,7 +159,7 @@ pub(crate) fn greater(a: f64, b: f64) -> f64 {
 /// range), so these are the bits of `½ φ` and they save the operations the factors cost.
 #[inline(always)]
 pub(crate) fn half_minmod(a: f64, b: f64) -> f64 {
-    signed_if_same_sign(0.5 * lesser(a.abs(), b.abs()), a, b)
+    0.5 * minmod(a, b)
 }
 
 /// `½` van Leer: `ab/(a + b)` for `ab > 0`, else 0; branch-free (the denominator is replaced
@@ -176,7 +176,8 @@ pub(crate) fn half_van_leer(a: f64, b: f64) -> f64 {
 #[inline(always)]
 pub(crate) fn half_mc(a: f64, b: f64) -> f64 {
     let (x, y) = (a.abs(), b.abs());
-    signed_if_same_sign(lesser(lesser(x, y), 0.25 * (x + y)), a, b)
+    let m = lesser(lesser(x, y), 0.25 * (x + y));
+    if a * b > 0.0 { m.copysign(b) } else { 0.0 }
 }
 
 impl fmt::Display for Limiter {
