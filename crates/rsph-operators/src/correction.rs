@@ -98,15 +98,19 @@ impl Default for CorrectionOptions {
 /// What a build did and how well the constraints hold.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct CorrectionReport {
-    /// Conjugate-gradient iterations (refinement steps for Cholesky).
+    /// Conjugate-gradient iterations (refinement steps for Cholesky), over all rounds.
     pub iterations: usize,
+    /// Solves of the multiplier system: 1 plus the refinement rounds on the corrected vectors
+    /// (`docs/theory.md` §11), at most 6.
+    pub rounds: usize,
     /// `max_i |Σ_j C̃_ij|_∞ / Σ_j |C_ij|` after the correction.
     pub zero_order_residual: f64,
     /// `max_i |Σ_j C̃_ij ⊗ (x_j − x_i) − w_i I|_∞ / w_i` after the correction.
     pub first_order_residual: f64,
     /// The same two measures before the correction (the larger of both).
     pub initial_residual: f64,
-    /// `max_ij |δ_ij| / max_ij |C_ij|`: the size of the correction.
+    /// `max_ij |δ_ij| / max_ij |C_ij|`: the size of the correction (of the first round; the
+    /// later ones are of the size of the residual they remove).
     pub max_relative_correction: f64,
     /// Stored entries of the Cholesky factor (0 for the conjugate gradient).
     pub factor_nonzeros: usize,
@@ -254,58 +258,165 @@ impl<V: Vector> ConsistentPairs<V> {
                 n * m
             )));
         }
-        let sys = System::new(p, b, &mut self.a)?;
+        let mut sys = System::new(p, b, &mut self.a)?;
         let mut lambda = vec![0.0; n * m];
         if let Some(init) = initial {
             lambda.copy_from_slice(init);
         }
-        let (iterations, factor_nonzeros, extra_bytes) = match options.solver {
-            CorrectionSolver::ConjugateGradient {
-                tolerance,
-                max_iterations,
-            } => {
-                let it = sys.conjugate_gradient(&mut lambda, tolerance, max_iterations)?;
-                // r, z, p, q and the preconditioner.
-                (it, 0, 4 * n * m * 8 + sys.precond.len() * 8 * 16)
-            }
-            CorrectionSolver::Cholesky => {
-                #[cfg(feature = "sparse-cholesky")]
-                {
-                    sys.cholesky(&mut lambda)?
-                }
-                #[cfg(not(feature = "sparse-cholesky"))]
-                {
-                    return Err(OperatorError::InvalidOption(
-                        "the Cholesky correction solver needs the `sparse-cholesky` feature of \
-                         rsph-operators; use the conjugate gradient"
-                            .into(),
-                    ));
-                }
-            }
+        // The constraint residual the rounds aim at: the conjugate gradient's tolerance, or
+        // 1e-12 for Cholesky (which accepts 1e-8 at the end).
+        let target = match options.solver {
+            CorrectionSolver::ConjugateGradient { tolerance, .. } => tolerance,
+            CorrectionSolver::Cholesky => 1e-12,
         };
-        let (max_c, max_delta) = sys.apply_correction(&lambda, &mut self.a);
-        let (zero, first) = sys.residuals(&self.a);
-        self.multipliers = lambda;
+        let mut total = Vec::new();
+        let (mut iterations, mut factor_nonzeros, mut extra_bytes) = (0, 0, 0);
+        let (mut max_c, mut max_delta) = (0.0, 0.0);
+        let (mut zero, mut first) = (f64::INFINITY, f64::INFINITY);
+        let mut rounds = 0;
+        // Refinement on the corrected vectors (docs/theory.md §11, "Solvers"): each round solves
+        // for the defect the previous rounds left, so the new multipliers are small and their
+        // brackets lose no digits to cancellation; the sum of the rounds' multipliers is the
+        // minimal correction of the first right-hand side (the system is linear).
+        let mut current = sys.initial_residual;
+        while rounds <= MAX_REFINEMENTS {
+            rounds += 1;
+            // The conjugate gradient takes each round down by ROUND_REDUCTION (or to the
+            // target): a long single solve to the target would stall where the multipliers
+            // grow large and their brackets cancel.
+            let round_options = match options.solver {
+                CorrectionSolver::ConjugateGradient {
+                    tolerance,
+                    max_iterations,
+                } => CorrectionOptions {
+                    solver: CorrectionSolver::ConjugateGradient {
+                        tolerance: tolerance.max(ROUND_REDUCTION * current),
+                        max_iterations: max_iterations.saturating_sub(iterations).max(1),
+                    },
+                    ..*options
+                },
+                CorrectionSolver::Cholesky => *options,
+            };
+            let (it, nz, bytes) = solve_multipliers(&sys, &round_options, &mut lambda)?;
+            iterations += it;
+            factor_nonzeros = factor_nonzeros.max(nz);
+            extra_bytes = usize::max(extra_bytes, bytes);
+            let (c, dl) = sys.apply_correction(&lambda, &mut self.a);
+            if total.is_empty() {
+                (max_c, max_delta) = (c, dl);
+                total = lambda.clone();
+            } else {
+                total.iter_mut().zip(&lambda).for_each(|(t, l)| *t += l);
+            }
+            let before = zero.max(first);
+            (zero, first) = sys.residuals(&self.a);
+            let res = zero.max(first);
+            if res <= target || !(res < 0.5 * before) {
+                break;
+            }
+            current = res;
+            sys.set_defect(&self.a);
+            lambda.fill(0.0);
+        }
+        self.multipliers = total;
         let report = CorrectionReport {
             iterations,
+            rounds,
             zero_order_residual: zero,
             first_order_residual: first,
             initial_residual: sys.initial_residual,
             max_relative_correction: if max_c > 0.0 { max_delta / max_c } else { 0.0 },
             factor_nonzeros,
-            workspace_bytes: extra_bytes + sys.memory_bytes() + n * m * 8,
+            workspace_bytes: extra_bytes + sys.memory_bytes() + 2 * n * m * 8,
         };
-        if let CorrectionSolver::Cholesky = options.solver {
-            let res = zero.max(first);
-            if !(res <= 1e-8) {
-                return Err(OperatorError::CorrectionNotConverged {
-                    iterations,
-                    residual: res,
-                    tolerance: 1e-8,
-                });
-            }
+        // The conjugate gradient has met its tolerance on the multiplier system; the report
+        // says how well the constraints hold. Cholesky has no tolerance of its own.
+        let res = zero.max(first);
+        if options.solver == CorrectionSolver::Cholesky && !(res <= 1e-8) {
+            return Err(OperatorError::CorrectionNotConverged {
+                iterations,
+                residual: res,
+                tolerance: 1e-8,
+            });
         }
         Ok(report)
+    }
+}
+
+/// Checks that the pairs with `ω_ij > 0` connect all particles (union–find over the pairs).
+fn connected<V: Vector>(p: &Particles<'_, V>, omega: &[f64]) -> Result<(), OperatorError> {
+    let n = p.len();
+    let mut parent: Vec<u32> = (0..n as u32).collect();
+    fn root(parent: &mut [u32], mut i: u32) -> u32 {
+        while parent[i as usize] != i {
+            let up = parent[parent[i as usize] as usize];
+            parent[i as usize] = up;
+            i = up;
+        }
+        i
+    }
+    for i in 0..n {
+        for (k, &j) in p.neighbors.range(i).zip(p.neighbors.neighbors(i)) {
+            if omega[k] > 0.0 {
+                let (a, b) = (root(&mut parent, i as u32), root(&mut parent, j));
+                if a != b {
+                    parent[a.max(b) as usize] = a.min(b);
+                }
+            }
+        }
+    }
+    let roots: Vec<u32> = (0..n as u32).map(|i| root(&mut parent, i)).collect();
+    let components = roots
+        .iter()
+        .enumerate()
+        .filter(|&(i, &r)| r == i as u32)
+        .count();
+    match roots.iter().position(|&r| r != roots[0]) {
+        Some(i) => Err(OperatorError::DisconnectedPairs {
+            components,
+            particle: i,
+            position: format!("{:?}", p.positions[i]),
+        }),
+        None => Ok(()),
+    }
+}
+
+/// Largest number of refinement rounds after the first solve.
+const MAX_REFINEMENTS: usize = 5;
+
+/// The factor by which one conjugate-gradient round lowers the constraint residual.
+const ROUND_REDUCTION: f64 = 1e-8;
+
+/// One solve of `K λ = r` by the chosen solver, from `lambda`; returns (iterations or
+/// refinement steps, factor entries, work bytes).
+fn solve_multipliers<V: Vector>(
+    sys: &System<'_, '_, V>,
+    options: &CorrectionOptions,
+    lambda: &mut [f64],
+) -> Result<(usize, usize, usize), OperatorError> {
+    match options.solver {
+        CorrectionSolver::ConjugateGradient {
+            tolerance,
+            max_iterations,
+        } => {
+            let it = sys.conjugate_gradient(lambda, tolerance, max_iterations)?;
+            // r, z, p, q and the preconditioner.
+            Ok((it, 0, 4 * lambda.len() * 8 + sys.precond.len() * 8 * 16))
+        }
+        CorrectionSolver::Cholesky => {
+            #[cfg(feature = "sparse-cholesky")]
+            {
+                sys.cholesky(lambda)
+            }
+            #[cfg(not(feature = "sparse-cholesky"))]
+            {
+                Err(OperatorError::InvalidOption(
+                    "the Cholesky correction solver needs the `sparse-cholesky` feature of \
+                     rsph-operators; use the conjugate gradient"
+                        .into(),
+                ))
+            }
+        }
     }
 }
 
@@ -409,39 +520,25 @@ impl<'a, 'p, V: Vector> System<'a, 'p, V> {
                 }
             });
         }
-        // Per particle: right-hand sides, scales, preconditioner.
-        let mut rhs = vec![0.0; n * m];
+        connected(p, &omega)?;
+        // Per particle: scales, preconditioner.
         let mut scale0 = vec![0.0; n];
         let mut precond = vec![[0.0; 16]; n];
-        let bad: Vec<Option<usize>> = rhs
-            .par_chunks_mut(m * CHUNK)
-            .zip(scale0.par_chunks_mut(CHUNK))
+        let bad: Vec<Option<usize>> = scale0
+            .par_chunks_mut(CHUNK)
             .zip(precond.par_chunks_mut(CHUNK))
             .enumerate()
-            .map(|(c, ((r, s0), pc))| {
+            .map(|(c, (s0, pc))| {
                 let mut bad = None;
                 for (li, i) in (c * CHUNK..(c * CHUNK + s0.len())).enumerate() {
                     let xi = p.positions[i];
-                    let wi = p.volumes[i];
-                    let r = &mut r[li * m..(li + 1) * m];
                     let mut diag = [0.0; 16];
                     let mut sum_abs = 0.0;
-                    for al in 0..d {
-                        r[al * bs + 1 + al] = wi;
-                    }
                     for (k, &j) in p.neighbors.range(i).zip(p.neighbors.neighbors(i)) {
                         let j = j as usize;
                         let s = p.domain.displacement(p.positions[j], xi);
-                        let c = a[k] * (wi * p.volumes[j]);
                         let w = omega[k];
                         sum_abs += w;
-                        for al in 0..d {
-                            let ca = c.get(al);
-                            r[al * bs] -= ca;
-                            for be in 0..d {
-                                r[al * bs + 1 + be] -= ca * s.get(be);
-                            }
-                        }
                         let v = unit_and(s);
                         for x in 0..bs {
                             for y in 0..bs {
@@ -467,25 +564,65 @@ impl<'a, 'p, V: Vector> System<'a, 'p, V> {
                 neighbors: p.neighbors.neighbors(i).len(),
             });
         }
-        // The zero-order right-hand sides sum to zero (C is antisymmetric) up to round-off:
-        // remove the round-off so that the system is compatible.
-        for al in 0..d {
-            let mean = rhs.iter().skip(al * bs).step_by(m).sum::<f64>() / n as f64;
-            rhs.iter_mut()
-                .skip(al * bs)
-                .step_by(m)
-                .for_each(|x| *x -= mean);
-        }
         let mut sys = Self {
             p,
             omega,
-            rhs,
+            rhs: vec![0.0; n * m],
             scale0,
             precond,
             initial_residual: 0.0,
         };
+        sys.set_defect(a);
         sys.initial_residual = sys.residual_norm(&sys.rhs).into_iter().fold(0.0, f64::max);
         Ok(sys)
+    }
+
+    /// The right-hand sides: the defect of the pair vectors `a` (`docs/theory.md` §11),
+    /// `r^α_{i,0} = −Σ_j C^α_ij`, `r^α_{i,β} = w_i δ_αβ − Σ_j C^α_ij (x_j − x_i)^β` with
+    /// `C_ij = w_i w_j a_ij`: of `A` for the first solve, of the corrected vectors for the
+    /// refinement rounds.
+    fn set_defect(&mut self, a: &[V]) {
+        let d = V::DIM;
+        let bs = 1 + d;
+        let m = d * bs;
+        let p = self.p;
+        let n = p.len();
+        self.rhs
+            .par_chunks_mut(m * CHUNK)
+            .enumerate()
+            .for_each(|(c, r)| {
+                for (li, i) in (c * CHUNK..(c * CHUNK + r.len() / m)).enumerate() {
+                    let xi = p.positions[i];
+                    let wi = p.volumes[i];
+                    let r = &mut r[li * m..(li + 1) * m];
+                    r.fill(0.0);
+                    for al in 0..d {
+                        r[al * bs + 1 + al] = wi;
+                    }
+                    for (k, &j) in p.neighbors.range(i).zip(p.neighbors.neighbors(i)) {
+                        let j = j as usize;
+                        let s = p.domain.displacement(p.positions[j], xi);
+                        let c = a[k] * (wi * p.volumes[j]);
+                        for al in 0..d {
+                            let ca = c.get(al);
+                            r[al * bs] -= ca;
+                            for be in 0..d {
+                                r[al * bs + 1 + be] -= ca * s.get(be);
+                            }
+                        }
+                    }
+                }
+            });
+        // The zero-order right-hand sides sum to zero (C is antisymmetric) up to round-off:
+        // remove the round-off so that the system is compatible.
+        for al in 0..d {
+            let mean = self.rhs.iter().skip(al * bs).step_by(m).sum::<f64>() / n as f64;
+            self.rhs
+                .iter_mut()
+                .skip(al * bs)
+                .step_by(m)
+                .for_each(|x| *x -= mean);
+        }
     }
 
     fn memory_bytes(&self) -> usize {

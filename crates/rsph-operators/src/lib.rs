@@ -165,6 +165,23 @@ pub enum OperatorError {
         /// Its neighbour count.
         neighbors: usize,
     },
+    /// The pairs with a non-zero coefficient split the particles into several groups: within a
+    /// group that does not wrap around the periodic box the two constraints contradict each
+    /// other, as in a closed box.
+    #[error(
+        "consistent pair coefficients: the kernel supports split the particles into {components} \
+         disconnected groups (particle {particle} at {position} is not connected to particle 0): \
+         the constraints cannot be met on a group that does not wrap around the box \
+         (docs/theory.md §11); use a larger eta or volumes from the positions"
+    )]
+    DisconnectedPairs {
+        /// The number of groups.
+        components: usize,
+        /// A particle outside the group of particle 0.
+        particle: usize,
+        /// Its position.
+        position: String,
+    },
     /// The multiplier solve did not reach the tolerance.
     #[error(
         "consistent pair coefficients: the solver stopped after {iterations} iteration(s) with relative \

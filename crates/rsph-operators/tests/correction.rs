@@ -590,6 +590,40 @@ fn warm_start_from_the_previous_multipliers() {
 }
 
 #[test]
+fn refinement_rounds_reach_the_tolerance_where_one_solve_stalls() {
+    // 1D, jittered ±0.3h, N = 100: cond(K) ~ (kh)^-6 ≈ 1e11, the multipliers of a single solve
+    // are large and smooth, and their brackets λ_i − λ_j + s·(μ_i + μ_j) lose digits: one
+    // conjugate gradient to 1e-12 stalls near 5e-12 (measured: 50 000 iterations without
+    // converging). The rounds of docs/theory.md §11 solve for the remaining defect with small
+    // multipliers and reach 1e-12 in about 1 500 iterations; 5 000 allowed.
+    let fx = Fixture::<f64>::new(
+        Domain::unit_periodic(),
+        Distribution::Jittered {
+            amplitude: 0.3,
+            seed: 17,
+        },
+        100,
+        1.5,
+    );
+    let options = CorrectionOptions {
+        solver: CorrectionSolver::ConjugateGradient {
+            tolerance: 1e-12,
+            max_iterations: 5000,
+        },
+        warm_start: false,
+    };
+    let (pairs, report) = fx.build(&options);
+    assert!(report.rounds >= 2, "{report:?}");
+    assert!(
+        report.zero_order_residual <= 1e-12 && report.first_order_residual <= 1e-12,
+        "{report:?}"
+    );
+    // And independently of the report: exact for constants and linear functions.
+    let (zero, first) = consistency_errors(&fx, &pairs);
+    assert!(zero < 1e-10 && first < 1e-10, "{zero:e} {first:e}");
+}
+
+#[test]
 fn bad_input_is_reported() {
     // A box closed along y: the error names axis 1.
     let domain = Domain::new(DVec2::ZERO, DVec2::splat(1.0), [true, false, true]).unwrap();
@@ -599,6 +633,31 @@ fn bad_input_is_reported() {
     let err = ConsistentPairs::build(&p, &b, &Default::default()).unwrap_err();
     assert_eq!(err, OperatorError::NonPeriodicAxis { axis: 1 });
     assert!(err.to_string().contains("axis 1"), "{err}");
+
+    // Two clusters of 1D particles separated by gaps wider than the support: the groups do
+    // not wrap around the box, the constraints contradict each other, and the error says so
+    // (and names a particle of the second group) instead of failing to converge.
+    let domain = Domain::<f64>::unit_periodic();
+    let x: Vec<f64> = (0..20)
+        .map(|k| 0.05 + 0.02 * k as f64)
+        .chain((0..20).map(|k| 0.55 + 0.02 * k as f64))
+        .collect();
+    let set = ParticleSet::new(x, vec![0.025; 40]).unwrap();
+    let kernel = Kernel::new(KernelKind::WendlandC2, 1, 0.03).unwrap();
+    let neighbors = NeighborList::build(&domain, set.positions(), kernel.support_radius()).unwrap();
+    let p = Particles::new(&domain, set.positions(), set.volumes(), &neighbors, &kernel);
+    let b = Renormalization::compute(&p, Default::default()).unwrap();
+    match ConsistentPairs::build(&p, &b, &Default::default()).unwrap_err() {
+        e @ OperatorError::DisconnectedPairs {
+            components,
+            particle,
+            ..
+        } => {
+            assert_eq!((components, particle), (2, 20), "{e}");
+            assert!(e.to_string().contains("2 disconnected groups"), "{e}");
+        }
+        e => panic!("unexpected {e}"),
+    }
 
     // One iteration cannot solve the system on a jittered set: the error names the iteration
     // count and the residual reached.
