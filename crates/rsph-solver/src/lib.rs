@@ -171,13 +171,14 @@ pub(crate) fn half_van_leer(a: f64, b: f64) -> f64 {
     greater(ab, 0.0) / den
 }
 
-/// `½ minmod(2a, 2b, (a + b)/2) = sign · min(|a|, |b|, |a + b|/4)`, branch-free; where the
-/// signs agree `|a + b| = |a| + |b|` exactly (rounding is symmetric), which saves an operation.
+/// `½ minmod(2a, 2b, (a + b)/2) = minmod(a, b, (a + b)/4)`, branch-free in eight
+/// compare-and-selects and arithmetic operations: with `lo, hi = min, max(a, b)`, the value
+/// `(a + b)/4` is clipped to `[min(hi, 0), max(lo, 0)]`, which is `[0, lo]` when both are positive,
+/// `[hi, 0]` when both are negative and `{0}` otherwise.
 #[inline(always)]
 pub(crate) fn half_mc(a: f64, b: f64) -> f64 {
-    let (x, y) = (a.abs(), b.abs());
-    let m = lesser(lesser(x, y), 0.25 * (x + y));
-    if a * b > 0.0 { m.copysign(b) } else { 0.0 }
+    let (lo, hi) = (lesser(a, b), greater(a, b));
+    greater(lesser(0.25 * (a + b), greater(lo, 0.0)), lesser(hi, 0.0))
 }
 
 impl fmt::Display for Limiter {
