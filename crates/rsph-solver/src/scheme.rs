@@ -438,31 +438,28 @@ impl<V: Vector, const P: usize> Slopes<V, P> {
                 let (mut lo, mut hi) = (ui, ui);
                 let volumes = &frame.volumes[..u.len()];
                 let neighbors = frame.neighbors.neighbors(i);
+                // Neighbour j with the vector `v · f` (without `w_j`), as `v (f w_j)`.
+                let mut add = |v: V, f: f64, j: u32| {
+                    let j = j as usize;
+                    let dz = v * (f * volumes[j]);
+                    let uj = u[j];
+                    for k in 0..P {
+                        acc[k] += dz * (uj[k] - ui[k]);
+                        lo[k] = lesser(lo[k], uj[k]);
+                        hi[k] = greater(hi[k], uj[k]);
+                    }
+                };
                 if let Some(c) = frame.corrected {
                     // `∇u_i = Σ_j w_j Ã_ij (u_j − u_i)`, exact for linear data by construction.
                     for (&ck, &j) in c[frame.neighbors.range(i)].iter().zip(neighbors) {
-                        let j = j as usize;
-                        let dz = ck * volumes[j];
-                        let uj = u[j];
-                        for k in 0..P {
-                            acc[k] += dz * (uj[k] - ui[k]);
-                            lo[k] = lesser(lo[k], uj[k]);
-                            hi[k] = greater(hi[k], uj[k]);
-                        }
+                        add(ck, 1.0, j);
                     }
                 } else {
                     let PairBlock { r, inv: f, .. } = g;
                     for block in neighbors.chunks(BLOCK) {
                         frame.kernel_block(xi, block, r, f);
                         for ((&rk, &fk), &j) in r.iter().zip(f.iter()).zip(block) {
-                            let j = j as usize;
-                            let dz = rk * (fk * volumes[j]);
-                            let uj = u[j];
-                            for k in 0..P {
-                                acc[k] += dz * (uj[k] - ui[k]);
-                                lo[k] = lesser(lo[k], uj[k]);
-                                hi[k] = greater(hi[k], uj[k]);
-                            }
+                            add(rk, fk, j);
                         }
                     }
                 }
