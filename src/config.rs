@@ -162,7 +162,7 @@ pub struct ParticlesConfig {
     #[serde(default)]
     pub file: Option<PathBuf>,
     /// `given` (default: the generator's or the file's volumes), `kernel-sum`
-    /// (`w_i = 1/Σ_j ζ(x_i − x_j)`) or `voronoi` (exact Voronoi cells, 1D only).
+    /// (`w_i = 1/Σ_j ζ(x_i − x_j)`) or `voronoi` (exact Voronoi cells, 1D and 2D).
     #[serde(default)]
     pub volumes: Option<String>,
 }
@@ -534,11 +534,11 @@ impl RunConfig {
         }
         match p.volumes.as_deref() {
             None | Some("given") | Some("kernel-sum") => {}
-            Some("voronoi") if d == 1 => {}
+            Some("voronoi") if d <= 2 => {}
             Some("voronoi") => {
                 return invalid(
                     "particles.volumes",
-                    "voronoi volumes are computed in 1D only",
+                    "voronoi volumes are computed in 1D and 2D only",
                 );
             }
             Some(other) => {

@@ -251,16 +251,8 @@ fn setup<V: Vector>(c: &RunConfig) -> Result<Setup<V>> {
                 .context("key `particles.volumes`")?
         }
         Some("voronoi") => {
-            let x: Vec<f64> = particles.positions().iter().map(|p| p.get(0)).collect();
-            let d1 = Domain::new(
-                domain.lower().get(0),
-                domain.length().get(0),
-                domain.periodicity(),
-            )
-            .context("key `domain`")?;
-            let w = rsph_operators::voronoi_volumes_1d(&d1, &x).ok_or_else(|| {
-                anyhow!("key `particles.volumes`: two particles coincide, no Voronoi cells")
-            })?;
+            let w = rsph_operators::voronoi_volumes(&domain, particles.positions())
+                .context("key `particles.volumes`")?;
             ParticleSet::new(particles.positions().to_vec(), w)
                 .context("key `particles.volumes`")?
         }

@@ -1,15 +1,17 @@
 //! Cost and accuracy of the consistent pair coefficients (`docs/theory.md` §11) against the
 //! number of particles: `cargo run --release -p rsph-operators --example correction_scaling
-//! [--features sparse-cholesky] -- DIM SET SOLVER N...` with SET `jittered` or `random` and
-//! SOLVER `cg` or `cholesky`.
+//! [--features sparse-cholesky] -- DIM SET SOLVER N... [--volumes V]` with SET `jittered` or
+//! `random`, SOLVER `cg` or `cholesky`, and V `given` (the generator's, default), `kernel-sum`
+//! or `voronoi`.
 use rsph_geometry::{DVec2, Distribution, Domain, NeighborList, Vector};
 use rsph_kernels::{Kernel, KernelKind};
 use rsph_operators::{
     ConsistentPairs, CorrectionOptions, CorrectionSolver, Particles, Renormalization,
+    kernel_sum_volumes, voronoi_volumes,
 };
 use std::time::Instant;
 
-fn run<V: Vector>(set: &str, solver: &str, n: usize) {
+fn run<V: Vector>(set: &str, solver: &str, volumes: &str, n: usize) {
     let domain = Domain::<V>::unit_periodic();
     let (dist, eta) = match set {
         "random" => (Distribution::Random { seed: 17 }, 2.0),
@@ -25,7 +27,20 @@ fn run<V: Vector>(set: &str, solver: &str, n: usize) {
     let kernel = Kernel::new(KernelKind::WendlandC2, V::DIM, eta * s.spacing()).expect("kernel");
     let neighbors =
         NeighborList::build(&domain, s.positions(), kernel.support_radius()).expect("neighbours");
-    let p = Particles::new(&domain, s.positions(), s.volumes(), &neighbors, &kernel);
+    let t = Instant::now();
+    let w = match volumes {
+        "kernel-sum" => kernel_sum_volumes(&Particles::new(
+            &domain,
+            s.positions(),
+            s.volumes(),
+            &neighbors,
+            &kernel,
+        )),
+        "voronoi" => voronoi_volumes(&domain, s.positions()).expect("voronoi volumes"),
+        _ => s.volumes().to_vec(),
+    };
+    let volume_time = t.elapsed().as_secs_f64();
+    let p = Particles::new(&domain, s.positions(), &w, &neighbors, &kernel);
     let b = Renormalization::compute(&p, Default::default()).expect("renormalization");
     let options = CorrectionOptions {
         solver: match solver {
@@ -40,7 +55,7 @@ fn run<V: Vector>(set: &str, solver: &str, n: usize) {
     let t = Instant::now();
     match ConsistentPairs::build(&p, &b, &options) {
         Ok((_, r)) => println!(
-            "{}D {set} N = {:>8}: {:>6} iterations in {} round(s), residuals {:.1e} / {:.1e}, {:.2} s, workspace {:.1} MB",
+            "{}D {set} ({volumes} volumes, {volume_time:.2} s) N = {:>8}: {:>6} iterations in {} round(s), residuals {:.1e} / {:.1e}, {:.2} s, workspace {:.1} MB",
             V::DIM,
             s.len(),
             r.iterations,
@@ -60,15 +75,20 @@ fn run<V: Vector>(set: &str, solver: &str, n: usize) {
 }
 
 fn main() {
-    let args: Vec<String> = std::env::args().skip(1).collect();
+    let mut args: Vec<String> = std::env::args().skip(1).collect();
+    let mut volumes = String::from("given");
+    if let Some(k) = args.iter().position(|a| a == "--volumes") {
+        volumes = args.get(k + 1).expect("--volumes needs a value").clone();
+        args.drain(k..k + 2);
+    }
     let (dim, set, solver) = (args[0].as_str(), args[1].as_str(), args[2].as_str());
     for n in args[3..]
         .iter()
         .map(|a| a.parse::<usize>().expect("a count per side"))
     {
         match dim {
-            "1" => run::<f64>(set, solver, n),
-            _ => run::<DVec2>(set, solver, n),
+            "1" => run::<f64>(set, solver, &volumes, n),
+            _ => run::<DVec2>(set, solver, &volumes, n),
         }
     }
 }

@@ -50,7 +50,7 @@ pub use renormalization::{
     Renormalization, RenormalizationOptions, RenormalizationReport, SingularPolicy,
     correction_matrix,
 };
-pub use volumes::{kernel_sum_volumes, voronoi_volumes_1d};
+pub use volumes::{kernel_sum_volumes, voronoi_volumes, voronoi_volumes_1d};
 
 use rsph_geometry::{Domain, NeighborList, Vector};
 use rsph_kernels::Kernel;
@@ -195,6 +195,31 @@ pub enum OperatorError {
         residual: f64,
         /// The tolerance asked for.
         tolerance: f64,
+    },
+    /// Two particles share a position: their Voronoi cells are not defined.
+    #[error("particles {first} and {second} share a position: no Voronoi cells")]
+    CoincidentParticles {
+        /// The smaller index.
+        first: usize,
+        /// The larger index.
+        second: usize,
+    },
+    /// A Voronoi cell reaches so far from its particle that no admissible search radius
+    /// certifies it: the set has a hole of about half the periodic box.
+    #[error(
+        "the Voronoi cell of particle {particle} at {position} reaches {reach} from it, more than half \
+         the largest search radius {radius} the periodic box allows: the set has a hole too large \
+         for Voronoi volumes"
+    )]
+    VoronoiCell {
+        /// The particle.
+        particle: usize,
+        /// Its position.
+        position: String,
+        /// The distance to its cell's farthest vertex.
+        reach: f64,
+        /// The search radius used.
+        radius: f64,
     },
     /// The sparse Cholesky factorisation failed.
     #[error("consistent pair coefficients: sparse Cholesky failed: {0}")]

@@ -1,9 +1,9 @@
 //! Particle volumes computed from the positions (`docs/theory.md` §8): alternatives to the
 //! generator's volumes on disordered sets, where `h^d` volumes are not a partition of the box.
 
-use crate::Particles;
+use crate::{OperatorError, Particles};
 use rayon::prelude::*;
-use rsph_geometry::{Domain, Vector};
+use rsph_geometry::{Domain, NeighborList, Vector};
 
 /// The kernel-sum estimate `w_i = 1 / Σ_j ζ^ε(x_i − x_j)`, the self term `ζ^ε(0)` included:
 /// the inverse of the SPH number density. On a lattice it equals `h^d` up to the kernel's
@@ -73,10 +73,213 @@ pub fn voronoi_volumes_1d(domain: &Domain<f64>, positions: &[f64]) -> Option<Vec
     Some(w)
 }
 
+/// Exact Voronoi cells `w_i = |V_i|`, `V_i = {y ∈ Ω : |y − x_i| ≤ |y − x_j| for all j}` (minimum
+/// image on periodic axes, so the cells tile the box and `Σ w_i = |Ω|`), in 1D and 2D
+/// (`docs/theory.md` §8). In 2D each cell is the box clipped by the bisector half-planes of the
+/// neighbours within a radius `R`; it is exact once its farthest vertex lies within `R/2` of
+/// `x_i`, since a particle beyond `R` cannot cut it. `R` starts at three mean spacings and is
+/// doubled for the cells that are not yet certified, up to half the periodic box.
+///
+/// # Errors
+/// - [`OperatorError::CoincidentParticles`] when two particles share a position;
+/// - [`OperatorError::VoronoiCell`] when a cell reaches farther than a quarter of the periodic
+///   box (a set with a hole that large);
+/// - [`OperatorError::InvalidOption`] in 3D.
+pub fn voronoi_volumes<V: Vector>(
+    domain: &Domain<V>,
+    positions: &[V],
+) -> Result<Vec<f64>, OperatorError> {
+    match V::DIM {
+        1 => {
+            let d1 = Domain::new(
+                domain.lower().get(0),
+                domain.length().get(0),
+                domain.periodicity(),
+            )
+            .map_err(|e| OperatorError::InvalidOption(e.to_string()))?;
+            let x: Vec<f64> = positions.iter().map(|p| p.get(0)).collect();
+            voronoi_volumes_1d(&d1, &x).ok_or_else(|| {
+                let mut order: Vec<usize> = (0..x.len()).collect();
+                order.sort_by(|&a, &b| x[a].total_cmp(&x[b]));
+                let k = order
+                    .windows(2)
+                    .position(|p| x[p[0]] == x[p[1]])
+                    .unwrap_or(0);
+                OperatorError::CoincidentParticles {
+                    first: order[k].min(order[k + 1]),
+                    second: order[k].max(order[k + 1]),
+                }
+            })
+        }
+        2 => voronoi_volumes_2d(domain, positions),
+        d => Err(OperatorError::InvalidOption(format!(
+            "Voronoi volumes are computed in 1D and 2D, not in {d}D"
+        ))),
+    }
+}
+
+/// The largest search radius the neighbour list accepts: just under half the shortest periodic
+/// edge (no limit on closed axes).
+fn largest_radius<V: Vector>(domain: &Domain<V>) -> f64 {
+    (0..V::DIM)
+        .filter(|&a| domain.is_periodic(a))
+        .map(|a| 0.5 * domain.length().get(a) * (1.0 - 1e-9))
+        .fold(f64::INFINITY, f64::min)
+}
+
+fn voronoi_volumes_2d<V: Vector>(
+    domain: &Domain<V>,
+    positions: &[V],
+) -> Result<Vec<f64>, OperatorError> {
+    let n = positions.len();
+    let mut w = vec![f64::NAN; n];
+    if n == 0 {
+        return Ok(w);
+    }
+    let max_radius = largest_radius(domain);
+    let mut radius = (3.0 * (domain.volume() / n as f64).sqrt()).min(max_radius);
+    let mut pending: Vec<usize> = (0..n).collect();
+    loop {
+        let neighbors = NeighborList::build(domain, positions, radius)
+            .map_err(|e| OperatorError::InvalidOption(e.to_string()))?;
+        let cells: Vec<Result<Cell, OperatorError>> = pending
+            .par_iter()
+            .with_min_len(256)
+            .map_init(
+                || (Vec::with_capacity(16), Vec::with_capacity(16)),
+                |(poly, scratch), &i| cell_2d(domain, positions, &neighbors, i, poly, scratch),
+            )
+            .collect();
+        let mut next = Vec::new();
+        for (&i, cell) in pending.iter().zip(cells) {
+            let cell = cell?;
+            if 4.0 * cell.reach_squared <= radius * radius {
+                w[i] = cell.area;
+            } else if radius >= max_radius {
+                return Err(OperatorError::VoronoiCell {
+                    particle: i,
+                    position: format!("{:?}", positions[i].to_array3()),
+                    reach: cell.reach_squared.sqrt(),
+                    radius,
+                });
+            } else {
+                next.push(i);
+            }
+        }
+        if next.is_empty() {
+            return Ok(w);
+        }
+        pending = next;
+        radius = (2.0 * radius).min(max_radius);
+    }
+}
+
+/// A clipped cell: its area and the squared distance from `x_i` to its farthest vertex.
+struct Cell {
+    area: f64,
+    reach_squared: f64,
+}
+
+/// The cell of particle `i` among its listed neighbours, in coordinates relative to `x_i`:
+/// the square `[−R, R]²` cut by the walls of closed axes, then by every bisector half-plane
+/// `y·s ≤ |s|²/2`, `s = x_j − x_i` (Sutherland–Hodgman on a convex polygon).
+fn cell_2d<V: Vector>(
+    domain: &Domain<V>,
+    positions: &[V],
+    neighbors: &NeighborList,
+    i: usize,
+    poly: &mut Vec<[f64; 2]>,
+    scratch: &mut Vec<[f64; 2]>,
+) -> Result<Cell, OperatorError> {
+    let xi = positions[i];
+    let r = neighbors.radius();
+    let mut lo = [-r; 2];
+    let mut hi = [r; 2];
+    for a in 0..2 {
+        if !domain.is_periodic(a) {
+            lo[a] = lo[a].max(domain.lower().get(a) - xi.get(a));
+            hi[a] = hi[a].min(domain.upper().get(a) - xi.get(a));
+        }
+    }
+    poly.clear();
+    poly.extend([
+        [lo[0], lo[1]],
+        [hi[0], lo[1]],
+        [hi[0], hi[1]],
+        [lo[0], hi[1]],
+    ]);
+    let mut reach_squared = reach(poly);
+    for &j in neighbors.neighbors(i) {
+        let d = domain.displacement(positions[j as usize], xi);
+        let s = [d.get(0), d.get(1)];
+        let s2 = s[0] * s[0] + s[1] * s[1];
+        if s2 == 0.0 {
+            let j = j as usize;
+            return Err(OperatorError::CoincidentParticles {
+                first: i.min(j),
+                second: i.max(j),
+            });
+        }
+        // A bisector at distance |s|/2 cannot cut a cell that lies within it.
+        if s2 >= 4.0 * reach_squared {
+            continue;
+        }
+        clip(poly, scratch, s, 0.5 * s2);
+        std::mem::swap(poly, scratch);
+        reach_squared = reach(poly);
+    }
+    Ok(Cell {
+        area: area(poly),
+        reach_squared,
+    })
+}
+
+/// `out = poly ∩ {y : y·s ≤ c}` for a convex polygon listed counter-clockwise.
+fn clip(poly: &[[f64; 2]], out: &mut Vec<[f64; 2]>, s: [f64; 2], c: f64) {
+    out.clear();
+    let Some(&last) = poly.last() else {
+        return;
+    };
+    let mut a = last;
+    let mut fa = a[0] * s[0] + a[1] * s[1] - c;
+    for &b in poly {
+        let fb = b[0] * s[0] + b[1] * s[1] - c;
+        if (fa <= 0.0) != (fb <= 0.0) {
+            let t = fa / (fa - fb);
+            out.push([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]);
+        }
+        if fb <= 0.0 {
+            out.push(b);
+        }
+        (a, fa) = (b, fb);
+    }
+}
+
+/// The squared distance from the origin to the farthest vertex.
+fn reach(poly: &[[f64; 2]]) -> f64 {
+    poly.iter()
+        .map(|v| v[0] * v[0] + v[1] * v[1])
+        .fold(0.0, f64::max)
+}
+
+/// The shoelace formula `½ Σ_k v_k × v_{k+1}`.
+fn area(poly: &[[f64; 2]]) -> f64 {
+    let Some(&last) = poly.last() else {
+        return 0.0;
+    };
+    let mut a = last;
+    let mut twice = 0.0;
+    for &b in poly {
+        twice += a[0] * b[1] - a[1] * b[0];
+        a = b;
+    }
+    0.5 * twice
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rsph_geometry::{Distribution, NeighborList};
+    use rsph_geometry::{DVec2, Distribution, NeighborList};
     use rsph_kernels::{Kernel, KernelKind};
 
     #[test]
@@ -101,6 +304,166 @@ mod tests {
         let w = voronoi_volumes_1d(&d, set.positions()).unwrap();
         assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-13);
         assert!(voronoi_volumes_1d(&d, &[0.5, 0.5]).is_none());
+    }
+
+    /// Positions of a 2D set as `DVec2`s.
+    fn set_2d(dist: Distribution, domain: &Domain<DVec2>, n: usize) -> Vec<DVec2> {
+        dist.generate(domain, &[n, n]).unwrap().positions().to_vec()
+    }
+
+    #[test]
+    fn voronoi_cells_of_lattices_are_the_spacing() {
+        // Square lattice: squares h²; hexagonal lattice: regular hexagons of area (√3/2) a²,
+        // which the generator's volumes state as |Ω| / N.
+        let d = Domain::<DVec2>::unit_periodic();
+        let w = voronoi_volumes(&d, &set_2d(Distribution::Lattice, &d, 20)).unwrap();
+        assert!(
+            w.iter().all(|&wi| (wi - 1.0 / 400.0).abs() < 1e-15),
+            "{w:?}"
+        );
+        let hex = Distribution::Hexagonal.generate(&d, &[16, 16]).unwrap();
+        let w = voronoi_volumes(&d, hex.positions()).unwrap();
+        for (a, b) in w.iter().zip(hex.volumes()) {
+            assert!((a / b - 1.0).abs() < 1e-12, "{a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn voronoi_cells_tile_the_box() {
+        // Σ_i |V_i| = |Ω| is independent of how each cell was clipped: an overlap or a gap
+        // left by a missed neighbour shows at O(h²), far above the 1e-12 round-off band.
+        let periodic = Domain::<DVec2>::unit_periodic();
+        let closed = Domain::new(DVec2::new(-1.0, 0.5), DVec2::new(2.0, 0.75), [false; 3]).unwrap();
+        for dist in [
+            Distribution::Jittered {
+                amplitude: 0.4,
+                seed: 3,
+            },
+            Distribution::Random { seed: 4 },
+        ] {
+            for d in [periodic, closed] {
+                let w = voronoi_volumes(&d, &set_2d(dist, &d, 40)).unwrap();
+                let total: f64 = w.iter().sum();
+                assert!(
+                    (total - d.volume()).abs() < 1e-12,
+                    "{dist:?} periodic {}: {total} vs {}",
+                    d.is_periodic(0),
+                    d.volume()
+                );
+                assert!(w.iter().all(|&wi| wi > 0.0));
+            }
+        }
+    }
+
+    #[test]
+    fn voronoi_cells_match_nearest_particle_counts() {
+        // Independent of clipping: colour a fine grid of sample points by their nearest
+        // particle (brute force, minimum image) and compare each count × dx² with |V_i|. Only
+        // samples within dx/√2 of a cell edge can be miscounted, so the error is at most
+        // √2 dx × perimeter ≤ √2 dx × 4 (a convex cell in the unit square).
+        let m = 1000;
+        let dx = 1.0 / m as f64;
+        let tolerance = 4.0 * std::f64::consts::SQRT_2 * dx;
+        for periodic in [true, false] {
+            let d = Domain::new(DVec2::ZERO, DVec2::ONE, [periodic; 3]).unwrap();
+            let x = set_2d(Distribution::Random { seed: 9 }, &d, 8);
+            let w = voronoi_volumes(&d, &x).unwrap();
+            let mut count = vec![0usize; x.len()];
+            for a in 0..m {
+                for b in 0..m {
+                    let y = DVec2::new((a as f64 + 0.5) * dx, (b as f64 + 0.5) * dx);
+                    let nearest = (0..x.len())
+                        .min_by(|&i, &j| {
+                            let di = d.displacement(y, x[i]).length_squared();
+                            let dj = d.displacement(y, x[j]).length_squared();
+                            di.total_cmp(&dj)
+                        })
+                        .unwrap();
+                    count[nearest] += 1;
+                }
+            }
+            for (i, (&wi, &c)) in w.iter().zip(&count).enumerate() {
+                let sampled = c as f64 * dx * dx;
+                assert!(
+                    (wi - sampled).abs() < tolerance,
+                    "periodic {periodic}, particle {i}: {wi} vs sampled {sampled}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn voronoi_cells_need_no_more_than_the_certified_radius() {
+        // A hole forces larger search radii for the cells around it; clipping every cell by
+        // all other particles (O(N²), from the box-sized square) must give the same areas.
+        let d = Domain::<DVec2>::unit_periodic();
+        let x: Vec<DVec2> = set_2d(
+            Distribution::Jittered {
+                amplitude: 0.3,
+                seed: 5,
+            },
+            &d,
+            24,
+        )
+        .into_iter()
+        .filter(|p| (*p - DVec2::splat(0.5)).length() > 0.2)
+        .collect();
+        let w = voronoi_volumes(&d, &x).unwrap();
+        let (mut poly, mut scratch) = (Vec::new(), Vec::new());
+        for (i, &wi) in w.iter().enumerate() {
+            poly.clear();
+            poly.extend([[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]]);
+            for (j, &xj) in x.iter().enumerate() {
+                if j != i {
+                    let s = d.displacement(xj, x[i]);
+                    clip(&poly, &mut scratch, [s.x, s.y], 0.5 * s.length_squared());
+                    std::mem::swap(&mut poly, &mut scratch);
+                }
+            }
+            assert!(
+                (wi - area(&poly)).abs() < 1e-14,
+                "particle {i}: {wi} vs {}",
+                area(&poly)
+            );
+        }
+        let big = w.iter().cloned().fold(0.0, f64::max);
+        // The hole's area π 0.2² shared among its ~30 rim particles: cells ≳ 4 h².
+        assert!(
+            big > 4.0 / 576.0,
+            "the hole's neighbours have large cells: {big}"
+        );
+    }
+
+    #[test]
+    fn voronoi_errors_name_the_particles() {
+        let d = Domain::<DVec2>::unit_periodic();
+        let x = [
+            DVec2::new(0.1, 0.2),
+            DVec2::new(0.7, 0.3),
+            DVec2::new(0.1, 0.2),
+        ];
+        match voronoi_volumes(&d, &x) {
+            Err(OperatorError::CoincidentParticles { first, second }) => {
+                assert_eq!((first, second), (0, 2))
+            }
+            other => panic!("{other:?}"),
+        }
+        // Two particles in a periodic unit square: each cell reaches ~0.5 from its particle,
+        // beyond what a radius under 1/2 certifies.
+        let x = [DVec2::new(0.25, 0.5), DVec2::new(0.75, 0.5)];
+        assert!(matches!(
+            voronoi_volumes(&d, &x),
+            Err(OperatorError::VoronoiCell { .. })
+        ));
+        let d3 = Domain::<rsph_geometry::DVec3>::unit_periodic();
+        assert!(voronoi_volumes(&d3, &[rsph_geometry::DVec3::ZERO]).is_err());
+        let d1 = Domain::<f64>::unit_periodic();
+        match voronoi_volumes(&d1, &[0.3, 0.1, 0.3]) {
+            Err(OperatorError::CoincidentParticles { first, second }) => {
+                assert_eq!((first, second), (0, 2))
+            }
+            other => panic!("{other:?}"),
+        }
     }
 
     #[test]
