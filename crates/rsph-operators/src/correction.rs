@@ -279,6 +279,7 @@ impl<V: Vector> ConsistentPairs<V> {
         // brackets lose no digits to cancellation; the sum of the rounds' multipliers is the
         // minimal correction of the first right-hand side (the system is linear).
         let mut current = sys.initial_residual;
+        let mut factor = None;
         while rounds <= MAX_REFINEMENTS {
             rounds += 1;
             // The conjugate gradient takes each round down by ROUND_REDUCTION (or to the
@@ -297,7 +298,8 @@ impl<V: Vector> ConsistentPairs<V> {
                 },
                 CorrectionSolver::Cholesky => *options,
             };
-            let (it, nz, bytes) = solve_multipliers(&sys, &round_options, &mut lambda)?;
+            let (it, nz, bytes) =
+                solve_multipliers(&sys, &round_options, &mut lambda, &mut factor)?;
             iterations += it;
             factor_nonzeros = factor_nonzeros.max(nz);
             extra_bytes = usize::max(extra_bytes, bytes);
@@ -393,6 +395,7 @@ fn solve_multipliers<V: Vector>(
     sys: &System<'_, '_, V>,
     options: &CorrectionOptions,
     lambda: &mut [f64],
+    factor: &mut Option<Factor>,
 ) -> Result<(usize, usize, usize), OperatorError> {
     match options.solver {
         CorrectionSolver::ConjugateGradient {
@@ -406,10 +409,11 @@ fn solve_multipliers<V: Vector>(
         CorrectionSolver::Cholesky => {
             #[cfg(feature = "sparse-cholesky")]
             {
-                sys.cholesky(lambda)
+                sys.cholesky(lambda, factor)
             }
             #[cfg(not(feature = "sparse-cholesky"))]
             {
+                let _ = factor;
                 Err(OperatorError::InvalidOption(
                     "the Cholesky correction solver needs the `sparse-cholesky` feature of \
                      rsph-operators; use the conjugate gradient"
@@ -946,18 +950,18 @@ impl<'a, 'p, V: Vector> System<'a, 'p, V> {
 
 #[cfg(feature = "sparse-cholesky")]
 impl<V: Vector> System<'_, '_, V> {
-    /// Sparse Cholesky of the assembled system (lower triangle, CSC), `λ_0 = 0` pinned; then
-    /// iterative refinement. Returns (refinement steps, factor entries, bytes).
-    fn cholesky(&self, lambda: &mut [f64]) -> Result<(usize, usize, usize), OperatorError> {
+    /// Sparse Cholesky factor of the assembled system (lower triangle, CSC, `λ_0 = 0` pinned),
+    /// in the nested-dissection order of [`dissection_order`].
+    fn factor(&self) -> Result<Factor, OperatorError> {
         use faer::dyn_stack::{MemBuffer, MemStack};
         use faer::linalg::cholesky::llt::factor::LltRegularization;
-        use faer::sparse::linalg::cholesky::factorize_symbolic_cholesky;
+        use faer::perm::PermRef;
+        use faer::sparse::linalg::cholesky::{SymmetricOrdering, factorize_symbolic_cholesky};
         use faer::sparse::{SparseColMat, SymbolicSparseColMat};
-        use faer::{Conj, Mat, Par, Side};
+        use faer::{Par, Side};
 
         let d = V::DIM;
         let bs = 1 + d;
-        let m = d * bs;
         let p = self.p;
         let n = p.len();
         let dofs = n * bs;
@@ -1041,32 +1045,75 @@ impl<V: Vector> System<'_, '_, V> {
         }
         let symbolic = SymbolicSparseColMat::new_checked(dofs, dofs, col_ptr, None, row_idx);
         let mat = SparseColMat::new(symbolic, values);
+        let order = dissection_order(p);
+        let forward: Vec<usize> = order
+            .iter()
+            .flat_map(|&i| (0..bs).map(move |b| i * bs + b))
+            .collect();
+        let mut inverse = vec![0usize; dofs];
+        for (k, &f) in forward.iter().enumerate() {
+            inverse[f] = k;
+        }
         let sym = factorize_symbolic_cholesky(
             mat.symbolic(),
             Side::Lower,
-            Default::default(),
+            SymmetricOrdering::Custom(PermRef::new_checked(&inverse, &forward, dofs)),
             Default::default(),
         )
         .map_err(|e| fail(format!("symbolic factorisation: {e:?}")))?;
         let par = Par::Seq;
         let mut l_values = vec![0.0f64; sym.len_val()];
-        let mut mem = MemBuffer::try_new(
-            sym.factorize_numeric_llt_scratch::<f64>(par, Default::default())
-                .or(sym.solve_in_place_scratch::<f64>(d, par)),
+        let mut mem =
+            MemBuffer::try_new(sym.factorize_numeric_llt_scratch::<f64>(par, Default::default()))
+                .map_err(|_| fail("out of memory for the factorisation workspace".into()))?;
+        sym.factorize_numeric_llt::<f64>(
+            &mut l_values,
+            mat.as_ref(),
+            Side::Lower,
+            LltRegularization::default(),
+            par,
+            MemStack::new(&mut mem),
+            Default::default(),
         )
-        .map_err(|_| fail("out of memory for the factorisation workspace".into()))?;
-        let llt = sym
-            .factorize_numeric_llt::<f64>(
-                &mut l_values,
-                mat.as_ref(),
-                Side::Lower,
-                LltRegularization::default(),
-                par,
-                MemStack::new(&mut mem),
-                Default::default(),
-            )
-            .map_err(|e| fail(format!("numeric factorisation: {e:?}")))?;
-        let bytes = nnz * 16 + sym.len_val() * 8 + mem.len() + n * m * 8 * 2;
+        .map_err(|e| fail(format!("numeric factorisation: {e:?}")))?;
+        let bytes = nnz * 16 + sym.len_val() * 8 + mem.len() + dofs * 16;
+        Ok(Factor {
+            symbolic: sym,
+            values: l_values,
+            bytes,
+        })
+    }
+
+    /// Solves `K λ = r` with the factor (built on the first call and kept for the refinement
+    /// rounds), then refines with the matrix-free residual. Returns (refinement steps, factor
+    /// entries, bytes).
+    fn cholesky(
+        &self,
+        lambda: &mut [f64],
+        factor: &mut Option<Factor>,
+    ) -> Result<(usize, usize, usize), OperatorError> {
+        use faer::dyn_stack::{MemBuffer, MemStack};
+        use faer::sparse::linalg::cholesky::LltRef;
+        use faer::{Conj, Mat, Par};
+
+        if factor.is_none() {
+            *factor = Some(self.factor()?);
+        }
+        let Some(f) = factor.as_ref() else {
+            unreachable!("the factor was just built")
+        };
+        let d = V::DIM;
+        let bs = 1 + d;
+        let m = d * bs;
+        let n = self.p.len();
+        let dofs = n * bs;
+        let par = Par::Seq;
+        let llt = LltRef::<usize, f64>::new(&f.symbolic, &f.values);
+        let mut mem = MemBuffer::try_new(f.symbolic.solve_in_place_scratch::<f64>(d, par))
+            .map_err(|_| {
+                OperatorError::CholeskyFailed("out of memory for the solve workspace".into())
+            })?;
+        let bytes = f.bytes + mem.len() + n * m * 8 * 2;
         // Solve K λ = r, then refine with the matrix-free residual.
         let mut r = self.rhs.clone();
         let mut rhs = Mat::<f64>::zeros(dofs, d);
@@ -1100,8 +1147,131 @@ impl<V: Vector> System<'_, '_, V> {
             best = res;
             steps += 1;
         }
-        Ok((steps, sym.len_val(), bytes))
+        Ok((steps, f.symbolic.len_val(), bytes))
     }
+}
+
+/// The sparse Cholesky factor of the multiplier system, kept across the refinement rounds
+/// (the matrix does not change between them).
+#[cfg(feature = "sparse-cholesky")]
+struct Factor {
+    symbolic: faer::sparse::linalg::cholesky::SymbolicCholesky<usize>,
+    values: Vec<f64>,
+    bytes: usize,
+}
+
+/// Without the `sparse-cholesky` feature there is no factor.
+#[cfg(not(feature = "sparse-cholesky"))]
+struct Factor;
+
+/// Particles per leaf of [`dissection_order`].
+#[cfg(feature = "sparse-cholesky")]
+const DISSECTION_LEAF: usize = 64;
+
+/// Geometric nested dissection of the neighbour graph (`docs/theory.md` §11, "Solvers"): the
+/// box is halved along its longest axis and the particles of a slab `[c, c + R)` one search
+/// radius `R` wide (plus the slab at the seam, on an axis that still wraps around) separate
+/// the two halves, since no pair spans more than `R`. The halves are ordered first, recursively,
+/// and the separator last, so that the Cholesky fill stays within the fronts of the separators:
+/// `O(N log N)` entries in 2D, against the `O(N^{1.2…1.3})` measured with minimum degree.
+#[cfg(feature = "sparse-cholesky")]
+fn dissection_order<V: Vector>(p: &Particles<'_, V>) -> Vec<usize> {
+    let d = V::DIM;
+    let (lower, length) = (p.domain.lower(), p.domain.length());
+    // Coordinates in [0, L) on periodic axes, relative to the lower corner elsewhere.
+    let u: Vec<[f64; 3]> = p
+        .positions
+        .iter()
+        .map(|&x| {
+            let x = p.domain.wrap(x);
+            let mut c = [0.0; 3];
+            for a in 0..d {
+                c[a] = x.get(a) - lower.get(a);
+            }
+            c
+        })
+        .collect();
+    let mut lo = [0.0; 3];
+    let mut hi = [0.0; 3];
+    let mut wraps = [false; 3];
+    for a in 0..d {
+        (lo[a], hi[a]) = (
+            u.iter().map(|c| c[a]).fold(f64::INFINITY, f64::min),
+            u.iter().map(|c| c[a]).fold(f64::NEG_INFINITY, f64::max),
+        );
+        wraps[a] = p.domain.is_periodic(a);
+        if wraps[a] {
+            (lo[a], hi[a]) = (0.0, length.get(a));
+        }
+    }
+    let mut idx: Vec<usize> = (0..p.len()).collect();
+    let mut order = Vec::with_capacity(p.len());
+    dissect(
+        &u,
+        d,
+        p.neighbors.radius(),
+        &mut idx,
+        lo,
+        hi,
+        wraps,
+        &mut order,
+    );
+    order
+}
+
+/// One level of [`dissection_order`] on the particles `idx` inside `[lo, hi)`.
+#[cfg(feature = "sparse-cholesky")]
+#[allow(clippy::too_many_arguments)]
+fn dissect(
+    u: &[[f64; 3]],
+    d: usize,
+    r: f64,
+    idx: &mut [usize],
+    lo: [f64; 3],
+    hi: [f64; 3],
+    wraps: [bool; 3],
+    order: &mut Vec<usize>,
+) {
+    // The longest axis that leaves two non-empty halves beside the separator slab(s).
+    let width = |a: usize| hi[a] - lo[a] - if wraps[a] { 2.0 * r } else { r };
+    let axis = (0..d)
+        .filter(|&a| width(a) > 2.0 * r)
+        .max_by(|&a, &b| width(a).total_cmp(&width(b)));
+    let Some(a) = axis else {
+        order.extend_from_slice(idx);
+        return;
+    };
+    if idx.len() <= DISSECTION_LEAF {
+        order.extend_from_slice(idx);
+        return;
+    }
+    let start = if wraps[a] { lo[a] + r } else { lo[a] };
+    let cut = 0.5 * (start + hi[a] - r);
+    // 0: lower half [start, cut), 1: upper half [cut + r, hi), 2: separator.
+    let side = |i: usize| {
+        let c = u[i][a];
+        if c >= start && c < cut {
+            0
+        } else if c >= cut + r && c < hi[a] + if wraps[a] { 0.0 } else { f64::INFINITY } {
+            1
+        } else {
+            2
+        }
+    };
+    idx.sort_by_key(|&i| side(i));
+    let n0 = idx.partition_point(|&i| side(i) == 0);
+    let n1 = idx.partition_point(|&i| side(i) <= 1);
+    let (lower_half, rest) = idx.split_at_mut(n0);
+    let (upper_half, separator) = rest.split_at_mut(n1 - n0);
+    let mut no_wrap = wraps;
+    no_wrap[a] = false;
+    let (mut hi0, mut lo1) = (hi, lo);
+    (hi0[a], lo1[a]) = (cut, cut + r);
+    let mut lo0 = lo;
+    lo0[a] = start;
+    dissect(u, d, r, lower_half, lo0, hi0, no_wrap, order);
+    dissect(u, d, r, upper_half, lo1, hi, no_wrap, order);
+    order.extend_from_slice(separator);
 }
 
 /// `(1, s)` padded to four entries.
