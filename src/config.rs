@@ -295,13 +295,15 @@ pub struct SchemeConfig {
     /// antisymmetric correction exact for constants and linear functions; periodic boxes).
     #[serde(default = "default_pair_correction")]
     pub pair_correction: String,
-    /// Solver of `consistent`: `cg` (default) or `cholesky` (when built with it).
+    /// Solver of `consistent`: `cg` (default), `cholesky`, or `two-level` (the conjugate
+    /// gradient with a B-spline coarse level, for large sets); the last two need the
+    /// `sparse-cholesky` feature (on in the command line).
     #[serde(default = "default_correction_solver")]
     pub correction_solver: String,
-    /// Relative constraint residual at which `cg` stops (default 1e-12).
+    /// Relative constraint residual at which `cg` and `two-level` stop (default 1e-12).
     #[serde(default = "default_correction_tolerance")]
     pub correction_tolerance: f64,
-    /// Iteration limit of `cg` (default 20000).
+    /// Iteration limit of `cg` and `two-level` (default 20000).
     #[serde(default = "default_correction_iterations")]
     pub correction_max_iterations: usize,
 }
@@ -650,11 +652,11 @@ impl RunConfig {
                 ),
             );
         }
-        if !["cg", "cholesky"].contains(&s.correction_solver.as_str()) {
+        if !["cg", "cholesky", "two-level"].contains(&s.correction_solver.as_str()) {
             return invalid(
                 "scheme.correction_solver",
                 format!(
-                    "unknown correction solver '{}' (known: cg, cholesky)",
+                    "unknown correction solver '{}' (known: cg, cholesky, two-level)",
                     s.correction_solver
                 ),
             );

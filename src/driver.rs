@@ -294,6 +294,10 @@ fn setup<V: Vector>(c: &RunConfig) -> Result<Setup<V>> {
             "consistent" => PairCorrection::Consistent(CorrectionOptions {
                 solver: match c.scheme.correction_solver.as_str() {
                     "cholesky" => CorrectionSolver::Cholesky,
+                    "two-level" => CorrectionSolver::TwoLevel {
+                        tolerance: c.scheme.correction_tolerance,
+                        max_iterations: c.scheme.correction_max_iterations,
+                    },
                     _ => CorrectionSolver::ConjugateGradient {
                         tolerance: c.scheme.correction_tolerance,
                         max_iterations: c.scheme.correction_max_iterations,

@@ -349,3 +349,51 @@ final = 0.5
         "errors {e1}, {e2}"
     );
 }
+
+#[test]
+fn the_correction_solvers_of_the_command_line_agree() {
+    // 2D acoustics on a jittered set with Voronoi volumes and consistent pair vectors: the
+    // sparse Cholesky, the two-level and the block-Jacobi conjugate gradient solve the same
+    // system to 1e-12, so the runs agree to the error's own digits (1e-9 relative: the
+    // correction's conditioning on 576 particles times the tolerance).
+    let text = r#"
+[domain]
+dimension = 2
+[particles]
+distribution = "jittered"
+jitter = 0.4
+per_side = 24
+volumes = "voronoi"
+[model]
+name = "acoustics"
+c0 = 1.0
+[initial]
+solution = "plane-wave"
+modes = [1, 1]
+[scheme]
+pair_correction = "consistent"
+[time]
+final = 0.1
+"#;
+    let l2 = |solver: &str| {
+        let set = format!("scheme.correction_solver={solver}");
+        let cfg = RunConfig::from_toml(text, "solvers", &[set]).unwrap();
+        let r = run(&cfg, &RunOptions::default()).unwrap();
+        let c = r.summary.correction.expect("a correction report");
+        assert!(
+            c.zero_order_residual < 1e-11 && c.first_order_residual < 1e-11,
+            "{solver}: {c:?}"
+        );
+        (r.summary.l2_error.expect("an exact solution"), c.iterations)
+    };
+    let (chol, _) = l2("cholesky");
+    let (two, it_two) = l2("two-level");
+    let (cg, it_cg) = l2("cg");
+    for (name, e) in [("two-level", two), ("cg", cg)] {
+        assert!((e / chol - 1.0).abs() < 1e-9, "{name}: {e} vs {chol}");
+    }
+    assert!(
+        it_two < it_cg,
+        "two-level {it_two} against cg {it_cg} iterations"
+    );
+}

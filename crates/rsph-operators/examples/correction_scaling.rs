@@ -1,7 +1,7 @@
 //! Cost and accuracy of the consistent pair coefficients (`docs/theory.md` §11) against the
 //! number of particles: `cargo run --release -p rsph-operators --example correction_scaling
 //! [--features sparse-cholesky] -- DIM SET SOLVER N... [--volumes V]` with SET `jittered` or
-//! `random`, SOLVER `cg` or `cholesky`, and V `given` (the generator's, default), `kernel-sum`
+//! `random`, SOLVER `cg`, `cholesky` or `two-level`, and V `given` (the generator's, default), `kernel-sum`
 //! or `voronoi`.
 use rsph_geometry::{DVec2, Distribution, Domain, NeighborList, Vector};
 use rsph_kernels::{Kernel, KernelKind};
@@ -45,6 +45,10 @@ fn run<V: Vector>(set: &str, solver: &str, volumes: &str, n: usize) {
     let options = CorrectionOptions {
         solver: match solver {
             "cholesky" => CorrectionSolver::Cholesky,
+            "two-level" => CorrectionSolver::TwoLevel {
+                tolerance: 1e-12,
+                max_iterations: 50_000,
+            },
             _ => CorrectionSolver::ConjugateGradient {
                 tolerance: 1e-12,
                 max_iterations: 50_000,
@@ -55,7 +59,7 @@ fn run<V: Vector>(set: &str, solver: &str, volumes: &str, n: usize) {
     let t = Instant::now();
     match ConsistentPairs::build(&p, &b, &options) {
         Ok((_, r)) => println!(
-            "{}D {set} ({volumes} volumes, {volume_time:.2} s) N = {:>8}: {:>6} iterations in {} round(s), residuals {:.1e} / {:.1e}, {:.2} s, workspace {:.1} MB",
+            "{}D {set} ({volumes} volumes, {volume_time:.2} s) N = {:>8}: {:>6} iterations in {} round(s), residuals {:.1e} / {:.1e}, {:.2} s, workspace {:.1} MB, factor {}",
             V::DIM,
             s.len(),
             r.iterations,
@@ -63,7 +67,8 @@ fn run<V: Vector>(set: &str, solver: &str, volumes: &str, n: usize) {
             r.zero_order_residual,
             r.first_order_residual,
             t.elapsed().as_secs_f64(),
-            r.workspace_bytes as f64 / 1e6
+            r.workspace_bytes as f64 / 1e6,
+            r.factor_nonzeros
         ),
         Err(e) => println!(
             "{}D {set} N = {:>8}: {e} ({:.2} s)",

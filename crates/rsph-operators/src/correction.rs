@@ -41,6 +41,9 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+#[cfg(feature = "sparse-cholesky")]
+mod coarse;
+
 use crate::{Field, OperatorError, Particles, Renormalization};
 use rayon::prelude::*;
 use rsph_geometry::{Matrix, Vector};
@@ -67,11 +70,27 @@ pub enum CorrectionSolver {
         /// Iteration limit; [`OperatorError::CorrectionNotConverged`] beyond it.
         max_iterations: usize,
     },
-    /// Sparse Cholesky factorisation (`LLᵀ`, AMD ordering) of the assembled system, with the
-    /// null space removed by pinning `λ_0 = 0`, followed by up to two steps of iterative
-    /// refinement. Needs the `sparse-cholesky` feature (else [`OperatorError::InvalidOption`]).
+    /// Sparse Cholesky factorisation (`LLᵀ`, geometric nested-dissection ordering) of the
+    /// assembled system, with the null space removed by pinning `λ_0 = 0`, followed by up to
+    /// two steps of iterative refinement. Needs the `sparse-cholesky` feature (else
+    /// [`OperatorError::InvalidOption`]).
     Cholesky,
+    /// The conjugate gradient of [`CorrectionSolver::ConjugateGradient`] with a two-level
+    /// preconditioner: block Jacobi plus a coarse correction in periodic cubic B-splines of
+    /// spacing about `2h`, which carry the near-null modes `(φ, ∇φ/2)` of the system
+    /// (`docs/theory.md` §11, "Solvers"); the coarse matrix is factorised by sparse Cholesky.
+    /// For large sets. Needs the `sparse-cholesky` feature.
+    TwoLevel {
+        /// Relative residual at which to stop (e.g. `1e-12`).
+        tolerance: f64,
+        /// Iteration limit; [`OperatorError::CorrectionNotConverged`] beyond it.
+        max_iterations: usize,
+    },
 }
+
+/// Coarse cells per mean particle spacing of [`CorrectionSolver::TwoLevel`].
+#[cfg(feature = "sparse-cholesky")]
+const COARSE_RATIO: f64 = 2.0;
 
 /// Options of [`ConsistentPairs::build`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -112,7 +131,9 @@ pub struct CorrectionReport {
     /// `max_ij |δ_ij| / max_ij |C_ij|`: the size of the correction (of the first round; the
     /// later ones are of the size of the residual they remove).
     pub max_relative_correction: f64,
-    /// Stored entries of the Cholesky factor (0 for the conjugate gradient).
+    /// Stored entries of the Cholesky factor: of the whole system for
+    /// [`CorrectionSolver::Cholesky`], of the coarse matrix for [`CorrectionSolver::TwoLevel`],
+    /// 0 for the conjugate gradient.
     pub factor_nonzeros: usize,
     /// Peak heap memory of the solver's work arrays (matrix and factor included), in bytes.
     pub workspace_bytes: usize,
@@ -239,7 +260,8 @@ impl<V: Vector> ConsistentPairs<V> {
             p.len(),
             "renormalization computed for another particle set"
         );
-        if let CorrectionSolver::ConjugateGradient { tolerance, .. } = options.solver
+        if let CorrectionSolver::ConjugateGradient { tolerance, .. }
+        | CorrectionSolver::TwoLevel { tolerance, .. } = options.solver
             && !(tolerance.is_finite() && tolerance > 0.0)
         {
             return Err(OperatorError::InvalidOption(format!(
@@ -266,7 +288,8 @@ impl<V: Vector> ConsistentPairs<V> {
         // The constraint residual the rounds aim at: the conjugate gradient's tolerance, or
         // 1e-12 for Cholesky (which accepts 1e-8 at the end).
         let target = match options.solver {
-            CorrectionSolver::ConjugateGradient { tolerance, .. } => tolerance,
+            CorrectionSolver::ConjugateGradient { tolerance, .. }
+            | CorrectionSolver::TwoLevel { tolerance, .. } => tolerance,
             CorrectionSolver::Cholesky => 1e-12,
         };
         let mut total = Vec::new();
@@ -279,7 +302,7 @@ impl<V: Vector> ConsistentPairs<V> {
         // brackets lose no digits to cancellation; the sum of the rounds' multipliers is the
         // minimal correction of the first right-hand side (the system is linear).
         let mut current = sys.initial_residual;
-        let mut factor = None;
+        let mut prepared = None;
         while rounds <= MAX_REFINEMENTS {
             rounds += 1;
             // The conjugate gradient takes each round down by ROUND_REDUCTION (or to the
@@ -296,10 +319,20 @@ impl<V: Vector> ConsistentPairs<V> {
                     },
                     ..*options
                 },
+                CorrectionSolver::TwoLevel {
+                    tolerance,
+                    max_iterations,
+                } => CorrectionOptions {
+                    solver: CorrectionSolver::TwoLevel {
+                        tolerance: tolerance.max(ROUND_REDUCTION * current),
+                        max_iterations: max_iterations.saturating_sub(iterations).max(1),
+                    },
+                    ..*options
+                },
                 CorrectionSolver::Cholesky => *options,
             };
             let (it, nz, bytes) =
-                solve_multipliers(&sys, &round_options, &mut lambda, &mut factor)?;
+                solve_multipliers(&sys, &round_options, &mut lambda, &mut prepared)?;
             iterations += it;
             factor_nonzeros = factor_nonzeros.max(nz);
             extra_bytes = usize::max(extra_bytes, bytes);
@@ -383,6 +416,10 @@ fn connected<V: Vector>(p: &Particles<'_, V>, omega: &[f64]) -> Result<(), Opera
     }
 }
 
+/// `z += (coarse correction of r)`, added to the block-Jacobi preconditioner of the conjugate
+/// gradient (nothing for [`CorrectionSolver::ConjugateGradient`]).
+type CoarseCorrection<'a> = dyn FnMut(&[f64], &mut [f64]) -> Result<(), OperatorError> + 'a;
+
 /// Largest number of refinement rounds after the first solve.
 const MAX_REFINEMENTS: usize = 5;
 
@@ -395,25 +432,74 @@ fn solve_multipliers<V: Vector>(
     sys: &System<'_, '_, V>,
     options: &CorrectionOptions,
     lambda: &mut [f64],
-    factor: &mut Option<Factor>,
+    prepared: &mut Option<Prepared>,
 ) -> Result<(usize, usize, usize), OperatorError> {
     match options.solver {
         CorrectionSolver::ConjugateGradient {
             tolerance,
             max_iterations,
         } => {
-            let it = sys.conjugate_gradient(lambda, tolerance, max_iterations)?;
+            let it =
+                sys.conjugate_gradient(lambda, tolerance, max_iterations, &mut |_, _| Ok(()))?;
             // r, z, p, q and the preconditioner.
             Ok((it, 0, 4 * lambda.len() * 8 + sys.precond.len() * 8 * 16))
+        }
+        CorrectionSolver::TwoLevel {
+            tolerance,
+            max_iterations,
+        } => {
+            #[cfg(feature = "sparse-cholesky")]
+            {
+                if prepared.is_none() {
+                    *prepared = Some(Prepared::TwoLevel(coarse::Coarse::build(
+                        sys,
+                        COARSE_RATIO,
+                    )?));
+                }
+                let coarse = match prepared.as_ref() {
+                    Some(Prepared::TwoLevel(c)) => c.as_ref(),
+                    _ => None,
+                };
+                let mut scratch = coarse.map(|c| c.scratch());
+                let it =
+                    sys.conjugate_gradient(lambda, tolerance, max_iterations, &mut |r, z| match (
+                        coarse,
+                        scratch.as_mut(),
+                    ) {
+                        (Some(c), Some(s)) => c.correct(r, z, s),
+                        _ => Ok(()),
+                    })?;
+                let bytes = coarse.map_or(0, |c| c.memory_bytes());
+                Ok((
+                    it,
+                    coarse.map_or(0, |c| c.factor_entries()),
+                    4 * lambda.len() * 8 + sys.precond.len() * 8 * 16 + bytes,
+                ))
+            }
+            #[cfg(not(feature = "sparse-cholesky"))]
+            {
+                let _ = (tolerance, max_iterations, prepared);
+                Err(OperatorError::InvalidOption(
+                    "the two-level correction solver needs the `sparse-cholesky` feature of \
+                     rsph-operators; use the conjugate gradient"
+                        .into(),
+                ))
+            }
         }
         CorrectionSolver::Cholesky => {
             #[cfg(feature = "sparse-cholesky")]
             {
-                sys.cholesky(lambda, factor)
+                if prepared.is_none() {
+                    *prepared = Some(Prepared::Cholesky(sys.factor()?));
+                }
+                match prepared.as_ref() {
+                    Some(Prepared::Cholesky(f)) => sys.cholesky(lambda, f),
+                    _ => unreachable!("the factor was just built"),
+                }
             }
             #[cfg(not(feature = "sparse-cholesky"))]
             {
-                let _ = factor;
+                let _ = prepared;
                 Err(OperatorError::InvalidOption(
                     "the Cholesky correction solver needs the `sparse-cholesky` feature of \
                      rsph-operators; use the conjugate gradient"
@@ -765,6 +851,7 @@ impl<'a, 'p, V: Vector> System<'a, 'p, V> {
         lambda: &mut [f64],
         tolerance: f64,
         max_iterations: usize,
+        coarse: &mut CoarseCorrection<'_>,
     ) -> Result<usize, OperatorError> {
         let d = V::DIM;
         let bs = 1 + d;
@@ -794,6 +881,7 @@ impl<'a, 'p, V: Vector> System<'a, 'p, V> {
                 return Err(not_converged(iterations, res));
             }
             self.precondition(&r, &mut z);
+            coarse(&r, &mut z)?;
             dir.copy_from_slice(&z);
             let mut rho = self.dots(&r, &z);
             let mut stagnated = false;
@@ -831,6 +919,7 @@ impl<'a, 'p, V: Vector> System<'a, 'p, V> {
                     }
                 }
                 self.precondition(&r, &mut z);
+                coarse(&r, &mut z)?;
                 let rho_new = self.dots(&r, &z);
                 let beta: [f64; 3] = std::array::from_fn(|al| {
                     if done[al] || rho[al] == 0.0 {
@@ -953,19 +1042,11 @@ impl<V: Vector> System<'_, '_, V> {
     /// Sparse Cholesky factor of the assembled system (lower triangle, CSC, `λ_0 = 0` pinned),
     /// in the nested-dissection order of [`dissection_order`].
     fn factor(&self) -> Result<Factor, OperatorError> {
-        use faer::dyn_stack::{MemBuffer, MemStack};
-        use faer::linalg::cholesky::llt::factor::LltRegularization;
-        use faer::perm::PermRef;
-        use faer::sparse::linalg::cholesky::{SymmetricOrdering, factorize_symbolic_cholesky};
-        use faer::sparse::{SparseColMat, SymbolicSparseColMat};
-        use faer::{Par, Side};
-
         let d = V::DIM;
         let bs = 1 + d;
         let p = self.p;
         let n = p.len();
         let dofs = n * bs;
-        let fail = |what: String| OperatorError::CholeskyFailed(what);
         // Column pointers: per particle j, bs columns with (bs − b) diagonal-block rows plus
         // bs rows per neighbour i > j.
         let upper: Vec<usize> = (0..n)
@@ -1043,77 +1124,28 @@ impl<V: Vector> System<'_, '_, V> {
                 }
             }
         }
-        let symbolic = SymbolicSparseColMat::new_checked(dofs, dofs, col_ptr, None, row_idx);
-        let mat = SparseColMat::new(symbolic, values);
-        let order = dissection_order(p);
-        let forward: Vec<usize> = order
+        let forward: Vec<usize> = dissection_order(p)
             .iter()
             .flat_map(|&i| (0..bs).map(move |b| i * bs + b))
             .collect();
-        let mut inverse = vec![0usize; dofs];
-        for (k, &f) in forward.iter().enumerate() {
-            inverse[f] = k;
-        }
-        let sym = factorize_symbolic_cholesky(
-            mat.symbolic(),
-            Side::Lower,
-            SymmetricOrdering::Custom(PermRef::new_checked(&inverse, &forward, dofs)),
-            Default::default(),
-        )
-        .map_err(|e| fail(format!("symbolic factorisation: {e:?}")))?;
-        let par = Par::Seq;
-        let mut l_values = vec![0.0f64; sym.len_val()];
-        let mut mem =
-            MemBuffer::try_new(sym.factorize_numeric_llt_scratch::<f64>(par, Default::default()))
-                .map_err(|_| fail("out of memory for the factorisation workspace".into()))?;
-        sym.factorize_numeric_llt::<f64>(
-            &mut l_values,
-            mat.as_ref(),
-            Side::Lower,
-            LltRegularization::default(),
-            par,
-            MemStack::new(&mut mem),
-            Default::default(),
-        )
-        .map_err(|e| fail(format!("numeric factorisation: {e:?}")))?;
-        let bytes = nnz * 16 + sym.len_val() * 8 + mem.len() + dofs * 16;
-        Ok(Factor {
-            symbolic: sym,
-            values: l_values,
-            bytes,
-        })
+        factorize(dofs, col_ptr, row_idx, values, forward)
     }
 
-    /// Solves `K λ = r` with the factor (built on the first call and kept for the refinement
-    /// rounds), then refines with the matrix-free residual. Returns (refinement steps, factor
+    /// Solves `K λ = r` with the factor, then refines with the matrix-free residual. Returns (refinement steps, factor
     /// entries, bytes).
     fn cholesky(
         &self,
         lambda: &mut [f64],
-        factor: &mut Option<Factor>,
+        f: &Factor,
     ) -> Result<(usize, usize, usize), OperatorError> {
-        use faer::dyn_stack::{MemBuffer, MemStack};
-        use faer::sparse::linalg::cholesky::LltRef;
-        use faer::{Conj, Mat, Par};
+        use faer::Mat;
 
-        if factor.is_none() {
-            *factor = Some(self.factor()?);
-        }
-        let Some(f) = factor.as_ref() else {
-            unreachable!("the factor was just built")
-        };
         let d = V::DIM;
         let bs = 1 + d;
         let m = d * bs;
         let n = self.p.len();
         let dofs = n * bs;
-        let par = Par::Seq;
-        let llt = LltRef::<usize, f64>::new(&f.symbolic, &f.values);
-        let mut mem = MemBuffer::try_new(f.symbolic.solve_in_place_scratch::<f64>(d, par))
-            .map_err(|_| {
-                OperatorError::CholeskyFailed("out of memory for the solve workspace".into())
-            })?;
-        let bytes = f.bytes + mem.len() + n * m * 8 * 2;
+        let bytes = f.bytes + dofs * d * 8 + n * m * 8 * 2;
         // Solve K λ = r, then refine with the matrix-free residual.
         let mut r = self.rhs.clone();
         let mut rhs = Mat::<f64>::zeros(dofs, d);
@@ -1131,7 +1163,7 @@ impl<V: Vector> System<'_, '_, V> {
             for al in 1..d {
                 rhs[(0, al)] = 0.0;
             }
-            llt.solve_in_place_with_conj(Conj::No, rhs.as_mut(), par, MemStack::new(&mut mem));
+            f.solve_in_place(rhs.as_mut())?;
             for i in 0..n {
                 for al in 0..d {
                     for c in 0..bs {
@@ -1160,9 +1192,95 @@ struct Factor {
     bytes: usize,
 }
 
-/// Without the `sparse-cholesky` feature there is no factor.
-#[cfg(not(feature = "sparse-cholesky"))]
-struct Factor;
+/// What a solver prepares once per build and reuses in every refinement round (the matrix
+/// does not change between rounds).
+enum Prepared {
+    /// The factor of the whole system.
+    #[cfg(feature = "sparse-cholesky")]
+    Cholesky(Factor),
+    /// The coarse level (`None` for a grid too small to have one).
+    #[cfg(feature = "sparse-cholesky")]
+    TwoLevel(Option<coarse::Coarse>),
+}
+
+#[cfg(feature = "sparse-cholesky")]
+impl Factor {
+    /// Heap bytes of the factor and of the assembled matrix it came from.
+    fn bytes(&self) -> usize {
+        self.bytes
+    }
+
+    /// `rhs ← L⁻ᵀ L⁻¹ rhs`, every column.
+    fn solve_in_place(&self, rhs: faer::MatMut<'_, f64>) -> Result<(), OperatorError> {
+        use faer::dyn_stack::{MemBuffer, MemStack};
+        let par = faer::Par::Seq;
+        let mut mem = MemBuffer::try_new(
+            self.symbolic
+                .solve_in_place_scratch::<f64>(rhs.ncols(), par),
+        )
+        .map_err(|_| {
+            OperatorError::CholeskyFailed("out of memory for the solve workspace".into())
+        })?;
+        faer::sparse::linalg::cholesky::LltRef::<usize, f64>::new(&self.symbolic, &self.values)
+            .solve_in_place_with_conj(faer::Conj::No, rhs, par, MemStack::new(&mut mem));
+        Ok(())
+    }
+}
+
+/// Sparse `LLᵀ` of the symmetric matrix given by its lower triangle (CSC), with the
+/// elimination order `forward` (`forward[k]` is the unknown eliminated `k`-th).
+#[cfg(feature = "sparse-cholesky")]
+fn factorize(
+    dofs: usize,
+    col_ptr: Vec<usize>,
+    row_idx: Vec<usize>,
+    values: Vec<f64>,
+    forward: Vec<usize>,
+) -> Result<Factor, OperatorError> {
+    use faer::dyn_stack::{MemBuffer, MemStack};
+    use faer::linalg::cholesky::llt::factor::LltRegularization;
+    use faer::perm::PermRef;
+    use faer::sparse::linalg::cholesky::{SymmetricOrdering, factorize_symbolic_cholesky};
+    use faer::sparse::{SparseColMat, SymbolicSparseColMat};
+    use faer::{Par, Side};
+
+    let fail = |what: String| OperatorError::CholeskyFailed(what);
+    let nnz = values.len();
+    let symbolic = SymbolicSparseColMat::new_checked(dofs, dofs, col_ptr, None, row_idx);
+    let mat = SparseColMat::new(symbolic, values);
+    let mut inverse = vec![0usize; dofs];
+    for (k, &f) in forward.iter().enumerate() {
+        inverse[f] = k;
+    }
+    let sym = factorize_symbolic_cholesky(
+        mat.symbolic(),
+        Side::Lower,
+        SymmetricOrdering::Custom(PermRef::new_checked(&forward, &inverse, dofs)),
+        Default::default(),
+    )
+    .map_err(|e| fail(format!("symbolic factorisation: {e:?}")))?;
+    let par = Par::Seq;
+    let mut l_values = vec![0.0f64; sym.len_val()];
+    let mut mem =
+        MemBuffer::try_new(sym.factorize_numeric_llt_scratch::<f64>(par, Default::default()))
+            .map_err(|_| fail("out of memory for the factorisation workspace".into()))?;
+    sym.factorize_numeric_llt::<f64>(
+        &mut l_values,
+        mat.as_ref(),
+        Side::Lower,
+        LltRegularization::default(),
+        par,
+        MemStack::new(&mut mem),
+        Default::default(),
+    )
+    .map_err(|e| fail(format!("numeric factorisation: {e:?}")))?;
+    let bytes = nnz * 16 + sym.len_val() * 8 + mem.len();
+    Ok(Factor {
+        symbolic: sym,
+        values: l_values,
+        bytes,
+    })
+}
 
 /// Particles per leaf of [`dissection_order`].
 #[cfg(feature = "sparse-cholesky")]

@@ -439,6 +439,109 @@ fn cholesky_and_conjugate_gradient_agree() {
     assert!(diff <= 1e-9 * max_a, "difference {diff:e} of max {max_a:e}");
 }
 
+#[cfg(feature = "sparse-cholesky")]
+fn two_level(tolerance: f64) -> CorrectionOptions {
+    CorrectionOptions {
+        solver: CorrectionSolver::TwoLevel {
+            tolerance,
+            max_iterations: 50_000,
+        },
+        ..Default::default()
+    }
+}
+
+#[cfg(feature = "sparse-cholesky")]
+#[test]
+fn two_level_agrees_with_cholesky_in_iterations_that_do_not_grow_with_n() {
+    // The same minimal correction as the direct solve (the bound of
+    // cholesky_and_conjugate_gradient_agree), and the coarse level takes the near-null modes:
+    // block-Jacobi CG needs about N^{3/2} iterations (measured 546 → 3055 from 16² to 32²),
+    // the two-level one about the same count at both sizes (measured 66 and 70).
+    let mut counts = Vec::new();
+    for n in [16, 32] {
+        let fx = Fixture::<DVec2>::new(
+            Domain::unit_periodic(),
+            Distribution::Jittered {
+                amplitude: 0.4,
+                seed: 2,
+            },
+            n,
+            1.5,
+        );
+        let (a, ra) = fx.build(&two_level(1e-13));
+        let (b, _) = fx.build(&CorrectionOptions {
+            solver: CorrectionSolver::Cholesky,
+            ..Default::default()
+        });
+        assert!(
+            ra.zero_order_residual < 1e-13 && ra.first_order_residual < 1e-13,
+            "{ra:?}"
+        );
+        let max_a = a.as_slice().iter().fold(0.0f64, |m, x| m.max(x.norm()));
+        let diff = a
+            .as_slice()
+            .iter()
+            .zip(b.as_slice())
+            .fold(0.0f64, |m, (x, y)| m.max((*x - *y).norm()));
+        assert!(
+            diff <= 1e-9 * max_a,
+            "{n}²: difference {diff:e} of max {max_a:e}"
+        );
+        let (_, rc) = fx.build(&cg(1e-13));
+        counts.push((ra.iterations, rc.iterations));
+    }
+    let ((t16, c16), (t32, c32)) = (counts[0], counts[1]);
+    assert!(c32 > 3 * c16, "block Jacobi: {c16} → {c32}");
+    assert!(4 * t32 < 5 * t16 + 20, "two-level: {t16} → {t32}");
+    assert!(10 * t32 < c32, "two-level {t32} against block Jacobi {c32}");
+}
+
+#[cfg(feature = "sparse-cholesky")]
+#[test]
+fn two_level_is_bitwise_identical_for_one_and_two_threads() {
+    let fx = Fixture::<DVec2>::new(
+        Domain::unit_periodic(),
+        Distribution::Jittered {
+            amplitude: 0.3,
+            seed: 4,
+        },
+        48,
+        1.5,
+    );
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| fx.build(&two_level(1e-12)))
+    };
+    let (a, ra) = run(1);
+    let (b, rb) = run(2);
+    assert_eq!(ra, rb);
+    assert!(a.as_slice().iter().zip(b.as_slice()).all(|(x, y)| x == y));
+}
+
+#[cfg(not(feature = "sparse-cholesky"))]
+#[test]
+fn two_level_without_the_feature_is_a_clear_error() {
+    let fx = Fixture::<f64>::new(Domain::unit_periodic(), Distribution::Lattice, 20, 1.5);
+    let p = fx.particles();
+    let b = Renormalization::compute(&p, Default::default()).unwrap();
+    let err = ConsistentPairs::build(
+        &p,
+        &b,
+        &CorrectionOptions {
+            solver: CorrectionSolver::TwoLevel {
+                tolerance: 1e-12,
+                max_iterations: 100,
+            },
+            ..Default::default()
+        },
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("sparse-cholesky"), "{err}");
+}
+
 #[cfg(not(feature = "sparse-cholesky"))]
 #[test]
 fn cholesky_without_the_feature_is_a_clear_error() {
