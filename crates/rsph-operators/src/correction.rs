@@ -137,6 +137,9 @@ pub struct CorrectionReport {
     pub factor_nonzeros: usize,
     /// Peak heap memory of the solver's work arrays (matrix and factor included), in bytes.
     pub workspace_bytes: usize,
+    /// Whether the two-level solver reused the coarse level of an earlier build (moving
+    /// particles, [`ConsistentPairs::rebuild`]).
+    pub reused_coarse_level: bool,
 }
 
 /// The corrected pair vectors `Ã_ij = C̃_ij / (w_i w_j) = A_ij + δ_ij / (w_i w_j)`, one per
@@ -151,6 +154,28 @@ pub struct CorrectionReport {
 pub struct ConsistentPairs<V: Vector> {
     a: Vec<V>,
     multipliers: Vec<f64>,
+    #[cfg_attr(not(feature = "sparse-cholesky"), allow(dead_code))]
+    kept: Option<KeptCoarse>,
+}
+
+/// The coarse level of a two-level build, kept for the rebuilds of moving particles: a stale
+/// coarse level still gives a symmetric positive definite preconditioner, so it is reused until
+/// the iteration count doubles against the build that made it.
+#[derive(Clone)]
+struct KeptCoarse {
+    #[cfg(feature = "sparse-cholesky")]
+    coarse: std::sync::Arc<coarse::Coarse>,
+    particles: usize,
+    iterations: usize,
+}
+
+impl std::fmt::Debug for KeptCoarse {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("KeptCoarse")
+            .field("particles", &self.particles)
+            .field("iterations", &self.iterations)
+            .finish_non_exhaustive()
+    }
 }
 
 impl<V: Vector> ConsistentPairs<V> {
@@ -173,6 +198,7 @@ impl<V: Vector> ConsistentPairs<V> {
         let mut s = Self {
             a: Vec::new(),
             multipliers: Vec::new(),
+            kept: None,
         };
         let report = s.solve(p, b, options, None)?;
         Ok((s, report))
@@ -194,6 +220,7 @@ impl<V: Vector> ConsistentPairs<V> {
         let mut s = Self {
             a: Vec::new(),
             multipliers: Vec::new(),
+            kept: None,
         };
         let report = s.solve(p, b, options, Some(initial))?;
         Ok((s, report))
@@ -201,7 +228,9 @@ impl<V: Vector> ConsistentPairs<V> {
 
     /// Recomputes in place for a moved set (same particles, new positions, volumes and
     /// neighbour lists), reusing the buffers and, when [`CorrectionOptions::warm_start`] is set
-    /// and the particle count is unchanged, starting from the stored multipliers.
+    /// and the particle count is unchanged, starting from the stored multipliers; the
+    /// two-level solver then also reuses the coarse level of an earlier build until its
+    /// iteration count doubles ([`CorrectionReport::reused_coarse_level`]).
     ///
     /// # Errors
     /// As [`ConsistentPairs::build`]. On error `self` is left in an unspecified but valid state.
@@ -303,6 +332,16 @@ impl<V: Vector> ConsistentPairs<V> {
         // minimal correction of the first right-hand side (the system is linear).
         let mut current = sys.initial_residual;
         let mut prepared = None;
+        #[cfg_attr(not(feature = "sparse-cholesky"), allow(unused_mut))]
+        let mut reused = false;
+        #[cfg(feature = "sparse-cholesky")]
+        if let (CorrectionSolver::TwoLevel { .. }, Some(_), Some(k)) =
+            (options.solver, initial, &self.kept)
+            && k.particles == n
+        {
+            prepared = Some(Prepared::TwoLevel(Some(k.coarse.clone())));
+            reused = true;
+        }
         while rounds <= MAX_REFINEMENTS {
             rounds += 1;
             // The conjugate gradient takes each round down by ROUND_REDUCTION (or to the
@@ -354,7 +393,20 @@ impl<V: Vector> ConsistentPairs<V> {
             lambda.fill(0.0);
         }
         self.multipliers = total;
+        #[cfg(feature = "sparse-cholesky")]
+        match (&prepared, reused, &self.kept) {
+            (Some(Prepared::TwoLevel(Some(c))), false, _) => {
+                self.kept = Some(KeptCoarse {
+                    coarse: c.clone(),
+                    particles: n,
+                    iterations,
+                })
+            }
+            (_, true, Some(k)) if iterations > 2 * k.iterations => self.kept = None,
+            _ => {}
+        }
         let report = CorrectionReport {
+            reused_coarse_level: reused,
             iterations,
             rounds,
             zero_order_residual: zero,
@@ -451,13 +503,12 @@ fn solve_multipliers<V: Vector>(
             #[cfg(feature = "sparse-cholesky")]
             {
                 if prepared.is_none() {
-                    *prepared = Some(Prepared::TwoLevel(coarse::Coarse::build(
-                        sys,
-                        COARSE_RATIO,
-                    )?));
+                    *prepared = Some(Prepared::TwoLevel(
+                        coarse::Coarse::build(sys, COARSE_RATIO)?.map(std::sync::Arc::new),
+                    ));
                 }
                 let coarse = match prepared.as_ref() {
-                    Some(Prepared::TwoLevel(c)) => c.as_ref(),
+                    Some(Prepared::TwoLevel(c)) => c.as_deref(),
                     _ => None,
                 };
                 let mut scratch = coarse.map(|c| c.scratch());
@@ -490,7 +541,7 @@ fn solve_multipliers<V: Vector>(
             #[cfg(feature = "sparse-cholesky")]
             {
                 if prepared.is_none() {
-                    *prepared = Some(Prepared::Cholesky(sys.factor()?));
+                    *prepared = Some(Prepared::Cholesky(Box::new(sys.factor()?)));
                 }
                 match prepared.as_ref() {
                     Some(Prepared::Cholesky(f)) => sys.cholesky(lambda, f),
@@ -1197,10 +1248,10 @@ struct Factor {
 enum Prepared {
     /// The factor of the whole system.
     #[cfg(feature = "sparse-cholesky")]
-    Cholesky(Factor),
+    Cholesky(Box<Factor>),
     /// The coarse level (`None` for a grid too small to have one).
     #[cfg(feature = "sparse-cholesky")]
-    TwoLevel(Option<coarse::Coarse>),
+    TwoLevel(Option<std::sync::Arc<coarse::Coarse>>),
 }
 
 #[cfg(feature = "sparse-cholesky")]

@@ -521,6 +521,65 @@ fn two_level_is_bitwise_identical_for_one_and_two_threads() {
     assert!(a.as_slice().iter().zip(b.as_slice()).all(|(x, y)| x == y));
 }
 
+#[cfg(feature = "sparse-cholesky")]
+#[test]
+fn two_level_rebuilds_reuse_the_coarse_level_of_the_first_build() {
+    // Particles moved by 0.1h in a smooth pattern: the rebuild keeps the coarse level built at
+    // the old positions (still a valid preconditioner), reaches the tolerance, and gives the
+    // correction of a fresh Cholesky build on the moved set (the bound of
+    // cholesky_and_conjugate_gradient_agree). A cold build never reuses one.
+    let domain = Domain::<DVec2>::unit_periodic();
+    let mut fx = Fixture::<DVec2>::new(
+        domain,
+        Distribution::Jittered {
+            amplitude: 0.3,
+            seed: 8,
+        },
+        32,
+        1.5,
+    );
+    let p = fx.particles();
+    let b = Renormalization::compute(&p, Default::default()).unwrap();
+    let (mut pairs, first) = ConsistentPairs::build(&p, &b, &two_level(1e-12)).unwrap();
+    assert!(!first.reused_coarse_level);
+    let h = fx.set.spacing();
+    {
+        let (x, _) = fx.set.parts_mut();
+        for xi in x.iter_mut() {
+            let shift = DVec2::new((6.3 * xi.y).sin(), (6.3 * xi.x).cos()) * (0.1 * h);
+            *xi = domain.wrap(*xi + shift);
+        }
+    }
+    fx.neighbors =
+        NeighborList::build(&domain, fx.set.positions(), fx.kernel.support_radius()).unwrap();
+    let p = fx.particles();
+    let b = Renormalization::compute(&p, Default::default()).unwrap();
+    let again = pairs.rebuild(&p, &b, &two_level(1e-12)).unwrap();
+    assert!(again.reused_coarse_level, "{again:?}");
+    assert!(
+        again.zero_order_residual < 1e-12 && again.first_order_residual < 1e-12,
+        "{again:?}"
+    );
+    let (exact, _) = ConsistentPairs::build(
+        &p,
+        &b,
+        &CorrectionOptions {
+            solver: CorrectionSolver::Cholesky,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let max_a = exact.as_slice().iter().fold(0.0f64, |m, x| m.max(x.norm()));
+    let diff = pairs
+        .as_slice()
+        .iter()
+        .zip(exact.as_slice())
+        .fold(0.0f64, |m, (x, y)| m.max((*x - *y).norm()));
+    assert!(diff <= 1e-9 * max_a, "{diff:e} of {max_a:e}");
+    let (_, cold) = ConsistentPairs::build(&p, &b, &two_level(1e-12)).unwrap();
+    assert!(!cold.reused_coarse_level);
+}
+
 #[cfg(not(feature = "sparse-cholesky"))]
 #[test]
 fn two_level_without_the_feature_is_a_clear_error() {
