@@ -88,6 +88,42 @@ pub enum CorrectionSolver {
     },
 }
 
+impl CorrectionSolver {
+    /// The solver of one refinement round: an iterative one stops at `floor` if that is above
+    /// its tolerance, with the iterations `used` by earlier rounds taken from its limit.
+    fn for_round(self, floor: f64, used: usize) -> Self {
+        let round = |tolerance: f64, max_iterations: usize| {
+            (
+                tolerance.max(floor),
+                max_iterations.saturating_sub(used).max(1),
+            )
+        };
+        match self {
+            Self::ConjugateGradient {
+                tolerance,
+                max_iterations,
+            } => {
+                let (tolerance, max_iterations) = round(tolerance, max_iterations);
+                Self::ConjugateGradient {
+                    tolerance,
+                    max_iterations,
+                }
+            }
+            Self::TwoLevel {
+                tolerance,
+                max_iterations,
+            } => {
+                let (tolerance, max_iterations) = round(tolerance, max_iterations);
+                Self::TwoLevel {
+                    tolerance,
+                    max_iterations,
+                }
+            }
+            Self::Cholesky => Self::Cholesky,
+        }
+    }
+}
+
 /// Coarse cells per mean particle spacing of [`CorrectionSolver::TwoLevel`].
 #[cfg(feature = "sparse-cholesky")]
 const COARSE_RATIO: f64 = 2.0;
@@ -347,28 +383,11 @@ impl<V: Vector> ConsistentPairs<V> {
             // The conjugate gradient takes each round down by ROUND_REDUCTION (or to the
             // target): a long single solve to the target would stall where the multipliers
             // grow large and their brackets cancel.
-            let round_options = match options.solver {
-                CorrectionSolver::ConjugateGradient {
-                    tolerance,
-                    max_iterations,
-                } => CorrectionOptions {
-                    solver: CorrectionSolver::ConjugateGradient {
-                        tolerance: tolerance.max(ROUND_REDUCTION * current),
-                        max_iterations: max_iterations.saturating_sub(iterations).max(1),
-                    },
-                    ..*options
-                },
-                CorrectionSolver::TwoLevel {
-                    tolerance,
-                    max_iterations,
-                } => CorrectionOptions {
-                    solver: CorrectionSolver::TwoLevel {
-                        tolerance: tolerance.max(ROUND_REDUCTION * current),
-                        max_iterations: max_iterations.saturating_sub(iterations).max(1),
-                    },
-                    ..*options
-                },
-                CorrectionSolver::Cholesky => *options,
+            let round_options = CorrectionOptions {
+                solver: options
+                    .solver
+                    .for_round(ROUND_REDUCTION * current, iterations),
+                ..*options
             };
             let (it, nz, bytes) =
                 solve_multipliers(&sys, &round_options, &mut lambda, &mut prepared)?;

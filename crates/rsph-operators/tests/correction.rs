@@ -57,6 +57,31 @@ impl<V: Vector> Fixture<V> {
     }
 }
 
+/// Moves every particle of `fx` by up to `amount · h` in a smooth periodic pattern and rebuilds
+/// its neighbour lists.
+fn move_smoothly(fx: &mut Fixture<DVec2>, amount: f64) {
+    let h = fx.set.spacing();
+    let domain = fx.domain;
+    let (x, _) = fx.set.parts_mut();
+    for xi in x.iter_mut() {
+        let shift = DVec2::new((6.3 * xi.y).sin(), (6.3 * xi.x).cos()) * (amount * h);
+        *xi = domain.wrap(*xi + shift);
+    }
+    fx.neighbors =
+        NeighborList::build(&domain, fx.set.positions(), fx.kernel.support_radius()).unwrap();
+}
+
+/// `max_k |a_k − b_k|` and `max_k |b_k|` over the corrected pair vectors.
+fn difference<V: Vector>(a: &ConsistentPairs<V>, b: &ConsistentPairs<V>) -> (f64, f64) {
+    let max_b = b.as_slice().iter().fold(0.0f64, |m, x| m.max(x.norm()));
+    let diff = a
+        .as_slice()
+        .iter()
+        .zip(b.as_slice())
+        .fold(0.0f64, |m, (x, y)| m.max((*x - *y).norm()));
+    (diff, max_b)
+}
+
 fn cg(tolerance: f64) -> CorrectionOptions {
     CorrectionOptions {
         solver: CorrectionSolver::ConjugateGradient {
@@ -430,12 +455,7 @@ fn cholesky_and_conjugate_gradient_agree() {
         "{rb:?}"
     );
     assert!(rb.factor_nonzeros > 0 && ra.factor_nonzeros == 0);
-    let max_a = a.as_slice().iter().fold(0.0f64, |m, x| m.max(x.norm()));
-    let diff = a
-        .as_slice()
-        .iter()
-        .zip(b.as_slice())
-        .fold(0.0f64, |m, (x, y)| m.max((*x - *y).norm()));
+    let (diff, max_a) = difference(&a, &b);
     assert!(diff <= 1e-9 * max_a, "difference {diff:e} of max {max_a:e}");
 }
 
@@ -477,12 +497,7 @@ fn two_level_agrees_with_cholesky_in_iterations_that_do_not_grow_with_n() {
             ra.zero_order_residual < 1e-13 && ra.first_order_residual < 1e-13,
             "{ra:?}"
         );
-        let max_a = a.as_slice().iter().fold(0.0f64, |m, x| m.max(x.norm()));
-        let diff = a
-            .as_slice()
-            .iter()
-            .zip(b.as_slice())
-            .fold(0.0f64, |m, (x, y)| m.max((*x - *y).norm()));
+        let (diff, max_a) = difference(&a, &b);
         assert!(
             diff <= 1e-9 * max_a,
             "{n}²: difference {diff:e} of max {max_a:e}"
@@ -542,16 +557,7 @@ fn two_level_rebuilds_reuse_the_coarse_level_of_the_first_build() {
     let b = Renormalization::compute(&p, Default::default()).unwrap();
     let (mut pairs, first) = ConsistentPairs::build(&p, &b, &two_level(1e-12)).unwrap();
     assert!(!first.reused_coarse_level);
-    let h = fx.set.spacing();
-    {
-        let (x, _) = fx.set.parts_mut();
-        for xi in x.iter_mut() {
-            let shift = DVec2::new((6.3 * xi.y).sin(), (6.3 * xi.x).cos()) * (0.1 * h);
-            *xi = domain.wrap(*xi + shift);
-        }
-    }
-    fx.neighbors =
-        NeighborList::build(&domain, fx.set.positions(), fx.kernel.support_radius()).unwrap();
+    move_smoothly(&mut fx, 0.1);
     let p = fx.particles();
     let b = Renormalization::compute(&p, Default::default()).unwrap();
     let again = pairs.rebuild(&p, &b, &two_level(1e-12)).unwrap();
@@ -569,12 +575,7 @@ fn two_level_rebuilds_reuse_the_coarse_level_of_the_first_build() {
         },
     )
     .unwrap();
-    let max_a = exact.as_slice().iter().fold(0.0f64, |m, x| m.max(x.norm()));
-    let diff = pairs
-        .as_slice()
-        .iter()
-        .zip(exact.as_slice())
-        .fold(0.0f64, |m, (x, y)| m.max((*x - *y).norm()));
+    let (diff, max_a) = difference(&pairs, &exact);
     assert!(diff <= 1e-9 * max_a, "{diff:e} of {max_a:e}");
     let (_, cold) = ConsistentPairs::build(&p, &b, &two_level(1e-12)).unwrap();
     assert!(!cold.reused_coarse_level);
@@ -712,16 +713,7 @@ fn warm_start_from_the_previous_multipliers() {
     let b = Renormalization::compute(&p, Default::default()).unwrap();
     let (mut pairs, first) = ConsistentPairs::build(&p, &b, &cg(1e-12)).unwrap();
     let first_lambda = pairs.multipliers().to_vec();
-    let h = fx.set.spacing();
-    {
-        let (x, _) = fx.set.parts_mut();
-        for xi in x.iter_mut() {
-            let shift = DVec2::new((6.3 * xi.y).sin(), (6.3 * xi.x).cos()) * (0.01 * h);
-            *xi = domain.wrap(*xi + shift);
-        }
-    }
-    fx.neighbors =
-        NeighborList::build(&domain, fx.set.positions(), fx.kernel.support_radius()).unwrap();
+    move_smoothly(&mut fx, 0.01);
     let p = fx.particles();
     let b = Renormalization::compute(&p, Default::default()).unwrap();
     let warm = pairs.rebuild(&p, &b, &cg(1e-12)).unwrap();
@@ -737,15 +729,7 @@ fn warm_start_from_the_previous_multipliers() {
         .unwrap()
         .1;
     assert!(from.iterations <= cold.iterations);
-    let max_a = cold_pairs
-        .as_slice()
-        .iter()
-        .fold(0.0f64, |m, x| m.max(x.norm()));
-    let diff = pairs
-        .as_slice()
-        .iter()
-        .zip(cold_pairs.as_slice())
-        .fold(0.0f64, |m, (x, y)| m.max((*x - *y).norm()));
+    let (diff, max_a) = difference(&pairs, &cold_pairs);
     assert!(diff <= 1e-8 * max_a, "{diff:e}");
     let wrong = ConsistentPairs::build_from(&p, &b, &cg(1e-12), &[0.0; 3]).unwrap_err();
     assert!(matches!(wrong, OperatorError::InvalidOption(_)));
