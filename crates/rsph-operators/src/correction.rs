@@ -79,7 +79,9 @@ pub enum CorrectionSolver {
     /// preconditioner: block Jacobi plus a coarse correction in periodic cubic B-splines of
     /// spacing about `2h`, which carry the near-null modes `(φ, ∇φ/2)` of the system
     /// (`docs/theory.md` §11, "Solvers"); the coarse matrix is factorised by sparse Cholesky.
-    /// For large sets. Needs the `sparse-cholesky` feature.
+    /// Its iteration count does not grow with `N` (about 70 from 16² to 1000² particles in
+    /// 2D). A grid of fewer than 4 coarse cells on an axis has no coarse level (block Jacobi
+    /// alone). Needs the `sparse-cholesky` feature.
     TwoLevel {
         /// Relative residual at which to stop (e.g. `1e-12`).
         tolerance: f64,
