@@ -3,7 +3,7 @@
 //! [--features sparse-cholesky] -- DIM SET SOLVER N... [--volumes V]` with SET `jittered` or
 //! `random`, SOLVER `cg`, `cholesky` or `two-level`, and V `given` (the generator's, default), `kernel-sum`
 //! or `voronoi`.
-use rsph_geometry::{DVec2, Distribution, Domain, NeighborList, Vector};
+use rsph_geometry::{DVec2, DVec3, Distribution, Domain, NeighborList, Vector};
 use rsph_kernels::{Kernel, KernelKind};
 use rsph_operators::{
     ConsistentPairs, CorrectionOptions, CorrectionSolver, Particles, Renormalization,
@@ -93,6 +93,7 @@ fn main() {
     {
         match dim {
             "1" => run::<f64>(set, solver, &volumes, n),
+            "3" => run::<DVec3>(set, solver, &volumes, n),
             _ => run::<DVec2>(set, solver, &volumes, n),
         }
     }

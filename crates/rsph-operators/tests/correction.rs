@@ -513,6 +513,36 @@ fn two_level_agrees_with_cholesky_in_iterations_that_do_not_grow_with_n() {
 
 #[cfg(feature = "sparse-cholesky")]
 #[test]
+fn two_level_works_in_3d() {
+    // The same code on a 3D set (8³ jittered): the Cholesky answer to 1e-9 of max |A|, in
+    // fewer than half the block-Jacobi iterations (measured 65 against 218).
+    let fx = Fixture::<DVec3>::new(
+        Domain::unit_periodic(),
+        Distribution::Jittered {
+            amplitude: 0.3,
+            seed: 6,
+        },
+        8,
+        1.5,
+    );
+    let (a, ra) = fx.build(&two_level(1e-12));
+    let (b, _) = fx.build(&CorrectionOptions {
+        solver: CorrectionSolver::Cholesky,
+        ..Default::default()
+    });
+    let (diff, max_a) = difference(&a, &b);
+    assert!(diff <= 1e-9 * max_a, "difference {diff:e} of max {max_a:e}");
+    let (_, rc) = fx.build(&cg(1e-12));
+    assert!(
+        2 * ra.iterations < rc.iterations,
+        "two-level {} against block Jacobi {}",
+        ra.iterations,
+        rc.iterations
+    );
+}
+
+#[cfg(feature = "sparse-cholesky")]
+#[test]
 fn two_level_is_bitwise_identical_for_one_and_two_threads() {
     let fx = Fixture::<DVec2>::new(
         Domain::unit_periodic(),
