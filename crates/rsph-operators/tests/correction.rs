@@ -57,6 +57,19 @@ impl<V: Vector> Fixture<V> {
     }
 }
 
+/// The `n × n` set jittered by ±0.3h (seed 8) that the moving-particle tests start from.
+fn moving_set(n: usize) -> Fixture<DVec2> {
+    Fixture::new(
+        Domain::unit_periodic(),
+        Distribution::Jittered {
+            amplitude: 0.3,
+            seed: 8,
+        },
+        n,
+        1.5,
+    )
+}
+
 /// Moves every particle of `fx` by up to `amount · h` in a smooth periodic pattern and rebuilds
 /// its neighbour lists.
 fn move_smoothly(fx: &mut Fixture<DVec2>, amount: f64) {
@@ -80,6 +93,23 @@ fn difference<V: Vector>(a: &ConsistentPairs<V>, b: &ConsistentPairs<V>) -> (f64
         .zip(b.as_slice())
         .fold(0.0f64, |m, (x, y)| m.max((*x - *y).norm()));
     (diff, max_b)
+}
+
+/// Builds with one and with two threads and asserts bitwise equal reports, pair vectors and
+/// multipliers.
+fn same_for_one_and_two_threads(fx: &Fixture<DVec2>, options: &CorrectionOptions) {
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| fx.build(options))
+    };
+    let (a, ra) = run(1);
+    let (b, rb) = run(2);
+    assert_eq!(ra, rb);
+    assert!(a.as_slice() == b.as_slice());
+    assert!(a.multipliers() == b.multipliers());
 }
 
 fn cg(tolerance: f64) -> CorrectionOptions {
@@ -553,17 +583,7 @@ fn two_level_is_bitwise_identical_for_one_and_two_threads() {
         48,
         1.5,
     );
-    let run = |threads: usize| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| fx.build(&two_level(1e-12)))
-    };
-    let (a, ra) = run(1);
-    let (b, rb) = run(2);
-    assert_eq!(ra, rb);
-    assert!(a.as_slice().iter().zip(b.as_slice()).all(|(x, y)| x == y));
+    same_for_one_and_two_threads(&fx, &two_level(1e-12));
 }
 
 #[cfg(feature = "sparse-cholesky")]
@@ -573,16 +593,7 @@ fn two_level_rebuilds_reuse_the_coarse_level_of_the_first_build() {
     // the old positions (still a valid preconditioner), reaches the tolerance, and gives the
     // correction of a fresh Cholesky build on the moved set (the bound of
     // cholesky_and_conjugate_gradient_agree). A cold build never reuses one.
-    let domain = Domain::<DVec2>::unit_periodic();
-    let mut fx = Fixture::<DVec2>::new(
-        domain,
-        Distribution::Jittered {
-            amplitude: 0.3,
-            seed: 8,
-        },
-        32,
-        1.5,
-    );
+    let mut fx = moving_set(32);
     let p = fx.particles();
     let b = Renormalization::compute(&p, Default::default()).unwrap();
     let (mut pairs, first) = ConsistentPairs::build(&p, &b, &two_level(1e-12)).unwrap();
@@ -663,18 +674,7 @@ fn conjugate_gradient_is_bitwise_identical_for_one_and_two_threads() {
         48,
         1.5,
     );
-    let run = |threads: usize| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| fx.build(&cg(1e-8)))
-    };
-    let (a, ra) = run(1);
-    let (b, rb) = run(2);
-    assert_eq!(ra, rb);
-    assert!(a.as_slice() == b.as_slice());
-    assert!(a.multipliers() == b.multipliers());
+    same_for_one_and_two_threads(&fx, &cg(1e-8));
 }
 
 #[test]
@@ -729,16 +729,7 @@ fn warm_start_from_the_previous_multipliers() {
     // previous multipliers converges in fewer iterations than from zero, to the same result
     // (both at the tolerance 1e-12: the pairs agree to 1e-8 of max |A|, the residual times the
     // conditioning of δ on 144 particles).
-    let domain = Domain::<DVec2>::unit_periodic();
-    let mut fx = Fixture::<DVec2>::new(
-        domain,
-        Distribution::Jittered {
-            amplitude: 0.3,
-            seed: 8,
-        },
-        12,
-        1.5,
-    );
+    let mut fx = moving_set(12);
     let p = fx.particles();
     let b = Renormalization::compute(&p, Default::default()).unwrap();
     let (mut pairs, first) = ConsistentPairs::build(&p, &b, &cg(1e-12)).unwrap();
