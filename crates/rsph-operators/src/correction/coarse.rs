@@ -33,6 +33,17 @@ fn reach(radius: f64, h: f64) -> usize {
     3 + (radius / h).ceil() as usize
 }
 
+/// The mixed-radix digits of `index` (first axis fastest), `d` of them.
+#[inline]
+fn digits(mut index: usize, radix: [usize; 3], d: usize) -> [usize; 3] {
+    let mut out = [0usize; 3];
+    for a in 0..d {
+        out[a] = index % radix[a];
+        index /= radix[a];
+    }
+    out
+}
+
 /// `B_K(x_i)` and `∇B_K(x_i)` from the per-axis weights `w` at node offsets `o`.
 #[inline]
 fn tensor(w: &[[f64; 8]; 3], o: [usize; 3], d: usize) -> (f64, [f64; 3]) {
@@ -87,7 +98,7 @@ impl Coarse {
         let Some(space) = Splines::new(sys.p, ratio) else {
             return Ok(None);
         };
-        let factor = space.assemble(sys, space.h)?;
+        let factor = space.assemble(sys)?;
         Ok(Some(Self { space, factor }))
     }
 
@@ -330,23 +341,14 @@ impl Splines {
     /// Grid coordinates of a node or cell.
     #[inline]
     fn coords(&self, node: usize) -> [usize; 3] {
-        let mut kk = [0usize; 3];
-        let mut rest = node;
-        for a in 0..self.d {
-            kk[a] = rest % self.cells[a];
-            rest /= self.cells[a];
-        }
-        kk
+        digits(node, self.cells, self.d)
     }
 
     /// Probes `Pᵀ K P` column by column, `d` colour classes per application of `K`, and
     /// factorises it (lower triangle, node 0 pinned: the constants are its null space).
-    fn assemble<V: Vector>(
-        &self,
-        sys: &System<'_, '_, V>,
-        h: [f64; 3],
-    ) -> Result<Factor, OperatorError> {
+    fn assemble<V: Vector>(&self, sys: &System<'_, '_, V>) -> Result<Factor, OperatorError> {
         let d = self.d;
+        let h = self.h;
         let n = self.cell.len();
         let m = d * (1 + d);
         let radius = sys.p.neighbors.radius();
@@ -365,18 +367,11 @@ impl Splines {
         let mut y = vec![0.0; self.nodes * d];
         let mut local = vec![0.0; self.nodes * 4usize.pow(d as u32) * d];
         let mut triplets: Vec<(usize, usize, f64)> = Vec::new();
-        let colour_of = |col: usize| {
-            let mut cc = [0usize; 3];
-            let mut rest = col;
-            for a in 0..d {
-                cc[a] = rest % stride[a];
-                rest /= stride[a];
-            }
-            cc
-        };
         for first in (0..colours).step_by(d) {
             c.fill(0.0);
-            let batch: Vec<[usize; 3]> = (first..(first + d).min(colours)).map(colour_of).collect();
+            let batch: Vec<[usize; 3]> = (first..(first + d).min(colours))
+                .map(|col| digits(col, stride, d))
+                .collect();
             for node in 0..self.nodes {
                 let kk = self.coords(node);
                 for (slot, cc) in batch.iter().enumerate() {
