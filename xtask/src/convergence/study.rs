@@ -12,6 +12,7 @@
 //!
 //! [distribution.jittered]                 # optional, per distribution label
 //! set = { "particles.jitter" = 0.25, "particles.seed" = 7 }
+//! # per_level = { "kernel.eta" = [3.0, 3.7, 4.4, 5.1, 5.8] }   (one value per level of `resolutions`)
 //! # generate = { kind = "jittered-voronoi", jitter = 0.25, seed = 7 }   (1D, written by xtask)
 //!
 //! [[variant]]
@@ -26,8 +27,8 @@
 //! ```
 //!
 //! A run of level `n` is `[run]` with, in this order, `particles.distribution = "<label>"` (when
-//! the label is a built-in distribution), the distribution's `set`, the variant's `set`, and
-//! `particles.per_side = n`. `--quick` runs the (variant, distribution) pairs that have a band.
+//! the label is a built-in distribution), the distribution's `set`, its `per_level` values of
+//! level `n`, the variant's `set`, and `particles.per_side = n`. `--quick` runs the (variant, distribution) pairs that have a band.
 
 use anyhow::{Context, Result, anyhow, bail};
 use std::collections::BTreeMap;
@@ -90,6 +91,9 @@ pub struct DistributionSpec {
     pub label: String,
     /// Overrides applied after `particles.distribution = label`.
     pub set: Vec<(String, toml::Value)>,
+    /// Overrides that change with the level: per key, one value per entry of the study's
+    /// `resolutions` (applied after `set`).
+    pub per_level: Vec<(String, Vec<toml::Value>)>,
     /// A set written by xtask as a particle file instead of a built-in generator.
     pub generate: Option<Generator>,
 }
@@ -331,6 +335,52 @@ impl Reader<'_> {
         Ok(out)
     }
 
+    /// Per-level overrides: each key has one value per level of `resolutions`, and the
+    /// `--quick` levels must be among them.
+    fn per_level(
+        &self,
+        t: &toml::Table,
+        key: &str,
+        resolutions: &[usize],
+        quick: &[usize],
+    ) -> Result<Vec<(String, Vec<toml::Value>)>> {
+        let mut out = Vec::new();
+        for (k, v) in self.overrides(t, key)? {
+            let values = match v {
+                toml::Value::Array(a) => a,
+                other => {
+                    return Err(self.err(
+                        &format!("{key}.{k}"),
+                        format!(
+                            "expected an array with one value per level, found {}",
+                            other.type_str()
+                        ),
+                    ));
+                }
+            };
+            if values.len() != resolutions.len() {
+                return Err(self.err(
+                    &format!("{key}.{k}"),
+                    format!(
+                        "{} values for the {} levels of `resolutions`",
+                        values.len(),
+                        resolutions.len()
+                    ),
+                ));
+            }
+            out.push((k, values));
+        }
+        if let Some(n) = quick.iter().find(|n| !resolutions.contains(n)) {
+            return Err(self.err(
+                key,
+                format!(
+                    "the quick level {n} is not among `resolutions`, so it has no per-level value"
+                ),
+            ));
+        }
+        Ok(out)
+    }
+
     fn float(&self, v: Option<&toml::Value>, key: &str) -> Result<f64> {
         match v {
             Some(toml::Value::Float(x)) => Ok(*x),
@@ -466,19 +516,28 @@ pub fn parse(text: &str, origin: &str) -> Result<Study> {
     for label in &labels {
         let key = format!("distribution.{label}");
         let t = r.table(dist_tables.get(label), &key)?;
-        let (set, generate) = match t {
-            None => (Vec::new(), None),
+        let (set, per_level, generate) = match t {
+            None => (Vec::new(), Vec::new(), None),
             Some(t) => {
-                r.known(t, &key, &["set", "generate"])?;
+                r.known(t, &key, &["set", "per_level", "generate"])?;
                 let set = match r.table(t.get("set"), &format!("{key}.set"))? {
                     Some(s) => r.overrides(s, &format!("{key}.set"))?,
+                    None => Vec::new(),
+                };
+                let per_level = match r.table(t.get("per_level"), &format!("{key}.per_level"))? {
+                    Some(p) => r.per_level(
+                        p,
+                        &format!("{key}.per_level"),
+                        &resolutions,
+                        &quick_resolutions,
+                    )?,
                     None => Vec::new(),
                 };
                 let generate = match r.table(t.get("generate"), &format!("{key}.generate"))? {
                     Some(g) => Some(r.generator(g, &format!("{key}.generate"))?),
                     None => None,
                 };
-                (set, generate)
+                (set, per_level, generate)
             }
         };
         let sets_generator = set.iter().any(|(k, _)| k == "particles.distribution");
@@ -495,6 +554,7 @@ pub fn parse(text: &str, origin: &str) -> Result<Study> {
         distributions.push(DistributionSpec {
             label: label.clone(),
             set,
+            per_level,
             generate,
         });
     }
@@ -637,7 +697,15 @@ impl Study {
                         &toml::Value::String(d.label.clone()),
                     );
                 }
-                for (k, val) in d.set.iter().chain(&v.set) {
+                for (k, val) in &d.set {
+                    push(&mut overrides, k, val);
+                }
+                if let Some(level) = self.resolutions.iter().position(|&m| m == n) {
+                    for (k, values) in &d.per_level {
+                        push(&mut overrides, k, &values[level]);
+                    }
+                }
+                for (k, val) in &v.set {
                     push(&mut overrides, k, val);
                 }
                 if let Some(g) = d.generate {
@@ -770,6 +838,49 @@ time = { final = 0.25 }
 
     fn err(text: &str) -> String {
         format!("{:#}", parse(text, "bad.toml").unwrap_err())
+    }
+
+    const PER_LEVEL: &str = "set = { \"particles.jitter\" = 0.25, \"particles.seed\" = 5 }\n\
+                             per_level = { \"kernel.eta\" = [2.0, 2.5, 3.0] }";
+
+    #[test]
+    fn per_level_values_follow_the_levels() {
+        // A band on the jittered set, so that --quick runs it too.
+        let text = TINY
+            .replace(
+                "set = { \"particles.jitter\" = 0.25, \"particles.seed\" = 5 }",
+                PER_LEVEL,
+            )
+            .replace(
+                "lattice = [0.5, 1.2]",
+                "lattice = [0.5, 1.2]\njittered = [0.5, 1.2]",
+            );
+        let s = parse(&text, "tiny.toml").unwrap();
+        for (quick, levels) in [(false, &[20, 40, 80][..]), (true, &[20, 40][..])] {
+            let runs = s.runs(quick, Path::new("/nonexistent/out")).unwrap();
+            for (&n, eta) in levels.iter().zip([2.0, 2.5, 3.0]) {
+                let jit: Vec<_> = runs
+                    .iter()
+                    .filter(|r| r.distribution == "jittered" && r.per_side == n)
+                    .collect();
+                assert!(!jit.is_empty());
+                for r in jit {
+                    assert_eq!(r.config.kernel.eta, eta, "{} at {n}", r.variant);
+                }
+            }
+            // The other distributions keep the run's kernel.
+            let lattice = runs.iter().find(|r| r.distribution == "lattice").unwrap();
+            assert_eq!(lattice.config.kernel.eta, 1.5);
+        }
+        let e = err(&text.replace("[2.0, 2.5, 3.0]", "[2.0, 2.5]"));
+        assert!(
+            e.contains("distribution.jittered.per_level.kernel.eta") && e.contains("2 values"),
+            "{e}"
+        );
+        let e = err(&text.replace("[2.0, 2.5, 3.0]", "2.0"));
+        assert!(e.contains("one value per level"), "{e}");
+        let e = err(&text.replace("resolutions = [20, 40]", "resolutions = [20, 30]"));
+        assert!(e.contains("quick level 30"), "{e}");
     }
 
     #[test]
