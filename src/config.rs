@@ -178,6 +178,11 @@ pub struct KernelConfig {
     /// `ε = eta · h` (default 1.5).
     #[serde(default = "default_eta")]
     pub eta: f64,
+    /// `uniform` (default: `ε` for every pair) or `voronoi` (`ε_ij = ε max(s_i, s_j)` with the
+    /// Voronoi width factors of `docs/theory.md` §3; 1D and 2D, fixed particles, with
+    /// `scheme.pair_correction = "consistent"`).
+    #[serde(default = "default_width")]
+    pub width: String,
 }
 
 fn default_kernel() -> String {
@@ -186,12 +191,16 @@ fn default_kernel() -> String {
 fn default_eta() -> f64 {
     1.5
 }
+fn default_width() -> String {
+    "uniform".to_owned()
+}
 
 impl Default for KernelConfig {
     fn default() -> Self {
         Self {
             name: default_kernel(),
             eta: default_eta(),
+            width: default_width(),
         }
     }
 }
@@ -670,6 +679,29 @@ impl RunConfig {
         if s.correction_max_iterations == 0 {
             return invalid("scheme.correction_max_iterations", "must be ≥ 1".to_owned());
         }
+        match self.kernel.width.as_str() {
+            "uniform" => {}
+            "voronoi" if d > 2 => {
+                return invalid(
+                    "kernel.width",
+                    "voronoi widths are computed in 1D and 2D only",
+                );
+            }
+            "voronoi" if s.pair_correction != "consistent" => {
+                return invalid(
+                    "kernel.width",
+                    "voronoi widths change the pair vectors, which then need \
+                     scheme.pair_correction = \"consistent\"",
+                );
+            }
+            "voronoi" => {}
+            other => {
+                return invalid(
+                    "kernel.width",
+                    format!("unknown '{other}' (known: uniform, voronoi)"),
+                );
+            }
+        }
         if s.reconstruction == "muscl" && t.integrator == "euler" {
             return invalid(
                 "scheme.reconstruction",
@@ -868,6 +900,13 @@ final = 0.5
             "{pc}"
         );
         assert!(err(BASE, &["scheme.correction_solver=lu"]).contains("scheme.correction_solver"));
+        let w = err(BASE, &["kernel.width=adaptive"]);
+        assert!(w.contains("kernel.width") && w.contains("voronoi"), "{w}");
+        let w = err(BASE, &["kernel.width=voronoi"]);
+        assert!(
+            w.contains("kernel.width") && w.contains("scheme.pair_correction"),
+            "{w}"
+        );
         assert!(
             err(BASE, &["scheme.correction_tolerance=0"]).contains("scheme.correction_tolerance")
         );

@@ -14,9 +14,9 @@ use rsph_models::{
     VariableAcoustics, VariableKind, Waves,
 };
 use rsph_solver::{
-    CorrectionOptions, CorrectionReport, CorrectionSolver, ExactSolutionFn, Integrator, Limiter,
-    PairCorrection, Reconstruction, RenormalizationOptions, Simulation, SingularPolicy, Snapshot,
-    SolverOptions,
+    CorrectionOptions, CorrectionReport, CorrectionSolver, ExactSolutionFn, Integrator,
+    KernelWidth, Limiter, PairCorrection, Reconstruction, RenormalizationOptions, Simulation,
+    SingularPolicy, Snapshot, SolverOptions,
 };
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -306,6 +306,10 @@ fn setup<V: Vector>(c: &RunConfig) -> Result<Setup<V>> {
                 warm_start: true,
             }),
             _ => PairCorrection::Paper,
+        },
+        kernel_width: match c.kernel.width.as_str() {
+            "voronoi" => KernelWidth::Voronoi,
+            _ => KernelWidth::Uniform,
         },
     };
     Ok(Setup {

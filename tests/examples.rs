@@ -397,3 +397,60 @@ final = 0.1
         "two-level {it_two} against cg {it_cg} iterations"
     );
 }
+
+#[test]
+fn voronoi_widths_run_uniformly_random_1d_sets() {
+    // 300 uniform random points with η = 1.5: gaps wider than the support 3h, which the fixed
+    // kernel refuses (the error names the key to change); with kernel.width = "voronoi" a
+    // constant state (an exact solution, formula with t) stays constant to round-off: 95 steps,
+    // each adding at most about 1e-14 of the value (sums of ~20 terms; measured 4.3e-13 in
+    // all), and a sine converges against the same run on 150 particles.
+    let text = r#"
+[domain]
+dimension = 1
+[particles]
+distribution = "random"
+seed = 7
+per_side = 300
+volumes = "voronoi"
+[model]
+name = "advection"
+velocity = [1.0]
+[initial]
+solution = "formula"
+formula = ["2.5 + 0*t"]
+[scheme]
+pair_correction = "consistent"
+correction_solver = "cholesky"
+[time]
+final = 0.25
+integrator = "ssp-rk3"
+"#;
+    let fixed = RunConfig::from_toml(text, "random-1d", &[]).unwrap();
+    let e = format!("{:#}", run(&fixed, &RunOptions::default()).unwrap_err());
+    assert!(e.contains("eta") || e.contains("kernel"), "{e}");
+    let widths = ["kernel.width=voronoi".to_owned()];
+    let cfg = RunConfig::from_toml(text, "random-1d", &widths).unwrap();
+    let r = run(&cfg, &RunOptions::default()).unwrap();
+    let l2 = r.summary.l2_error.expect("an exact solution");
+    assert!(l2 < 95.0 * 1e-14 * 2.5, "constant state drifted by {l2:e}");
+
+    let sine = |n: usize| {
+        let mut set = widths.to_vec();
+        set.extend([
+            format!("particles.per_side={n}"),
+            "initial.solution=\"plane-wave\"".to_owned(),
+            "initial.modes=[1]".to_owned(),
+        ]);
+        let cfg =
+            RunConfig::from_toml(&text.replace("formula = [\"2.5 + 0*t\"]", ""), "sine", &set)
+                .unwrap();
+        run(&cfg, &RunOptions::default())
+            .unwrap()
+            .summary
+            .l2_error
+            .unwrap()
+    };
+    let (coarse, fine) = (sine(150), sine(300));
+    assert!(fine < 0.8 * coarse, "{coarse} → {fine}");
+}

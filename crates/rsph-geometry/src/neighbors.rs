@@ -81,6 +81,26 @@ impl NeighborList {
     pub fn memory_bytes(&self) -> usize {
         self.offsets.capacity() * 8 + self.indices.capacity() * 4
     }
+
+    /// Keeps the pairs `(i, j)` with `keep(i, j)`, in their order (for pair-dependent supports
+    /// inside [`Self::radius`]). `keep` should be symmetric so that the lists stay symmetric.
+    pub fn retain(&mut self, mut keep: impl FnMut(usize, usize) -> bool) {
+        let mut write = 0;
+        let mut start = 0;
+        for i in 0..self.len() {
+            let end = self.offsets[i + 1];
+            for k in start..end {
+                let j = self.indices[k];
+                if keep(i, j as usize) {
+                    self.indices[write] = j;
+                    write += 1;
+                }
+            }
+            start = end;
+            self.offsets[i + 1] = write;
+        }
+        self.indices.truncate(write);
+    }
 }
 
 /// A reusable cell-linked list. Keeping it between rebuilds (moving particles) reuses its buffers.
@@ -433,6 +453,33 @@ mod tests {
                 check(&d2, &random_set(&d2, 200, 2), f * 0.35);
                 check(&d3, &random_set(&d3, 300, 3), f * 0.3);
             }
+        }
+    }
+
+    #[test]
+    fn retain_keeps_the_pairs_of_a_pair_dependent_radius() {
+        // Radii r_ij = max(r_i, r_j) from a list built with the largest: the same pairs as the
+        // O(N²) filter, in the order of the full list.
+        let d = Domain::<DVec2>::unit_periodic();
+        let x = random_set(&d, 300, 4);
+        let r: Vec<f64> = (0..x.len())
+            .map(|i| 0.05 + 0.001 * (i % 50) as f64)
+            .collect();
+        let mut list = NeighborList::build(&d, &x, 0.1).unwrap();
+        let full = list.clone();
+        let near = |i: usize, j: usize| d.displacement(x[i], x[j]).norm() < r[i].max(r[j]);
+        list.retain(near);
+        assert!(list.num_pairs() < full.num_pairs());
+        for i in 0..x.len() {
+            let expected: Vec<u32> = full
+                .neighbors(i)
+                .iter()
+                .copied()
+                .filter(|&j| near(i, j as usize))
+                .collect();
+            assert_eq!(list.neighbors(i), &expected[..], "particle {i}");
+            let brute = (0..x.len()).filter(|&j| j != i && near(i, j)).count();
+            assert_eq!(list.neighbors(i).len(), brute, "particle {i}");
         }
     }
 

@@ -236,6 +236,25 @@ impl Kernel {
         }
     }
 
+    /// [`Kernel::gradient_factor`] of the same family with the smoothing length `s ε`:
+    /// `F_{sε}(r) = s^{-d-2} σ_d ε^{-d-2} φ'(q)/q` at `q = r/(s ε)`, for per-particle widths
+    /// (`docs/theory.md` §3). Bitwise [`Kernel::gradient_factor`] for `s = 1`.
+    #[inline]
+    pub fn gradient_factor_widened(&self, r: f64, s: f64) -> f64 {
+        self.factor_scale
+            * s.powi(-(self.dim as i32) - 2)
+            * shape_derivative_over_q(self.kind, self.dim, r * self.inv_eps / s)
+    }
+
+    /// [`Kernel::value`] with the smoothing length `s ε`: `s^{-d} σ_d ε^{-d} φ(r/(s ε))`.
+    /// Bitwise [`Kernel::value`] for `s = 1`.
+    #[inline]
+    pub fn value_widened(&self, r: f64, s: f64) -> f64 {
+        self.value_scale
+            * s.powi(-(self.dim as i32))
+            * shape(self.kind, self.dim, r * self.inv_eps / s)
+    }
+
     /// `∇ζ^ε(r) = (dζ^ε/dr)(|r|) r/|r|`, given the vector `r` and its norm `|r|`.
     #[inline(always)]
     pub fn gradient<V: std::ops::Mul<f64, Output = V>>(&self, r: V, norm: f64) -> V {
@@ -629,6 +648,40 @@ mod tests {
         );
         assert!(Kernel::new(KernelKind::Gaussian, 2, 0.0).is_err());
         assert!(Kernel::new(KernelKind::Gaussian, 2, f64::NAN).is_err());
+    }
+
+    #[test]
+    fn widened_kernels_are_kernels_of_the_wider_length() {
+        // Against kernels built with the length s ε: the same formulas with other roundings of
+        // the constants and of q, so they agree to a few ulps of the peak values ζ(0) and
+        // |F(0)| (the spline polynomials cancel terms up to 4× their result: 1e-13 leaves a
+        // factor 100 of room); s = 1 is bitwise the plain kernel.
+        for kind in KernelKind::ALL {
+            for dim in 1..=3 {
+                let k = Kernel::new(kind, dim, 0.3).unwrap();
+                for s in [1.0, 1.37, 4.0] {
+                    let wide = Kernel::new(kind, dim, 0.3 * s).unwrap();
+                    let (peak_f, peak_v) = (wide.gradient_factor(0.0).abs(), wide.value(0.0));
+                    for step in 0..=100 {
+                        let r = wide.support_radius() * step as f64 / 90.0;
+                        let (f, v) = (k.gradient_factor_widened(r, s), k.value_widened(r, s));
+                        if s == 1.0 {
+                            assert_eq!(f.to_bits(), k.gradient_factor(r).to_bits());
+                            assert_eq!(v.to_bits(), k.value(r).to_bits());
+                        }
+                        let (fw, vw) = (wide.gradient_factor(r), wide.value(r));
+                        assert!(
+                            (f - fw).abs() <= 1e-13 * peak_f,
+                            "{kind} {dim} {s} {r}: {f} {fw}"
+                        );
+                        assert!(
+                            (v - vw).abs() <= 1e-13 * peak_v,
+                            "{kind} {dim} {s} {r}: {v} {vw}"
+                        );
+                    }
+                }
+            }
+        }
     }
 
     /// A minimal 3-vector to exercise the generic gradient.

@@ -674,7 +674,7 @@ impl<'a, 'p, V: Vector> System<'a, 'p, V> {
                     for &j in p.neighbors.neighbors(i) {
                         let j = j as usize;
                         let r = p.domain.displacement(xi, p.positions[j]);
-                        let v = b.pair_matrix(i, j).mul_vec(p.kernel.gradient(r, r.norm()));
+                        let v = b.pair_matrix(i, j).mul_vec(p.kernel_gradient(i, j, r));
                         a[k] = v;
                         o[k] = (wi * p.volumes[j]) * v.norm();
                         k += 1;

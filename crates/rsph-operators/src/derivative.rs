@@ -39,7 +39,7 @@ pub fn sph_derivative<V: Vector, F: Field>(p: &Particles<'_, V>, f: &[F], out: &
             for &j in p.neighbors.neighbors(i) {
                 let j = j as usize;
                 let r = p.domain.displacement(xi, p.positions[j]);
-                f[j].accumulate(p.volumes[j], p.kernel.gradient(r, r.norm()), &mut acc);
+                f[j].accumulate(p.volumes[j], p.kernel_gradient(i, j, r), &mut acc);
             }
             *o = acc;
         });
@@ -78,7 +78,7 @@ pub fn derivative<V: Vector, F: Field>(
                     Renormalized::PerParticle => b.matrix(i),
                     Renormalized::Pair => b.pair_matrix(i, j),
                 };
-                let a = bij.mul_vec(p.kernel.gradient(r, r.norm()));
+                let a = bij.mul_vec(p.kernel_gradient(i, j, r));
                 f[j].minus(fi).accumulate(p.volumes[j], a, &mut acc);
             }
             *o = acc;

@@ -50,7 +50,7 @@ pub use renormalization::{
     Renormalization, RenormalizationOptions, RenormalizationReport, SingularPolicy,
     correction_matrix,
 };
-pub use volumes::{kernel_sum_volumes, voronoi_volumes, voronoi_volumes_1d};
+pub use volumes::{kernel_sum_volumes, voronoi_volumes, voronoi_volumes_1d, voronoi_widths};
 
 use rsph_geometry::{Domain, NeighborList, Vector};
 use rsph_kernels::Kernel;
@@ -69,6 +69,9 @@ pub struct Particles<'a, V: Vector> {
     pub neighbors: &'a NeighborList,
     /// The kernel.
     pub kernel: &'a Kernel,
+    /// Per-particle width factors `s_i`: pair `(i, j)` uses the smoothing length
+    /// `ε max(s_i, s_j)` (`docs/theory.md` §3, [`voronoi_widths`]); `None` for `ε` everywhere.
+    pub widths: Option<&'a [f64]>,
 }
 
 impl<'a, V: Vector> Particles<'a, V> {
@@ -103,6 +106,57 @@ impl<'a, V: Vector> Particles<'a, V> {
             volumes,
             neighbors,
             kernel,
+            widths: None,
+        }
+    }
+
+    /// The same particles with per-particle width factors `s_i ≥ 1` (`None` leaves `ε`
+    /// everywhere).
+    ///
+    /// # Panics
+    /// If `widths` has another length than the positions, or the neighbour radius is smaller
+    /// than the widest support `κ ε max_i s_i`.
+    pub fn with_widths(self, widths: Option<&'a [f64]>) -> Self {
+        if let Some(s) = widths {
+            assert_eq!(s.len(), self.len(), "one width per particle");
+            let widest = s.iter().copied().fold(1.0, f64::max);
+            assert!(
+                self.neighbors.radius() >= self.kernel.support_radius() * widest * (1.0 - 1e-12)
+                    || self.len() <= 1,
+                "neighbour radius {} below the widest kernel support {}",
+                self.neighbors.radius(),
+                self.kernel.support_radius() * widest
+            );
+        }
+        Self { widths, ..self }
+    }
+
+    /// The width factor of pair `(i, j)`: `max(s_i, s_j)`, or 1 without widths.
+    #[inline]
+    pub fn pair_width(&self, i: usize, j: usize) -> f64 {
+        self.widths.map_or(1.0, |s| s[i].max(s[j]))
+    }
+
+    /// `∇ζ^{ε_ij}(r)` for `r = x_i − x_j`, with `ε_ij = ε max(s_i, s_j)` (`docs/theory.md` §3);
+    /// bitwise `∇ζ^ε(r)` without widths.
+    #[inline]
+    pub fn kernel_gradient(&self, i: usize, j: usize, r: V) -> V {
+        match self.widths {
+            None => self.kernel.gradient(r, r.norm()),
+            Some(_) => {
+                r * self
+                    .kernel
+                    .gradient_factor_widened(r.norm(), self.pair_width(i, j))
+            }
+        }
+    }
+
+    /// `ζ^{ε_ij}(|r|)` as [`Particles::kernel_gradient`].
+    #[inline]
+    pub fn kernel_value(&self, i: usize, j: usize, r: f64) -> f64 {
+        match self.widths {
+            None => self.kernel.value(r),
+            Some(_) => self.kernel.value_widened(r, self.pair_width(i, j)),
         }
     }
 

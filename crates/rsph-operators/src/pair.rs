@@ -67,7 +67,7 @@ impl<V: Vector> PairGeometry<V> {
                         let r = particles.domain.displacement(xi, xj);
                         let v = renorm
                             .pair_matrix(i, j)
-                            .mul_vec(particles.kernel.gradient(r, r.norm()));
+                            .mul_vec(particles.kernel_gradient(i, j, r));
                         let len = v.norm();
                         a[k] = v;
                         norm[k] = len;

@@ -194,14 +194,15 @@ impl<V: Vector> Renormalization<V> {
     }
 }
 
-/// `E_i` (Lanson & Vila 2005, eq. (2)): `Σ_j w_j ∇ζ(x_i − x_j) ⊗ (x_j − x_i)`.
+/// `E_i` (Lanson & Vila 2005, eq. (2)): `Σ_j w_j ∇ζ(x_i − x_j) ⊗ (x_j − x_i)` (with the pair
+/// lengths `ε_ij` of `docs/theory.md` §3 under per-particle widths).
 pub fn correction_matrix<V: Vector>(p: &Particles<'_, V>, i: usize) -> V::Matrix {
     let xi = p.positions[i];
     let mut e = V::Matrix::ZERO;
     for &j in p.neighbors.neighbors(i) {
         let j = j as usize;
         let r = p.domain.displacement(xi, p.positions[j]);
-        let g = p.kernel.gradient(r, r.norm());
+        let g = p.kernel_gradient(i, j, r);
         e += g.outer(-r) * p.volumes[j];
     }
     e

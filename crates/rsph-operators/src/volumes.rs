@@ -5,7 +5,8 @@ use crate::{OperatorError, Particles};
 use rayon::prelude::*;
 use rsph_geometry::{Domain, NeighborList, Vector};
 
-/// The kernel-sum estimate `w_i = 1 / Σ_j ζ^ε(x_i − x_j)`, the self term `ζ^ε(0)` included:
+/// The kernel-sum estimate `w_i = 1 / Σ_j ζ^ε(x_i − x_j)`, the self term `ζ^ε(0)` included
+/// (with the pair lengths `ε_ij` under per-particle widths):
 /// the inverse of the SPH number density. On a lattice it equals `h^d` up to the kernel's
 /// quadrature error; it does not need the volumes of `particles`.
 pub fn kernel_sum_volumes<V: Vector>(particles: &Particles<'_, V>) -> Vec<f64> {
@@ -14,18 +15,15 @@ pub fn kernel_sum_volumes<V: Vector>(particles: &Particles<'_, V>) -> Vec<f64> {
         .with_min_len(512)
         .map(|i| {
             let xi = particles.positions[i];
-            let density: f64 = particles.kernel.value(0.0)
+            let density: f64 = particles.kernel_value(i, i, 0.0)
                 + particles
                     .neighbors
                     .neighbors(i)
                     .iter()
                     .map(|&j| {
-                        particles.kernel.value(
-                            particles
-                                .domain
-                                .displacement(xi, particles.positions[j as usize])
-                                .norm(),
-                        )
+                        let j = j as usize;
+                        let r = particles.domain.displacement(xi, particles.positions[j]);
+                        particles.kernel_value(i, j, r.norm())
                     })
                     .sum::<f64>();
             1.0 / density
@@ -37,6 +35,16 @@ pub fn kernel_sum_volumes<V: Vector>(particles: &Particles<'_, V>) -> Vec<f64> {
 /// (minimum image on a periodic axis, so the cells tile the box and `Σ w_i = L`); on a closed
 /// interval the end cells reach the walls. `None` when two particles coincide.
 pub fn voronoi_volumes_1d(domain: &Domain<f64>, positions: &[f64]) -> Option<Vec<f64>> {
+    Some(
+        cells_1d(domain, positions)?
+            .iter()
+            .map(|c| c.area)
+            .collect(),
+    )
+}
+
+/// The 1D Voronoi cells `[left, right]`: their lengths and squared reaches.
+fn cells_1d(domain: &Domain<f64>, positions: &[f64]) -> Option<Vec<Cell>> {
     let n = positions.len();
     if n == 0 {
         return Some(Vec::new());
@@ -48,7 +56,11 @@ pub fn voronoi_volumes_1d(domain: &Domain<f64>, positions: &[f64]) -> Option<Vec
     if order.windows(2).any(|p| positions[p[0]] == positions[p[1]]) {
         return None;
     }
-    let mut w = vec![0.0; n];
+    let mut w = Vec::with_capacity(n);
+    w.resize_with(n, || Cell {
+        area: 0.0,
+        reach_squared: 0.0,
+    });
     for k in 0..n {
         let x = positions[order[k]];
         let left = if k > 0 {
@@ -68,7 +80,11 @@ pub fn voronoi_volumes_1d(domain: &Domain<f64>, positions: &[f64]) -> Option<Vec
         if !(right > left) {
             return None;
         }
-        w[order[k]] = right - left;
+        let reach = (x - left).max(right - x);
+        w[order[k]] = Cell {
+            area: right - left,
+            reach_squared: reach * reach,
+        };
     }
     Some(w)
 }
@@ -89,6 +105,37 @@ pub fn voronoi_volumes<V: Vector>(
     domain: &Domain<V>,
     positions: &[V],
 ) -> Result<Vec<f64>, OperatorError> {
+    Ok(voronoi_cells(domain, positions)?
+        .iter()
+        .map(|c| c.area)
+        .collect())
+}
+
+/// The Voronoi width factors `s_i = max(1, ℓ_i / (√d h))` of `docs/theory.md` §3, with
+/// `ℓ_i = 2 max_{y ∈ V_i} |y − x_i|` the reach of the cell of [`voronoi_volumes`] doubled and
+/// `h = (|Ω|/N)^{1/d}` the mean spacing: 1 on a square lattice, and large enough that every
+/// Voronoi neighbour lies inside the pair support with `η ≥ 1.5`.
+///
+/// # Errors
+/// As [`voronoi_volumes`].
+pub fn voronoi_widths<V: Vector>(
+    domain: &Domain<V>,
+    positions: &[V],
+) -> Result<Vec<f64>, OperatorError> {
+    let n = positions.len().max(1) as f64;
+    let h = (domain.volume() / n).powf(1.0 / V::DIM as f64);
+    let unit = (V::DIM as f64).sqrt() * h;
+    Ok(voronoi_cells(domain, positions)?
+        .iter()
+        .map(|c| (2.0 * c.reach_squared.sqrt() / unit).max(1.0))
+        .collect())
+}
+
+/// The cells of [`voronoi_volumes`]: areas and squared reaches.
+fn voronoi_cells<V: Vector>(
+    domain: &Domain<V>,
+    positions: &[V],
+) -> Result<Vec<Cell>, OperatorError> {
     match V::DIM {
         1 => {
             let d1 = Domain::new(
@@ -98,7 +145,7 @@ pub fn voronoi_volumes<V: Vector>(
             )
             .map_err(|e| OperatorError::InvalidOption(e.to_string()))?;
             let x: Vec<f64> = positions.iter().map(|p| p.get(0)).collect();
-            voronoi_volumes_1d(&d1, &x).ok_or_else(|| {
+            cells_1d(&d1, &x).ok_or_else(|| {
                 let mut order: Vec<usize> = (0..x.len()).collect();
                 order.sort_by(|&a, &b| x[a].total_cmp(&x[b]));
                 let k = order
@@ -130,11 +177,12 @@ fn largest_radius<V: Vector>(domain: &Domain<V>) -> f64 {
 fn voronoi_volumes_2d<V: Vector>(
     domain: &Domain<V>,
     positions: &[V],
-) -> Result<Vec<f64>, OperatorError> {
+) -> Result<Vec<Cell>, OperatorError> {
     let n = positions.len();
-    let mut w = vec![f64::NAN; n];
+    let mut w: Vec<Option<Cell>> = Vec::with_capacity(n);
+    w.resize_with(n, || None);
     if n == 0 {
-        return Ok(w);
+        return Ok(Vec::new());
     }
     let max_radius = largest_radius(domain);
     let mut radius = (3.0 * (domain.volume() / n as f64).sqrt()).min(max_radius);
@@ -154,7 +202,7 @@ fn voronoi_volumes_2d<V: Vector>(
         for (&i, cell) in pending.iter().zip(cells) {
             let cell = cell?;
             if 4.0 * cell.reach_squared <= radius * radius {
-                w[i] = cell.area;
+                w[i] = Some(cell);
             } else if radius >= max_radius {
                 return Err(OperatorError::VoronoiCell {
                     particle: i,
@@ -167,7 +215,7 @@ fn voronoi_volumes_2d<V: Vector>(
             }
         }
         if next.is_empty() {
-            return Ok(w);
+            return Ok(w.into_iter().flatten().collect());
         }
         pending = next;
         radius = (2.0 * radius).min(max_radius);
@@ -290,6 +338,11 @@ mod tests {
         for (a, b) in w.iter().zip([0.4, 0.4, 0.2]) {
             assert!((a - b).abs() < 1e-15);
         }
+        // Reaches 0.3, 0.3, 0.1 against h = 1/3: widths 1.8, 1.8 and max(1, 0.6) = 1.
+        let s = voronoi_widths(&d, &[0.3, 0.9, 0.1]).unwrap();
+        for (a, b) in s.iter().zip([1.8, 1.8, 1.0]) {
+            assert!((a - b).abs() < 1e-14, "{s:?}");
+        }
         let closed = Domain::new(0.0, 1.0, [false; 3]).unwrap();
         let w = voronoi_volumes_1d(&closed, &[0.3, 0.9, 0.1]).unwrap();
         for (a, b) in w.iter().zip([0.4, 0.4, 0.2]) {
@@ -321,6 +374,8 @@ mod tests {
             w.iter().all(|&wi| (wi - 1.0 / 400.0).abs() < 1e-15),
             "{w:?}"
         );
+        let s = voronoi_widths(&d, &set_2d(Distribution::Lattice, &d, 20)).unwrap();
+        assert!(s.iter().all(|&si| (si - 1.0).abs() < 1e-12), "{s:?}");
         let hex = Distribution::Hexagonal.generate(&d, &[16, 16]).unwrap();
         let w = voronoi_volumes(&d, hex.positions()).unwrap();
         for (a, b) in w.iter().zip(hex.volumes()) {
@@ -368,7 +423,11 @@ mod tests {
             let d = Domain::new(DVec2::ZERO, DVec2::ONE, [periodic; 3]).unwrap();
             let x = set_2d(Distribution::Random { seed: 9 }, &d, 8);
             let w = voronoi_volumes(&d, &x).unwrap();
+            let s = voronoi_widths(&d, &x).unwrap();
             let mut count = vec![0usize; x.len()];
+            // The farthest sample of each cell: within dx/√2 below the reach ℓ_i/2 (a vertex
+            // lies within half a pixel diagonal of a sample of its cell), never above it.
+            let mut far = vec![0.0f64; x.len()];
             for a in 0..m {
                 for b in 0..m {
                     let y = DVec2::new((a as f64 + 0.5) * dx, (b as f64 + 0.5) * dx);
@@ -380,6 +439,19 @@ mod tests {
                         })
                         .unwrap();
                     count[nearest] += 1;
+                    far[nearest] = far[nearest].max(d.displacement(y, x[nearest]).length());
+                }
+            }
+            // ℓ_i = √2 h s_i where s_i > 1 (h = 1/8).
+            for (i, (&si, &fi)) in s.iter().zip(&far).enumerate() {
+                let reach = 0.5 * si * std::f64::consts::SQRT_2 / 8.0;
+                assert!(
+                    si >= 1.0 && fi <= reach + 1e-12,
+                    "particle {i}: {fi} > {reach}"
+                );
+                // Sharp corners keep their nearest samples up to a few pixels away.
+                if si > 1.0 {
+                    assert!(fi >= reach - 10.0 * dx, "particle {i}: {fi} ≪ {reach}");
                 }
             }
             for (i, (&wi, &c)) in w.iter().zip(&count).enumerate() {

@@ -15,6 +15,7 @@ struct Fixture<V: Vector> {
     set: ParticleSet<V>,
     kernel: Kernel,
     neighbors: NeighborList,
+    widths: Option<Vec<f64>>,
 }
 
 impl<V: Vector> Fixture<V> {
@@ -28,7 +29,25 @@ impl<V: Vector> Fixture<V> {
             set,
             kernel,
             neighbors,
+            widths: None,
         }
+    }
+    /// The same set with Voronoi volumes and Voronoi widths (docs/theory.md §3): the lists
+    /// keep the pairs inside `κ ε max(s_i, s_j)`.
+    #[cfg(feature = "sparse-cholesky")]
+    fn with_voronoi_cells(mut self) -> Self {
+        let x = self.set.positions().to_vec();
+        let w = rsph_operators::voronoi_volumes(&self.domain, &x).unwrap();
+        let s = rsph_operators::voronoi_widths(&self.domain, &x).unwrap();
+        let support = self.kernel.support_radius();
+        let widest = s.iter().copied().fold(1.0, f64::max);
+        self.neighbors = NeighborList::build(&self.domain, &x, support * widest).unwrap();
+        let d = self.domain;
+        self.neighbors
+            .retain(|i, j| d.displacement(x[i], x[j]).norm() < support * s[i].max(s[j]));
+        self.set = ParticleSet::new(x, w).unwrap();
+        self.widths = Some(s);
+        self
     }
     fn particles(&self) -> Particles<'_, V> {
         Particles::new(
@@ -38,6 +57,7 @@ impl<V: Vector> Fixture<V> {
             &self.neighbors,
             &self.kernel,
         )
+        .with_widths(self.widths.as_deref())
     }
     fn build(&self, options: &CorrectionOptions) -> (ConsistentPairs<V>, CorrectionReport) {
         let p = self.particles();
@@ -874,4 +894,116 @@ fn bad_input_is_reported() {
         ConsistentPairs::build(&p, &b, &bad),
         Err(OperatorError::InvalidOption(_))
     ));
+}
+
+#[cfg(feature = "sparse-cholesky")]
+#[test]
+fn voronoi_widths_connect_sets_with_gaps() {
+    // A uniformly random 1D set (gaps wider than the support 3h) and a random 2D set with a
+    // stripe 3.6h wide emptied, both with η = 1.5: the fixed kernel splits them (disconnected
+    // pairs, or a one-sided E_i), the Voronoi widths of docs/theory.md §3 give corrected pairs
+    // exact for constants and linear functions (1e-10, the bound).
+    fn check<V: Vector>(fx: Fixture<V>) {
+        let cholesky = CorrectionOptions {
+            solver: CorrectionSolver::Cholesky,
+            ..Default::default()
+        };
+        let p = fx.particles();
+        let fixed = Renormalization::compute(&p, Default::default())
+            .and_then(|b| ConsistentPairs::build(&p, &b, &cholesky));
+        assert!(
+            fixed.is_err(),
+            "{}D: the fixed kernel should fail here",
+            V::DIM
+        );
+        let fx = fx.with_voronoi_cells();
+        let s = fx.widths.as_deref().unwrap();
+        assert!(s.iter().all(|&s| s >= 1.0) && s.iter().any(|&s| s > 1.5));
+        let (pairs, report) = fx.build(&cholesky);
+        let (zero, first) = consistency_errors(&fx, &pairs);
+        assert!(
+            zero < 1e-10 && first < 1e-10,
+            "{}D: {zero:e} {first:e} {report:?}",
+            V::DIM
+        );
+    }
+    check(Fixture::<f64>::new(
+        Domain::unit_periodic(),
+        Distribution::Random { seed: 3 },
+        400,
+        1.5,
+    ));
+    let mut fx = Fixture::<DVec2>::new(
+        Domain::unit_periodic(),
+        Distribution::Random { seed: 5 },
+        24,
+        1.5,
+    );
+    let x: Vec<DVec2> = fx
+        .set
+        .positions()
+        .iter()
+        .copied()
+        .filter(|x| !(0.45..0.6).contains(&x.x))
+        .collect();
+    let w = vec![1.0 / x.len() as f64; x.len()];
+    fx.neighbors = NeighborList::build(&fx.domain, &x, fx.kernel.support_radius()).unwrap();
+    fx.set = ParticleSet::new(x, w).unwrap();
+    check(fx);
+}
+
+#[test]
+fn unit_widths_change_nothing_and_wider_pairs_follow_the_wider_kernel() {
+    // s_i = 1 everywhere: bitwise the pair vectors without widths. s_i = 2 everywhere: the pair
+    // vectors of a kernel of length 2ε (to a few ulps: the same sums of other roundings).
+    let fx = Fixture::<DVec2>::new(
+        Domain::unit_periodic(),
+        Distribution::Jittered {
+            amplitude: 0.3,
+            seed: 3,
+        },
+        12,
+        1.5,
+    );
+    let ones = vec![1.0; fx.set.len()];
+    let p = fx.particles();
+    let b = Renormalization::compute(&p, Default::default()).unwrap();
+    let plain = PairGeometry::compute(&p, &b);
+    let p1 = p.with_widths(Some(&ones));
+    let unit = PairGeometry::compute(
+        &p1,
+        &Renormalization::compute(&p1, Default::default()).unwrap(),
+    );
+    assert!(plain.pair_vectors() == unit.pair_vectors());
+
+    let twos = vec![2.0; fx.set.len()];
+    let wide = Fixture::<DVec2>::new(
+        Domain::unit_periodic(),
+        Distribution::Jittered {
+            amplitude: 0.3,
+            seed: 3,
+        },
+        12,
+        3.0,
+    );
+    let pw = wide.particles();
+    let expected = PairGeometry::compute(
+        &pw,
+        &Renormalization::compute(&pw, Default::default()).unwrap(),
+    );
+    // The lists of the wide kernel hold every pair of the narrow one widened twice.
+    let kernel = Kernel::new(KernelKind::WendlandC2, 2, 1.5 * wide.set.spacing()).unwrap();
+    let p2 = Particles {
+        kernel: &kernel,
+        ..pw
+    }
+    .with_widths(Some(&twos));
+    let got = PairGeometry::compute(
+        &p2,
+        &Renormalization::compute(&p2, Default::default()).unwrap(),
+    );
+    let max = expected.norms().iter().copied().fold(0.0, f64::max);
+    for (a, e) in got.pair_vectors().iter().zip(expected.pair_vectors()) {
+        assert!((*a - *e).norm() <= 1e-12 * max, "{a:?} vs {e:?}");
+    }
 }

@@ -280,6 +280,31 @@ pub struct SolverOptions {
     pub reconstruction: Reconstruction,
     /// The pair vectors: the paper's (default) or consistent ones.
     pub pair_correction: PairCorrection,
+    /// The smoothing length of each pair: `ε` (default) or per-particle Voronoi widths.
+    pub kernel_width: KernelWidth,
+}
+
+/// The smoothing length of each pair (`docs/theory.md` §3).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum KernelWidth {
+    /// `ε` for every pair: the paper's kernel.
+    #[default]
+    Uniform,
+    /// `ε_ij = ε max(s_i, s_j)` with the Voronoi width factors `s_i ≥ 1` of
+    /// [`rsph_operators::voronoi_widths`]: every Voronoi neighbour inside the support, so that
+    /// uniformly random sets stay connected. 1D and 2D, fixed particles, consistent pair
+    /// vectors.
+    Voronoi,
+}
+
+impl KernelWidth {
+    /// The configuration name: `uniform` or `voronoi`.
+    pub fn name(self) -> &'static str {
+        match self {
+            KernelWidth::Uniform => "uniform",
+            KernelWidth::Voronoi => "voronoi",
+        }
+    }
 }
 
 impl Default for SolverOptions {
@@ -293,6 +318,7 @@ impl Default for SolverOptions {
             max_dt: f64::INFINITY,
             reconstruction: Reconstruction::Constant,
             pair_correction: PairCorrection::Paper,
+            kernel_width: KernelWidth::Uniform,
         }
     }
 }
@@ -319,6 +345,15 @@ impl SolverOptions {
             return bad(
                 "MUSCL reconstruction with explicit Euler is unstable for wave problems \
                  (docs/theory.md §10); choose the ssp-rk2 or ssp-rk3 integrator"
+                    .to_owned(),
+            );
+        }
+        if self.kernel_width == KernelWidth::Voronoi
+            && !matches!(self.pair_correction, PairCorrection::Consistent(_))
+        {
+            return bad(
+                "kernel width 'voronoi' changes the pair vectors, which the scheme then needs \
+                 consistent (docs/theory.md §3); set the pair correction to 'consistent'"
                     .to_owned(),
             );
         }

@@ -63,9 +63,9 @@ impl<V: Vector> Frame<'_, V> {
     fn displacements(&self, xi: V, block: &[u32], r: &mut [V; BLOCK]) {
         // Local copies: the loops keep them in registers.
         let (domain, positions) = (*self.domain, self.positions);
-        // Away from the periodic seams the plain difference is the minimum image wherever the
-        // kernel is non-zero (and the kernel vanishes elsewhere for both).
-        if domain.is_far_from_seams(xi, self.kernel.support_radius()) {
+        // Away from the periodic seams the plain difference is the minimum image for every
+        // listed pair (no pair is longer than the search radius).
+        if domain.is_far_from_seams(xi, self.neighbors.radius()) {
             for (rk, &j) in r.iter_mut().zip(block) {
                 *rk = xi - positions[j as usize];
             }

@@ -2,12 +2,14 @@
 
 use crate::diagnostics::{self, Diagnostics};
 use crate::scheme::{self, Frame, MIN_LEN};
-use crate::{Integrator, PairCorrection, Reconstruction, SolverError, SolverOptions};
+use crate::{Integrator, KernelWidth, PairCorrection, Reconstruction, SolverError, SolverOptions};
 use rayon::prelude::*;
 use rsph_geometry::{CellGrid, Domain, NeighborList, ParticleSet, Vector};
 use rsph_kernels::Kernel;
 use rsph_models::{Model, State};
-use rsph_operators::{ConsistentPairs, CorrectionReport, Particles, Renormalization};
+use rsph_operators::{
+    ConsistentPairs, CorrectionReport, Particles, Renormalization, voronoi_widths,
+};
 
 /// An exact solution `u(x, t)` owned by a simulation (for error norms).
 pub type ExactSolutionFn<V, const P: usize> = Box<dyn Fn(V, f64) -> State<P> + Send + Sync>;
@@ -50,8 +52,12 @@ struct Geometry<V: Vector> {
     renorm: Renormalization<V>,
     /// Positions at the last neighbour build (Verlet skin).
     reference: Vec<V>,
-    /// Neighbour search radius: the kernel support times `1 + skin`.
+    /// Neighbour search radius: the kernel support times `1 + skin` (times the largest width
+    /// factor with per-particle widths).
     radius: f64,
+    /// The per-particle width factors `s_i` (`docs/theory.md` §3), with
+    /// [`KernelWidth::Voronoi`]; the lists then hold only the pairs inside their own support.
+    widths: Option<Vec<f64>>,
     /// The consistent pair vectors `Ã_ij` and the report of their last build
     /// (`docs/theory.md` §11), with [`PairCorrection::Consistent`].
     pairs: Option<(ConsistentPairs<V>, CorrectionReport)>,
@@ -133,7 +139,21 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         }
         let moving = model.has_transport();
         let skin = if moving { options.skin } else { 0.0 };
-        let radius = kernel.support_radius() * (1.0 + skin);
+        let widths = match options.kernel_width {
+            KernelWidth::Uniform => None,
+            KernelWidth::Voronoi if moving => {
+                return Err(SolverError::InvalidOption(
+                    "kernel width 'voronoi' is computed once, for fixed particles; this model \
+                     moves them"
+                        .to_owned(),
+                ));
+            }
+            KernelWidth::Voronoi => Some(voronoi_widths(&domain, &x)?),
+        };
+        let widest = widths
+            .as_deref()
+            .map_or(1.0, |s| s.iter().copied().fold(1.0, f64::max));
+        let radius = kernel.support_radius() * widest * (1.0 + skin);
         let n = x.len();
         let mut geometry = Geometry {
             neighbors: NeighborList::default(),
@@ -142,11 +162,10 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             // Only moving particles need the positions of the last build (Verlet skin).
             reference: if moving { x.clone() } else { Vec::new() },
             radius,
+            widths,
             pairs: None,
         };
-        geometry
-            .grid
-            .build(&domain, &x, radius, &mut geometry.neighbors)?;
+        geometry.list(&domain, &kernel, &x)?;
         update_renormalization(&domain, &kernel, &x, &w, &mut geometry, &options)?;
         let state = Stage { x, w, u };
         let (first, _) = diagnostics::compute(0, 0.0, &state.x, &state.w, &state.u, None);
@@ -395,12 +414,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             ));
         }
         let g = &mut self.geometry;
-        g.grid.build(
-            &self.domain,
-            &snap.reference_positions,
-            g.radius,
-            &mut g.neighbors,
-        )?;
+        g.list(&self.domain, &self.kernel, &snap.reference_positions)?;
         if self.moving {
             g.reference = snap.reference_positions;
         }
@@ -736,6 +750,21 @@ fn frame<'a, V: Vector, const P: usize>(
     }
 }
 
+impl<V: Vector> Geometry<V> {
+    /// Lists the neighbours within the search radius; with per-particle widths, keeps the pairs
+    /// inside their support `κ ε max(s_i, s_j)`.
+    fn list(&mut self, domain: &Domain<V>, kernel: &Kernel, x: &[V]) -> Result<(), SolverError> {
+        self.grid
+            .build(domain, x, self.radius, &mut self.neighbors)?;
+        if let Some(s) = &self.widths {
+            let support = kernel.support_radius();
+            self.neighbors
+                .retain(|i, j| domain.displacement(x[i], x[j]).norm() < support * s[i].max(s[j]));
+        }
+        Ok(())
+    }
+}
+
 /// Rebuilds the neighbour lists when a particle moved more than half the skin since the last
 /// build, then recomputes `B_i` (and `Ã_ij`).
 fn refresh_geometry<V: Vector, const P: usize>(
@@ -752,7 +781,7 @@ fn refresh_geometry<V: Vector, const P: usize>(
             .reduce(|| 0.0, f64::max);
     let skin = g.radius - kernel.support_radius();
     if 2.0 * max_move >= skin {
-        g.grid.build(domain, &s.x, g.radius, &mut g.neighbors)?;
+        g.list(domain, kernel, &s.x)?;
         g.reference.clone_from(&s.x);
     }
     update_renormalization(domain, kernel, &s.x, &s.w, g, options)
@@ -766,7 +795,7 @@ fn update_renormalization<V: Vector>(
     g: &mut Geometry<V>,
     options: &SolverOptions,
 ) -> Result<(), SolverError> {
-    let p = Particles::new(domain, x, w, &g.neighbors, kernel);
+    let p = Particles::new(domain, x, w, &g.neighbors, kernel).with_widths(g.widths.as_deref());
     if options.renormalize {
         g.renorm.recompute(&p, options.renormalization)?;
     } else {
