@@ -453,4 +453,14 @@ integrator = "ssp-rk3"
     };
     let (coarse, fine) = (sine(150), sine(300));
     assert!(fine < 0.8 * coarse, "{coarse} → {fine}");
+
+    // 20 particles: the widest support would pass half the box; the error names the particle.
+    let mut few = widths.to_vec();
+    few.push("particles.per_side=20".to_owned());
+    let cfg = RunConfig::from_toml(text, "random-1d", &few).unwrap();
+    let e = format!("{:#}", run(&cfg, &RunOptions::default()).unwrap_err());
+    assert!(
+        e.contains("kernel width 'voronoi': particle") && e.contains("half the periodic box"),
+        "{e}"
+    );
 }

@@ -154,6 +154,23 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             .as_deref()
             .map_or(1.0, |s| s.iter().copied().fold(1.0, f64::max));
         let radius = kernel.support_radius() * widest * (1.0 + skin);
+        if let Some(s) = widths.as_deref()
+            && let Some(axis) = (0..V::DIM)
+                .find(|&a| domain.is_periodic(a) && 2.0 * radius >= domain.length().get(a))
+        {
+            let i = (0..s.len()).fold(0, |m, i| if s[i] > s[m] { i } else { m });
+            return Err(SolverError::InvalidOption(format!(
+                "kernel width 'voronoi': particle {i} at {:?} has the width factor {:.3} (its \
+                 Voronoi cell reaches {:.3e}), so its support {radius:.3e} exceeds half the \
+                 periodic box on axis {axis}; the set is too sparse there for this kernel \
+                 (use more particles)",
+                x[i],
+                s[i],
+                0.5 * s[i]
+                    * (V::DIM as f64).sqrt()
+                    * (domain.volume() / x.len() as f64).powf(1.0 / V::DIM as f64),
+            )));
+        }
         let n = x.len();
         let mut geometry = Geometry {
             neighbors: NeighborList::default(),
@@ -339,6 +356,11 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             + self.pair_cache.as_ref().map_or(0, |c| c.memory_bytes())
             + self.slopes.as_ref().map_or(0, |s| s.memory_bytes())
             + self.geometry.reference.capacity() * std::mem::size_of::<V>()
+            + self
+                .geometry
+                .widths
+                .as_ref()
+                .map_or(0, |w| w.capacity() * 8)
             + self
                 .geometry
                 .pairs

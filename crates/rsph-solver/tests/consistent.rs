@@ -208,3 +208,86 @@ fn a_closed_box_is_refused_with_the_axis_named() {
     assert!(matches!(err, SolverError::Operator(_)), "{err}");
     assert!(err.to_string().contains("axis 1"), "{err}");
 }
+
+#[test]
+fn voronoi_widths_keep_the_energy_non_increasing_on_random_1d_sets() {
+    // docs/theory.md §3: the widths change the pair vectors, the correction makes them
+    // consistent, and the energy argument of §11 holds for any antisymmetric corrected
+    // coefficients: checked at every one of 100 steps (slack 1e-12 for round-off) on 300
+    // uniformly random points with Voronoi volumes, which the fixed kernel cannot take.
+    use rsph_models::{Advection, LagrangianAdvection};
+    use rsph_operators::voronoi_volumes;
+    use rsph_solver::{CorrectionSolver, KernelWidth};
+    let domain = Domain::<f64>::unit_periodic();
+    let x = Distribution::Random { seed: 7 }
+        .generate(&domain, &[300])
+        .unwrap()
+        .into_parts()
+        .0;
+    let w = voronoi_volumes(&domain, &x).unwrap();
+    let set = rsph_geometry::ParticleSet::new(x, w).unwrap();
+    let kernel = Kernel::new(KernelKind::WendlandC2, 1, 1.5 / 300.0).unwrap();
+    let solver = |width| SolverOptions {
+        integrator: Integrator::SspRk3,
+        pair_correction: PairCorrection::Consistent(CorrectionOptions {
+            solver: CorrectionSolver::Cholesky,
+            ..Default::default()
+        }),
+        kernel_width: width,
+        ..SolverOptions::default()
+    };
+    let u0 = |x: f64| [1.0 + 0.5 * (TAU * x).sin()];
+    let model = Advection::new(1.0).unwrap();
+    assert!(
+        Simulation::new(
+            model,
+            domain,
+            kernel,
+            set.clone(),
+            u0,
+            solver(KernelWidth::Uniform)
+        )
+        .is_err(),
+        "the fixed kernel should refuse this set"
+    );
+    let mut s = Simulation::new(
+        model,
+        domain,
+        kernel,
+        set.clone(),
+        u0,
+        solver(KernelWidth::Voronoi),
+    )
+    .unwrap();
+    let dt = s.stable_time_step();
+    let mut e = s.diagnostics().energy;
+    for step in 0..100 {
+        s.step(dt).unwrap();
+        let next = s.diagnostics().energy;
+        assert!(
+            next <= e * (1.0 + 1e-12),
+            "energy grew from {e:e} to {next:e} at step {step}"
+        );
+        e = next;
+    }
+    assert!(
+        e < s.initial_diagnostics().energy,
+        "the viscosity should dissipate"
+    );
+    // Moving particles would need the widths at every stage: a clear error instead.
+    let moving = LagrangianAdvection::new(1.0).unwrap();
+    let err = Simulation::new(
+        moving,
+        domain,
+        kernel,
+        set,
+        u0,
+        solver(KernelWidth::Voronoi),
+    )
+    .err()
+    .expect("moving particles with Voronoi widths");
+    assert!(
+        matches!(err, SolverError::InvalidOption(_)) && err.to_string().contains("fixed"),
+        "{err}"
+    );
+}
