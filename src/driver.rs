@@ -1212,6 +1212,10 @@ fn write_frame<V: Vector, M: Model<V, P>, const P: usize>(
     }
     data.arrays
         .push(rsph_io::PointArray::scalar("volume", sim.volumes()));
+    if let Some(w) = sim.kernel_widths() {
+        data.arrays
+            .push(rsph_io::PointArray::scalar("kernel_width", w));
+    }
     data.arrays.push(rsph_io::PointArray::ids("id", &ids));
     let name = frame_name(k);
     if c.output.vtu {

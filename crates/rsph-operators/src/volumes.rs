@@ -1,4 +1,4 @@
-//! Particle volumes computed from the positions (`docs/theory.md` §8): alternatives to the
+//! Particle volumes computed from the positions (`docs/theory.md` §2): alternatives to the
 //! generator's volumes on disordered sets, where `h^d` volumes are not a partition of the box.
 
 use crate::{OperatorError, Particles};
@@ -56,11 +56,7 @@ fn cells_1d(domain: &Domain<f64>, positions: &[f64]) -> Option<Vec<Cell>> {
     if order.windows(2).any(|p| positions[p[0]] == positions[p[1]]) {
         return None;
     }
-    let mut w = Vec::with_capacity(n);
-    w.resize_with(n, || Cell {
-        area: 0.0,
-        reach_squared: 0.0,
-    });
+    let mut w = vec![Cell::default(); n];
     for k in 0..n {
         let x = positions[order[k]];
         let left = if k > 0 {
@@ -91,7 +87,7 @@ fn cells_1d(domain: &Domain<f64>, positions: &[f64]) -> Option<Vec<Cell>> {
 
 /// Exact Voronoi cells `w_i = |V_i|`, `V_i = {y ∈ Ω : |y − x_i| ≤ |y − x_j| for all j}` (minimum
 /// image on periodic axes, so the cells tile the box and `Σ w_i = |Ω|`), in 1D and 2D
-/// (`docs/theory.md` §8). In 2D each cell is the box clipped by the bisector half-planes of the
+/// (`docs/theory.md` §2). In 2D each cell is the box clipped by the bisector half-planes of the
 /// neighbours within a radius `R`; it is exact once its farthest vertex lies within `R/2` of
 /// `x_i`, since a particle beyond `R` cannot cut it. `R` starts at three mean spacings and is
 /// doubled for the cells that are not yet certified, up to half the periodic box.
@@ -158,7 +154,7 @@ fn voronoi_cells<V: Vector>(
                 }
             })
         }
-        2 => voronoi_volumes_2d(domain, positions),
+        2 => voronoi_cells_2d(domain, positions),
         d => Err(OperatorError::InvalidOption(format!(
             "Voronoi volumes are computed in 1D and 2D, not in {d}D"
         ))),
@@ -174,13 +170,12 @@ fn largest_radius<V: Vector>(domain: &Domain<V>) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
-fn voronoi_volumes_2d<V: Vector>(
+fn voronoi_cells_2d<V: Vector>(
     domain: &Domain<V>,
     positions: &[V],
 ) -> Result<Vec<Cell>, OperatorError> {
     let n = positions.len();
-    let mut w: Vec<Option<Cell>> = Vec::with_capacity(n);
-    w.resize_with(n, || None);
+    let mut w: Vec<Option<Cell>> = vec![None; n];
     if n == 0 {
         return Ok(Vec::new());
     }
@@ -223,6 +218,7 @@ fn voronoi_volumes_2d<V: Vector>(
 }
 
 /// A clipped cell: its area and the squared distance from `x_i` to its farthest vertex.
+#[derive(Clone, Copy, Default)]
 struct Cell {
     area: f64,
     reach_squared: f64,

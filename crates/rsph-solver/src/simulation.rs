@@ -304,6 +304,10 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
     pub fn neighbors(&self) -> &NeighborList {
         &self.geometry.neighbors
     }
+    /// The per-particle width factors `s_i` of [`KernelWidth::Voronoi`] (`docs/theory.md` §3).
+    pub fn kernel_widths(&self) -> Option<&[f64]> {
+        self.geometry.widths.as_deref()
+    }
     /// The renormalization in use.
     pub fn renormalization(&self) -> &Renormalization<V> {
         &self.geometry.renorm

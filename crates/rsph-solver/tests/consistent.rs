@@ -259,6 +259,25 @@ fn voronoi_widths_keep_the_energy_non_increasing_on_random_1d_sets() {
         solver(KernelWidth::Voronoi),
     )
     .unwrap();
+    // In 1D the widest factor is the largest gap over h (the reach of the cell on the gap side
+    // is half of it, doubled): from the sorted positions here.
+    let mut sorted = set.positions().to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let gap = sorted
+        .windows(2)
+        .map(|p| p[1] - p[0])
+        .fold(1.0 + sorted[0] - sorted[299], f64::max);
+    let widest = s
+        .kernel_widths()
+        .unwrap()
+        .iter()
+        .copied()
+        .fold(0.0, f64::max);
+    assert!(
+        (widest - 300.0 * gap).abs() < 1e-12 * widest,
+        "{widest} vs {}",
+        300.0 * gap
+    );
     let dt = s.stable_time_step();
     let mut e = s.diagnostics().energy;
     for step in 0..100 {
