@@ -50,7 +50,9 @@ pub use renormalization::{
     Renormalization, RenormalizationOptions, RenormalizationReport, SingularPolicy,
     correction_matrix,
 };
-pub use volumes::{kernel_sum_volumes, voronoi_volumes, voronoi_volumes_1d, voronoi_widths};
+pub use volumes::{
+    kernel_sum_volumes, retain_widened_pairs, voronoi_volumes, voronoi_volumes_1d, voronoi_widths,
+};
 
 use rsph_geometry::{Domain, NeighborList, Vector};
 use rsph_kernels::Kernel;

@@ -4,6 +4,7 @@
 use crate::{OperatorError, Particles};
 use rayon::prelude::*;
 use rsph_geometry::{Domain, NeighborList, Vector};
+use rsph_kernels::Kernel;
 
 /// The kernel-sum estimate `w_i = 1 / Σ_j ζ^ε(x_i − x_j)`, the self term `ζ^ε(0)` included
 /// (with the pair lengths `ε_ij` under per-particle widths):
@@ -125,6 +126,22 @@ pub fn voronoi_widths<V: Vector>(
         .iter()
         .map(|c| (2.0 * c.reach_squared.sqrt() / unit).max(1.0))
         .collect())
+}
+
+/// Keeps the pairs of `neighbors` inside their own support `κ ε max(s_i, s_j)` (a list built
+/// with the widest support, `κ ε max_i s_i`, holds them all): the lists for
+/// [`Particles::with_widths`].
+pub fn retain_widened_pairs<V: Vector>(
+    neighbors: &mut NeighborList,
+    domain: &Domain<V>,
+    positions: &[V],
+    kernel: &Kernel,
+    widths: &[f64],
+) {
+    let support = kernel.support_radius();
+    neighbors.retain(|i, j| {
+        domain.displacement(positions[i], positions[j]).norm() < support * widths[i].max(widths[j])
+    });
 }
 
 /// The cells of [`voronoi_volumes`]: areas and squared reaches.
@@ -358,6 +375,32 @@ mod tests {
     /// Positions of a 2D set as `DVec2`s.
     fn set_2d(dist: Distribution, domain: &Domain<DVec2>, n: usize) -> Vec<DVec2> {
         dist.generate(domain, &[n, n]).unwrap().positions().to_vec()
+    }
+
+    #[test]
+    fn widened_pairs_are_those_inside_their_own_support() {
+        // Against the O(N²) test |x_i − x_j| < κ ε max(s_i, s_j) on a random 2D set with its
+        // Voronoi widths.
+        let d = Domain::<DVec2>::unit_periodic();
+        let x = set_2d(Distribution::Random { seed: 4 }, &d, 24);
+        let s = voronoi_widths(&d, &x).unwrap();
+        let kernel = Kernel::new(KernelKind::WendlandC2, 2, 1.5 / 24.0).unwrap();
+        let widest = s.iter().copied().fold(1.0, f64::max);
+        let mut list = NeighborList::build(&d, &x, kernel.support_radius() * widest).unwrap();
+        retain_widened_pairs(&mut list, &d, &x, &kernel, &s);
+        for i in 0..x.len() {
+            let mut got = list.neighbors(i).to_vec();
+            got.sort_unstable();
+            let expected: Vec<u32> = (0..x.len())
+                .filter(|&j| {
+                    j != i
+                        && d.displacement(x[i], x[j]).length()
+                            < kernel.support_radius() * s[i].max(s[j])
+                })
+                .map(|j| j as u32)
+                .collect();
+            assert_eq!(got, expected, "particle {i}");
+        }
     }
 
     #[test]

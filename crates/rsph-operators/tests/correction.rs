@@ -39,12 +39,16 @@ impl<V: Vector> Fixture<V> {
         let x = self.set.positions().to_vec();
         let w = rsph_operators::voronoi_volumes(&self.domain, &x).unwrap();
         let s = rsph_operators::voronoi_widths(&self.domain, &x).unwrap();
-        let support = self.kernel.support_radius();
         let widest = s.iter().copied().fold(1.0, f64::max);
-        self.neighbors = NeighborList::build(&self.domain, &x, support * widest).unwrap();
-        let d = self.domain;
-        self.neighbors
-            .retain(|i, j| d.displacement(x[i], x[j]).norm() < support * s[i].max(s[j]));
+        let radius = self.kernel.support_radius() * widest;
+        self.neighbors = NeighborList::build(&self.domain, &x, radius).unwrap();
+        rsph_operators::retain_widened_pairs(
+            &mut self.neighbors,
+            &self.domain,
+            &x,
+            &self.kernel,
+            &s,
+        );
         self.set = ParticleSet::new(x, w).unwrap();
         self.widths = Some(s);
         self
@@ -130,6 +134,13 @@ fn same_for_one_and_two_threads(fx: &Fixture<DVec2>, options: &CorrectionOptions
     assert_eq!(ra, rb);
     assert!(a.as_slice() == b.as_slice());
     assert!(a.multipliers() == b.multipliers());
+}
+
+fn cholesky() -> CorrectionOptions {
+    CorrectionOptions {
+        solver: CorrectionSolver::Cholesky,
+        ..Default::default()
+    }
 }
 
 fn cg(tolerance: f64) -> CorrectionOptions {
@@ -496,10 +507,7 @@ fn cholesky_and_conjugate_gradient_agree() {
         1.5,
     );
     let (a, ra) = fx.build(&cg(1e-13));
-    let (b, rb) = fx.build(&CorrectionOptions {
-        solver: CorrectionSolver::Cholesky,
-        ..Default::default()
-    });
+    let (b, rb) = fx.build(&cholesky());
     assert!(
         rb.zero_order_residual < 1e-12 && rb.first_order_residual < 1e-12,
         "{rb:?}"
@@ -539,10 +547,7 @@ fn two_level_agrees_with_cholesky_in_iterations_that_do_not_grow_with_n() {
             1.5,
         );
         let (a, ra) = fx.build(&two_level(1e-13));
-        let (b, _) = fx.build(&CorrectionOptions {
-            solver: CorrectionSolver::Cholesky,
-            ..Default::default()
-        });
+        let (b, _) = fx.build(&cholesky());
         assert!(
             ra.zero_order_residual < 1e-13 && ra.first_order_residual < 1e-13,
             "{ra:?}"
@@ -576,10 +581,7 @@ fn two_level_works_in_3d() {
         1.5,
     );
     let (a, ra) = fx.build(&two_level(1e-12));
-    let (b, _) = fx.build(&CorrectionOptions {
-        solver: CorrectionSolver::Cholesky,
-        ..Default::default()
-    });
+    let (b, _) = fx.build(&cholesky());
     let (diff, max_a) = difference(&a, &b);
     assert!(diff <= 1e-9 * max_a, "difference {diff:e} of max {max_a:e}");
     let (_, rc) = fx.build(&cg(1e-12));
@@ -627,15 +629,7 @@ fn two_level_rebuilds_reuse_the_coarse_level_of_the_first_build() {
         again.zero_order_residual < 1e-12 && again.first_order_residual < 1e-12,
         "{again:?}"
     );
-    let (exact, _) = ConsistentPairs::build(
-        &p,
-        &b,
-        &CorrectionOptions {
-            solver: CorrectionSolver::Cholesky,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let (exact, _) = ConsistentPairs::build(&p, &b, &cholesky()).unwrap();
     let (diff, max_a) = difference(&pairs, &exact);
     assert!(diff <= 1e-9 * max_a, "{diff:e} of {max_a:e}");
     let (_, cold) = ConsistentPairs::build(&p, &b, &two_level(1e-12)).unwrap();
@@ -669,15 +663,7 @@ fn cholesky_without_the_feature_is_a_clear_error() {
     let fx = Fixture::<f64>::new(Domain::unit_periodic(), Distribution::Lattice, 20, 1.5);
     let p = fx.particles();
     let b = Renormalization::compute(&p, Default::default()).unwrap();
-    let err = ConsistentPairs::build(
-        &p,
-        &b,
-        &CorrectionOptions {
-            solver: CorrectionSolver::Cholesky,
-            ..Default::default()
-        },
-    )
-    .unwrap_err();
+    let err = ConsistentPairs::build(&p, &b, &cholesky()).unwrap_err();
     assert!(matches!(err, OperatorError::InvalidOption(_)));
     assert!(err.to_string().contains("sparse-cholesky"));
 }
@@ -904,13 +890,9 @@ fn voronoi_widths_connect_sets_with_gaps() {
     // pairs, or a one-sided E_i), the Voronoi widths of docs/theory.md §3 give corrected pairs
     // exact for constants and linear functions (1e-10, the bound).
     fn check<V: Vector>(fx: Fixture<V>) {
-        let cholesky = CorrectionOptions {
-            solver: CorrectionSolver::Cholesky,
-            ..Default::default()
-        };
         let p = fx.particles();
         let fixed = Renormalization::compute(&p, Default::default())
-            .and_then(|b| ConsistentPairs::build(&p, &b, &cholesky));
+            .and_then(|b| ConsistentPairs::build(&p, &b, &cholesky()));
         assert!(
             fixed.is_err(),
             "{}D: the fixed kernel should fail here",
@@ -919,7 +901,7 @@ fn voronoi_widths_connect_sets_with_gaps() {
         let fx = fx.with_voronoi_cells();
         let s = fx.widths.as_deref().unwrap();
         assert!(s.iter().all(|&s| s >= 1.0) && s.iter().any(|&s| s > 1.5));
-        let (pairs, report) = fx.build(&cholesky);
+        let (pairs, report) = fx.build(&cholesky());
         let (zero, first) = consistency_errors(&fx, &pairs);
         assert!(
             zero < 1e-10 && first < 1e-10,

@@ -8,7 +8,8 @@ use rsph_geometry::{CellGrid, Domain, NeighborList, ParticleSet, Vector};
 use rsph_kernels::Kernel;
 use rsph_models::{Model, State};
 use rsph_operators::{
-    ConsistentPairs, CorrectionReport, Particles, Renormalization, voronoi_widths,
+    ConsistentPairs, CorrectionReport, Particles, Renormalization, retain_widened_pairs,
+    voronoi_widths,
 };
 
 /// An exact solution `u(x, t)` owned by a simulation (for error norms).
@@ -160,15 +161,10 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         {
             let i = (0..s.len()).fold(0, |m, i| if s[i] > s[m] { i } else { m });
             return Err(SolverError::InvalidOption(format!(
-                "kernel width 'voronoi': particle {i} at {:?} has the width factor {:.3} (its \
-                 Voronoi cell reaches {:.3e}), so its support {radius:.3e} exceeds half the \
-                 periodic box on axis {axis}; the set is too sparse there for this kernel \
-                 (use more particles)",
-                x[i],
-                s[i],
-                0.5 * s[i]
-                    * (V::DIM as f64).sqrt()
-                    * (domain.volume() / x.len() as f64).powf(1.0 / V::DIM as f64),
+                "kernel width 'voronoi': particle {i} at {:?} has the width factor {:.3}, so \
+                 its support {radius:.3e} exceeds half the periodic box on axis {axis}; the \
+                 set is too sparse there for this kernel (use more particles)",
+                x[i], s[i],
             )));
         }
         let n = x.len();
@@ -783,9 +779,7 @@ impl<V: Vector> Geometry<V> {
         self.grid
             .build(domain, x, self.radius, &mut self.neighbors)?;
         if let Some(s) = &self.widths {
-            let support = kernel.support_radius();
-            self.neighbors
-                .retain(|i, j| domain.displacement(x[i], x[j]).norm() < support * s[i].max(s[j]));
+            retain_widened_pairs(&mut self.neighbors, domain, x, kernel, s);
         }
         Ok(())
     }
