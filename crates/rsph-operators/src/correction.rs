@@ -75,12 +75,12 @@ pub enum CorrectionSolver {
     /// two steps of iterative refinement. Needs the `sparse-cholesky` feature (else
     /// [`OperatorError::InvalidOption`]).
     Cholesky,
-    /// The conjugate gradient of [`CorrectionSolver::ConjugateGradient`] with a two-level
-    /// preconditioner: block Jacobi plus a coarse correction in periodic cubic B-splines of
-    /// spacing about `2h`, which carry the near-null modes `(φ, ∇φ/2)` of the system
-    /// (`docs/theory.md` §11, "Solvers"); the coarse matrix is factorised by sparse Cholesky.
-    /// Its iteration count does not grow with `N` (about 70 from 16² to 1000² particles in
-    /// 2D). A grid of fewer than 4 coarse cells on an axis has no coarse level (block Jacobi
+    /// The conjugate gradient of [`CorrectionSolver::ConjugateGradient`] preconditioned by a
+    /// symmetric two-level cycle: a damped block-Jacobi step, a coarse correction in periodic
+    /// cubic B-splines of spacing about `2h`, which carry the near-null modes `(φ, ∇φ/2)` of
+    /// the system, and a second damped block-Jacobi step (`docs/theory.md` §11, "The
+    /// two-level solver"); the coarse matrix is factorised by sparse Cholesky. Its iteration
+    /// count does not grow with `N` (about 35 from 16² to 1000² particles in 2D). A grid of fewer than 4 coarse cells on an axis has no coarse level (block Jacobi
     /// alone). Needs the `sparse-cholesky` feature.
     TwoLevel {
         /// Relative residual at which to stop (e.g. `1e-12`).
@@ -532,16 +532,16 @@ fn solve_multipliers<V: Vector>(
                     Some(Prepared::TwoLevel(c)) => c.as_deref(),
                     _ => None,
                 };
-                let mut scratch = coarse.map(|c| c.scratch());
+                let mut scratch = coarse.map(|c| (c.scratch(), Cycle::new(lambda.len())));
                 let it =
                     sys.conjugate_gradient(lambda, tolerance, max_iterations, &mut |r, z| match (
                         coarse,
                         scratch.as_mut(),
                     ) {
-                        (Some(c), Some(s)) => c.correct(r, z, s),
+                        (Some(c), Some((s, cycle))) => cycle.apply(sys, c, s, r, z),
                         _ => Ok(()),
                     })?;
-                let bytes = coarse.map_or(0, |c| c.memory_bytes());
+                let bytes = coarse.map_or(0, |c| c.memory_bytes() + 2 * lambda.len() * 8);
                 Ok((
                     it,
                     coarse.map_or(0, |c| c.factor_entries()),
@@ -579,6 +579,62 @@ fn solve_multipliers<V: Vector>(
                 ))
             }
         }
+    }
+}
+
+/// Damping of the block-Jacobi smoother of the two-level cycle. `xᵀ K x ≤ 2 xᵀ D x` (each
+/// pair bracket is a sum of one term per end, and `(a + b)² ≤ 2a² + 2b²`), so
+/// `ω λ_max(D⁻¹ K) ≤ 1.6 < 2` and the cycle is symmetric positive definite on any set
+/// (`docs/theory.md` §11, "The two-level solver"); 0.8 took the fewest iterations among
+/// 0.3 … 0.9 on a jittered 128² set.
+#[cfg(feature = "sparse-cholesky")]
+const SMOOTHING: f64 = 0.8;
+
+/// The symmetric two-level cycle `z = B r` of [`CorrectionSolver::TwoLevel`]: one damped
+/// block-Jacobi step, the coarse correction of the remaining residual, one more damped
+/// block-Jacobi step (`docs/theory.md` §11).
+#[cfg(feature = "sparse-cholesky")]
+struct Cycle {
+    residual: Vec<f64>,
+    step: Vec<f64>,
+}
+
+#[cfg(feature = "sparse-cholesky")]
+impl Cycle {
+    fn new(len: usize) -> Self {
+        Self {
+            residual: vec![0.0; len],
+            step: vec![0.0; len],
+        }
+    }
+
+    /// `z = B r`, given `z = D⁻¹ r` on entry.
+    fn apply<V: Vector>(
+        &mut self,
+        sys: &System<'_, '_, V>,
+        coarse: &coarse::Coarse,
+        scratch: &mut coarse::Scratch,
+        r: &[f64],
+        z: &mut [f64],
+    ) -> Result<(), OperatorError> {
+        z.par_iter_mut().for_each(|v| *v *= SMOOTHING);
+        self.remaining(sys, r, z);
+        coarse.correct(&self.residual, z, scratch)?;
+        self.remaining(sys, r, z);
+        sys.precondition(&self.residual, &mut self.step);
+        z.par_iter_mut()
+            .zip(self.step.par_iter())
+            .for_each(|(v, s)| *v += SMOOTHING * s);
+        Ok(())
+    }
+
+    /// `residual = r − K z`.
+    fn remaining<V: Vector>(&mut self, sys: &System<'_, '_, V>, r: &[f64], z: &[f64]) {
+        sys.apply(z, &mut self.residual);
+        self.residual
+            .par_iter_mut()
+            .zip(r.par_iter())
+            .for_each(|(q, r)| *q = r - *q);
     }
 }
 

@@ -533,8 +533,9 @@ fn two_level(tolerance: f64) -> CorrectionOptions {
 fn two_level_agrees_with_cholesky_in_iterations_that_do_not_grow_with_n() {
     // The same minimal correction as the direct solve (the bound of
     // cholesky_and_conjugate_gradient_agree), and the coarse level takes the near-null modes:
-    // block-Jacobi CG needs about N^{3/2} iterations (measured 546 → 3055 from 16² to 32²),
-    // the two-level one about the same count at both sizes (measured 66 and 70).
+    // block-Jacobi CG needs about N^{3/2} iterations (measured 674 → 4323 from 16² to 32²),
+    // the two-level one about the same count at both sizes (measured 42 and 43; the
+    // additive form of the same pieces, without the smoothing steps, took 66 and 70).
     let mut counts = Vec::new();
     for n in [16, 32] {
         let fx = Fixture::<DVec2>::new(
@@ -564,13 +565,14 @@ fn two_level_agrees_with_cholesky_in_iterations_that_do_not_grow_with_n() {
     assert!(c32 > 3 * c16, "block Jacobi: {c16} → {c32}");
     assert!(4 * t32 < 5 * t16 + 20, "two-level: {t16} → {t32}");
     assert!(10 * t32 < c32, "two-level {t32} against block Jacobi {c32}");
+    assert!(t16.max(t32) <= 50, "two-level: {t16}, {t32}");
 }
 
 #[cfg(feature = "sparse-cholesky")]
 #[test]
 fn two_level_works_in_3d() {
     // The same code on a 3D set (8³ jittered): the Cholesky answer to 1e-9 of max |A|, in
-    // fewer than half the block-Jacobi iterations (measured 65 against 218).
+    // well under half the block-Jacobi iterations (measured 36 against 242).
     let fx = Fixture::<DVec3>::new(
         Domain::unit_periodic(),
         Distribution::Jittered {
@@ -586,7 +588,7 @@ fn two_level_works_in_3d() {
     assert!(diff <= 1e-9 * max_a, "difference {diff:e} of max {max_a:e}");
     let (_, rc) = fx.build(&cg(1e-12));
     assert!(
-        2 * ra.iterations < rc.iterations,
+        4 * ra.iterations < rc.iterations,
         "two-level {} against block Jacobi {}",
         ra.iterations,
         rc.iterations

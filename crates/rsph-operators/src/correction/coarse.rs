@@ -1,11 +1,10 @@
 //! The coarse level of the two-level preconditioner (`docs/theory.md` §11, "Solvers"): the
 //! multipliers of a smooth field `φ = Σ_K c_K B_K` in periodic cubic B-splines on a grid of
 //! spacing `H`, `λ_i = φ(x_i)`, `μ_i = ∇φ(x_i)/2` — the near-null modes of `K`, whose pair
-//! brackets are the trapezoidal-rule errors of `φ`. The coarse matrix `Pᵀ K P` is assembled by
-//! probing `K` with colour classes of nodes far enough apart not to interact, and factorised by
-//! sparse Cholesky in nested-dissection order.
+//! brackets are the trapezoidal-rule errors of `φ`. The coarse matrix `Pᵀ K P` is assembled in
+//! one sweep over the pairs and factorised by sparse Cholesky in nested-dissection order.
 
-use super::{CHUNK, Factor, System, dissect, factorize};
+use super::{CHUNK, Factor, System, dissect, factorize, unit_and};
 use crate::{OperatorError, Particles};
 use rayon::prelude::*;
 use rsph_geometry::Vector;
@@ -151,28 +150,18 @@ impl Coarse {
 }
 
 impl Splines {
-    /// The grid with cells about `ratio` mean spacings wide (a multiple of the probing
-    /// stride when that is close), evaluated at the particles; `None` below 4 cells per axis.
+    /// The grid with cells about `ratio` mean spacings wide, evaluated at the particles; `None` below 4 cells per axis.
     fn new<V: Vector>(p: &Particles<'_, V>, ratio: f64) -> Option<Self> {
         let d = V::DIM;
         let n = p.len();
         let spacing = (p.domain.volume() / n as f64).powf(1.0 / d as f64);
         let mut cells = [1usize; 3];
         let mut h = [1.0f64; 3];
-        let radius = p.neighbors.radius();
         for a in 0..d {
             let l = p.domain.length().get(a);
-            let mut m = (l / (ratio * spacing)).round() as usize;
+            let m = (l / (ratio * spacing)).round() as usize;
             if m < 4 {
                 return None;
-            }
-            // Rounded up to a multiple of the colour stride 2 reach + 1 (see `assemble`), so
-            // that the probing needs the fewest colours, unless that refines the grid by
-            // more than a quarter.
-            let stride = 2 * reach(radius, l / m as f64) + 1;
-            let up = m.div_ceil(stride) * stride;
-            if 4 * up <= 5 * m {
-                m = up;
             }
             cells[a] = m;
             h[a] = l / m as f64;
@@ -191,7 +180,9 @@ impl Splines {
                     let t = (x.get(a) - lower.get(a)) / h[a];
                     let k = (t.floor().max(0.0) as usize).min(cells[a] - 1);
                     c[a] = k as u32;
-                    w[a] = cubic(t - k as f64);
+                    // The fraction lies in [0, 1] (1 only for a position rounded onto the
+                    // upper face, where the spline values equal those at 0 in the next cell).
+                    w[a] = cubic((t - k as f64).clamp(0.0, 1.0));
                     for v in &mut w[a][4..] {
                         *v /= h[a];
                     }
@@ -344,82 +335,274 @@ impl Splines {
         digits(node, self.cells, self.d)
     }
 
-    /// Probes `Pᵀ K P` column by column, `d` colour classes per application of `K`, and
-    /// factorises it (lower triangle, node 0 pinned: the constants are its null space).
+    /// `Pᵀ K P` assembled from the pairs, as the lower triangle in compressed columns with node
+    /// 0 pinned (the constants are its null space; `docs/theory.md` §11, "The two-level
+    /// solver"). With `Q_i = (B_K(x_i), ½∇B_K(x_i))_K`, the pair bracket of `P c` is
+    /// `(u_i − w_j)·c` with `u_i = Q_i (1, s_ij)` and `w_j(s)_L = B_L(x_j) − ½ s·∇B_L(x_j)`, so
+    ///
+    /// `Pᵀ K P = Σ_i Q_i Y_i`,   `Y_i = D_i Q_iᵀ − Σ_j ω_ij (1, s_ij) w_j(s_ij)ᵀ`,
+    ///
+    /// with `D_i = Σ_j ω_ij (1, s_ij)(1, s_ij)ᵀ`. `Y_i` lives on the `(4 + 2g)^d` nodes within
+    /// `g = ⌈R/H⌉` cells of the cell of `x_i` (no pair is longer than `R`); the B-splines of
+    /// `x_j` are evaluated at `x_i + s_ij`, in the cell frame of `x_i`. Each row is stored
+    /// densely over the offsets `L − K`, at most `reach` nodes per axis. The cells are swept
+    /// in slabs along the last axis: a slab writes only the rows of the four node layers its
+    /// cells touch, so slabs four apart run in parallel, and every entry is summed in the
+    /// same order for any thread count.
+    fn matrix<V: Vector>(&self, sys: &System<'_, '_, V>) -> (Vec<usize>, Vec<usize>, Vec<f64>) {
+        let d = self.d;
+        let p = sys.p;
+        let radius = p.neighbors.radius();
+        let lower = p.domain.lower();
+        let last = d - 1;
+        let (mut g, mut win, mut width) = ([0isize; 3], [1usize; 3], [1usize; 3]);
+        for a in 0..d {
+            g[a] = (radius / self.h[a]).ceil() as isize;
+            win[a] = 4 + 2 * g[a] as usize;
+            width[a] = 2 * (3 + g[a] as usize) + 1;
+        }
+        let band: usize = width[..d].iter().product();
+        let window: usize = win[..d].iter().product();
+        let rows_of_window = window / win[0];
+        let layer: usize = self.cells[..last].iter().product();
+        let m_last = self.cells[last];
+        let nb = 4usize.pow(d as u32);
+        // Per node offset o (first axis fastest): its window position and its band position
+        // relative to a row at offset 0 (both with the cell offset 0).
+        let offsets: Vec<[usize; 3]> = self.offsets().collect();
+        let mut values = vec![0.0f64; self.nodes * band];
+        let mut layers: Vec<Option<&mut [f64]>> =
+            values.chunks_mut(layer * band).map(Some).collect();
+        // Slab colours: residues modulo 4, and the (at most three) slabs past the last multiple
+        // of 4 on their own, so that same-colour slabs are at least 4 layers apart.
+        let full = m_last / 4 * 4;
+        let mut colours: Vec<Vec<usize>> = (0..4).map(|r| (r..full).step_by(4).collect()).collect();
+        colours.extend((full..m_last).map(|y| vec![y]));
+        for colour in colours {
+            let tasks: Vec<(usize, [&mut [f64]; 4])> = colour
+                .iter()
+                .map(|&y| {
+                    let rows = std::array::from_fn(|q| {
+                        layers[(y + m_last - 1 + q) % m_last]
+                            .take()
+                            .expect("slabs of one colour touch disjoint layers")
+                    });
+                    (y, rows)
+                })
+                .collect();
+            let done: Vec<(usize, [&mut [f64]; 4])> = tasks
+                .into_par_iter()
+                .map(|(y, rows)| {
+                    let mut yw = vec![0.0; (1 + d) * window];
+                    let mut w = vec![0.0; nb];
+                    let mut q = vec![[0.0; 4]; nb];
+                    for slab_cell in 0..layer {
+                        let cell = y * layer + slab_cell;
+                        for &i in &self.bucket[self.bucket_start[cell]..self.bucket_start[cell + 1]]
+                        {
+                            let i = i as usize;
+                            let xi = p.positions[i];
+                            let ci = self.cell[i];
+                            let xw = p.domain.wrap(xi);
+                            let fi: [f64; 3] = std::array::from_fn(|a| {
+                                if a < d {
+                                    (xw.get(a) - lower.get(a)) / self.h[a] - ci[a] as f64
+                                } else {
+                                    0.0
+                                }
+                            });
+                            yw.fill(0.0);
+                            let mut diag = [0.0; 16];
+                            for (k, &j) in p.neighbors.range(i).zip(p.neighbors.neighbors(i)) {
+                                let om = sys.omega[k];
+                                if om == 0.0 {
+                                    continue;
+                                }
+                                let s = p.domain.displacement(p.positions[j as usize], xi);
+                                let v = unit_and(s);
+                                for x in 0..=d {
+                                    for z in 0..=d {
+                                        diag[x * 4 + z] += om * v[x] * v[z];
+                                    }
+                                }
+                                // w_j per node, as P − S over the axes, with P the product of
+                                // the weights and S the ½ s·∇ terms; and the window start.
+                                let mut at0 = 0;
+                                let mut axis = [[0.0; 8]; 3];
+                                for a in (0..d).rev() {
+                                    let t = fi[a] + s.get(a) / self.h[a];
+                                    let dc = (t.floor() as isize).clamp(-g[a], g[a]);
+                                    let c = cubic(t - dc as f64);
+                                    for o in 0..4 {
+                                        axis[a][o] = c[o];
+                                        axis[a][4 + o] = 0.5 * s.get(a) * c[4 + o] / self.h[a];
+                                    }
+                                    at0 = at0 * win[a] + (dc + g[a]) as usize;
+                                }
+                                for (f, o) in offsets.iter().enumerate() {
+                                    let (mut pp, mut ss) = (1.0, 0.0);
+                                    for a in 0..d {
+                                        ss = ss * axis[a][o[a]] + pp * axis[a][4 + o[a]];
+                                        pp *= axis[a][o[a]];
+                                    }
+                                    w[f] = om * (pp - ss);
+                                }
+                                // Y_i −= ω (1, s) w_jᵀ, node rows of four along the first axis.
+                                for x in 0..=d {
+                                    let yx = &mut yw[x * window..(x + 1) * window];
+                                    for (r, wr) in w.chunks_exact(4).enumerate() {
+                                        let mut at = at0;
+                                        let mut rest = r;
+                                        let mut stride = win[0];
+                                        for a in 1..d {
+                                            at += (rest % 4) * stride;
+                                            rest /= 4;
+                                            stride *= win[a];
+                                        }
+                                        for (yv, wv) in yx[at..at + 4].iter_mut().zip(wr) {
+                                            *yv -= v[x] * wv;
+                                        }
+                                    }
+                                }
+                            }
+                            // Q_i, and Y_i += D_i Q_iᵀ on the nodes of x_i (cell offset 0).
+                            let mut at0 = 0;
+                            for a in (0..d).rev() {
+                                at0 = at0 * win[a] + g[a] as usize;
+                            }
+                            for (f, o) in offsets.iter().enumerate() {
+                                let (b, grad) = tensor(&self.weight[i], *o, d);
+                                let mut col = [0.0; 4];
+                                col[0] = b;
+                                for a in 0..d {
+                                    col[1 + a] = 0.5 * grad[a];
+                                }
+                                q[f] = col;
+                                let mut at = at0;
+                                let mut stride = 1;
+                                for a in 0..d {
+                                    at += o[a] * stride;
+                                    stride *= win[a];
+                                }
+                                for x in 0..=d {
+                                    yw[x * window + at] +=
+                                        (0..=d).map(|z| diag[x * 4 + z] * col[z]).sum::<f64>();
+                                }
+                            }
+                            // Rows K = cell − 1 + o_i: += Q_i[o_i] · Y_i, one window row (along
+                            // the first axis) at a time; window position P lies at band
+                            // position P + 3 − o_i per axis.
+                            for (f, oi) in offsets.iter().enumerate() {
+                                let row = &mut rows[oi[last]][self.row_in_layer(ci, *oi) * band..]
+                                    [..band];
+                                let qf = q[f];
+                                for r in 0..rows_of_window {
+                                    let mut at = 3 - oi[0];
+                                    let mut rest = r;
+                                    let mut stride = width[0];
+                                    for a in 1..d {
+                                        at += (rest % win[a] + 3 - oi[a]) * stride;
+                                        rest /= win[a];
+                                        stride *= width[a];
+                                    }
+                                    let dst = &mut row[at..at + win[0]];
+                                    let src = r * win[0];
+                                    for x in 0..=d {
+                                        let yx = &yw[x * window + src..x * window + src + win[0]];
+                                        for (o, yv) in dst.iter_mut().zip(yx) {
+                                            *o += qf[x] * yv;
+                                        }
+                                    }
+                                }
+                            }
+                        }
+                    }
+                    (y, rows)
+                })
+                .collect();
+            for (y, rows) in done {
+                for (q, r) in rows.into_iter().enumerate() {
+                    layers[(y + m_last - 1 + q) % m_last] = Some(r);
+                }
+            }
+        }
+        drop(layers);
+        // Column K of the lower triangle from row K of the (symmetric) matrix: the entries
+        // of the nodes L ≥ K, duplicates (offsets that wrap onto one node on a short axis)
+        // summed in band order; node 0 pinned.
+        let columns: Vec<Vec<(usize, f64)>> = values
+            .par_chunks(band)
+            .enumerate()
+            .with_min_len(256)
+            .map(|(k, row)| {
+                if k == 0 {
+                    return vec![(0, 1.0)];
+                }
+                let kk = self.coords(k);
+                let mut col: Vec<(usize, f64)> = Vec::new();
+                for (at, &v) in row.iter().enumerate() {
+                    if v == 0.0 {
+                        continue;
+                    }
+                    let off = digits(at, width, d);
+                    let mut l = [0u32; 3];
+                    for a in 0..d {
+                        let m = self.cells[a] as isize;
+                        let rho = 3 + g[a];
+                        l[a] = (kk[a] as isize + off[a] as isize - rho).rem_euclid(m) as u32;
+                    }
+                    let l = self.index(l);
+                    if l >= k {
+                        col.push((l, v));
+                    }
+                }
+                col.sort_by_key(|e| e.0);
+                col.dedup_by(|b, a| {
+                    if a.0 == b.0 {
+                        a.1 += b.1;
+                        true
+                    } else {
+                        false
+                    }
+                });
+                col
+            })
+            .collect();
+        drop(values);
+        let mut col_ptr = Vec::with_capacity(self.nodes + 1);
+        col_ptr.push(0);
+        let total: usize = columns.iter().map(Vec::len).sum();
+        let mut row_idx = Vec::with_capacity(total);
+        let mut vals = Vec::with_capacity(total);
+        for col in columns {
+            for (r, v) in col {
+                row_idx.push(r);
+                vals.push(v);
+            }
+            col_ptr.push(row_idx.len());
+        }
+        (col_ptr, row_idx, vals)
+    }
+
+    /// The position of node `cell − 1 + o` of a particle in its layer of the last axis.
+    #[inline]
+    fn row_in_layer(&self, cell: [u32; 3], o: [usize; 3]) -> usize {
+        let mut idx = 0;
+        for a in (0..self.d - 1).rev() {
+            let m = self.cells[a];
+            idx = idx * m + (cell[a] as usize + m - 1 + o[a]) % m;
+        }
+        idx
+    }
+
+    /// Factorises `Pᵀ K P` (see [`Splines::matrix`]).
     fn assemble<V: Vector>(&self, sys: &System<'_, '_, V>) -> Result<Factor, OperatorError> {
         let d = self.d;
         let h = self.h;
-        let n = self.cell.len();
-        let m = d * (1 + d);
         let radius = sys.p.neighbors.radius();
-        // Same-colour nodes are at least 2 reach + 1 apart.
-        let mut reach = [0usize; 3];
-        let mut stride = [1usize; 3];
-        for a in 0..d {
-            reach[a] = self::reach(radius, h[a]);
-            let mc = self.cells[a];
-            stride[a] = (2 * reach[a] + 1..=mc).find(|s| mc % s == 0).unwrap_or(mc);
-        }
-        let colours: usize = stride[..d].iter().product();
-        let mut c = vec![0.0; self.nodes * d];
-        let mut x = vec![0.0; n * m];
-        let mut q = vec![0.0; n * m];
-        let mut y = vec![0.0; self.nodes * d];
-        let mut local = vec![0.0; self.nodes * 4usize.pow(d as u32) * d];
-        let mut triplets: Vec<(usize, usize, f64)> = Vec::new();
-        for first in (0..colours).step_by(d) {
-            c.fill(0.0);
-            let batch: Vec<[usize; 3]> = (first..(first + d).min(colours))
-                .map(|col| digits(col, stride, d))
-                .collect();
-            for node in 0..self.nodes {
-                let kk = self.coords(node);
-                for (slot, cc) in batch.iter().enumerate() {
-                    if (0..d).all(|a| kk[a] % stride[a] == cc[a]) {
-                        c[node * d + slot] = 1.0;
-                    }
-                }
-            }
-            x.fill(0.0);
-            self.prolong_add(&c, &mut x);
-            sys.apply(&x, &mut q);
-            self.restrict(&q, &mut y, &mut local);
-            for row in 0..self.nodes {
-                let ll = self.coords(row);
-                for (slot, cc) in batch.iter().enumerate() {
-                    // The unique node of colour cc within reach of row, per axis.
-                    let mut col = [0u32; 3];
-                    let mut within = true;
-                    for a in 0..d {
-                        let (s, mc) = (stride[a] as isize, self.cells[a] as isize);
-                        let mut delta = (cc[a] as isize - ll[a] as isize).rem_euclid(s);
-                        if 2 * delta > s {
-                            delta -= s;
-                        }
-                        within &= delta.unsigned_abs() <= reach[a] || stride[a] == self.cells[a];
-                        col[a] = (ll[a] as isize + delta).rem_euclid(mc) as u32;
-                    }
-                    let col = self.index(col);
-                    let v = y[row * d + slot];
-                    if within && row >= col && v != 0.0 {
-                        triplets.push((col, row, v));
-                    }
-                }
-            }
-        }
-        // Pin node 0.
-        triplets.retain(|&(col, row, _)| col != 0 && row != 0);
-        triplets.push((0, 0, 1.0));
-        triplets.sort_unstable_by_key(|&(col, row, _)| (col, row));
-        let mut col_ptr = vec![0usize; self.nodes + 1];
-        for &(col, _, _) in &triplets {
-            col_ptr[col + 1] += 1;
-        }
-        for k in 0..self.nodes {
-            col_ptr[k + 1] += col_ptr[k];
-        }
-        let row_idx: Vec<usize> = triplets.iter().map(|t| t.1).collect();
-        let values: Vec<f64> = triplets.iter().map(|t| t.2).collect();
+        let (col_ptr, row_idx, values) = self.matrix(sys);
+        let reach: [usize; 3] =
+            std::array::from_fn(|a| if a < d { reach(radius, h[a]) } else { 0 });
         // Nested dissection on the node grid: couplings span at most `reach` nodes.
         let u: Vec<[f64; 3]> = (0..self.nodes)
             .map(|node| {
@@ -450,7 +633,7 @@ impl Splines {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rsph_geometry::{DVec2, Distribution, Domain, NeighborList};
+    use rsph_geometry::{DVec2, DVec3, Distribution, Domain, NeighborList};
     use rsph_kernels::{Kernel, KernelKind};
 
     fn splines(n: usize) -> (Vec<DVec2>, Splines) {
@@ -466,6 +649,186 @@ mod tests {
         let p = Particles::new(&domain, set.positions(), set.volumes(), &nl, &kernel);
         let s = Splines::new(&p, 2.0).unwrap();
         (set.positions().to_vec(), s)
+    }
+
+    /// `Pᵀ K P` column by column: `Pᵀ (K (P e_L))` for every node `L`, with the matrix-free
+    /// `K` (dense, node 0 pinned, lower triangle).
+    fn probed<V: Vector>(sys: &System<'_, '_, V>, s: &Splines) -> Vec<f64> {
+        let (n, d, nodes) = (sys.p.len(), s.d, s.nodes);
+        let m = d * (1 + d);
+        let mut dense = vec![0.0; nodes * nodes];
+        let mut c = vec![0.0; nodes * d];
+        let (mut x, mut q) = (vec![0.0; n * m], vec![0.0; n * m]);
+        let mut y = vec![0.0; nodes * d];
+        let mut local = vec![0.0; nodes * 4usize.pow(d as u32) * d];
+        for col in 0..nodes {
+            c.fill(0.0);
+            c[col * d] = 1.0;
+            x.fill(0.0);
+            s.prolong_add(&c, &mut x);
+            sys.apply(&x, &mut q);
+            s.restrict(&q, &mut y, &mut local);
+            for row in col..nodes {
+                dense[row * nodes + col] = if col == 0 {
+                    if row == 0 { 1.0 } else { 0.0 }
+                } else {
+                    y[row * d]
+                };
+            }
+        }
+        dense
+    }
+
+    /// The assembled lower triangle, dense.
+    fn assembled<V: Vector>(sys: &System<'_, '_, V>, s: &Splines) -> Vec<f64> {
+        let nodes = s.nodes;
+        let (col_ptr, row_idx, values) = s.matrix(sys);
+        let mut dense = vec![0.0; nodes * nodes];
+        for col in 0..nodes {
+            for k in col_ptr[col]..col_ptr[col + 1] {
+                assert!(row_idx[k] >= col, "an entry above the diagonal");
+                dense[row_idx[k] * nodes + col] = values[k];
+            }
+        }
+        dense
+    }
+
+    fn direct_assembly_matches_probing<V: Vector>(n: usize, eta: f64, ratio: f64) {
+        let domain = Domain::<V>::unit_periodic();
+        let set = Distribution::Jittered {
+            amplitude: 0.4,
+            seed: 3,
+        }
+        .generate(&domain, &vec![n; V::DIM])
+        .unwrap();
+        let kernel = Kernel::new(KernelKind::WendlandC2, V::DIM, eta * set.spacing()).unwrap();
+        let nl = NeighborList::build(&domain, set.positions(), kernel.support_radius()).unwrap();
+        let p = Particles::new(&domain, set.positions(), set.volumes(), &nl, &kernel);
+        let b = crate::Renormalization::compute(&p, Default::default()).unwrap();
+        let mut a = Vec::new();
+        let sys = System::new(&p, &b, &mut a).unwrap();
+        let s = Splines::new(&p, ratio).unwrap();
+        let (want, got) = (probed(&sys, &s), assembled(&sys, &s));
+        // The largest entry apart from the pinned (0, 0).
+        let scale = want[1..].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        // Both sum the same ~10² products per entry in different orders: 1e-12 of the
+        // largest entry is a few hundred round-offs.
+        let worst = want
+            .iter()
+            .zip(&got)
+            .fold(0.0f64, |m, (w, g)| m.max((w - g).abs()));
+        assert!(
+            worst <= 1e-12 * scale,
+            "{}D, {n} per axis, {} cells: off by {worst:e} of {scale:e}",
+            V::DIM,
+            s.cells[0]
+        );
+        // A coupling beyond the diagonal that the probing sees, so the test has content.
+        assert!(want.iter().filter(|v| v.abs() > 1e-6 * scale).count() > 2 * s.nodes);
+    }
+
+    #[test]
+    fn direct_assembly_of_the_coarse_matrix_matches_column_probing() {
+        // Grids of 12, 4 and 5 cells per axis: on the short ones the couplings (up to 5 nodes
+        // away) wrap around onto the same node, and their entries must be summed.
+        direct_assembly_matches_probing::<f64>(48, 1.5, 2.0);
+        direct_assembly_matches_probing::<DVec2>(24, 1.5, 2.0);
+        direct_assembly_matches_probing::<DVec2>(8, 1.5, 2.0);
+        direct_assembly_matches_probing::<DVec2>(15, 2.0, 3.0);
+        direct_assembly_matches_probing::<DVec3>(8, 1.5, 2.0);
+    }
+
+    /// A 2D random set (uniform positions, Voronoi volumes) with its system.
+    fn random_system_parts(
+        n: usize,
+    ) -> (Domain<DVec2>, Vec<DVec2>, Vec<f64>, NeighborList, Kernel) {
+        let domain = Domain::<DVec2>::unit_periodic();
+        let set = Distribution::Random { seed: 5 }
+            .generate(&domain, &[n, n])
+            .unwrap();
+        let x = set.positions().to_vec();
+        let w = crate::voronoi_volumes(&domain, &x).unwrap();
+        let kernel = Kernel::new(KernelKind::WendlandC2, 2, 2.0 * set.spacing()).unwrap();
+        let nl = NeighborList::build(&domain, &x, kernel.support_radius()).unwrap();
+        (domain, x, w, nl, kernel)
+    }
+
+    fn pseudo_random(len: usize, seed: usize) -> Vec<f64> {
+        (0..len)
+            .map(|k| (((k + 7 * seed) * 7919 % 1009) as f64 - 504.0) / 291.0)
+            .collect()
+    }
+
+    fn dot(a: &[f64], b: &[f64]) -> f64 {
+        a.iter().zip(b).map(|(x, y)| x * y).sum()
+    }
+
+    #[test]
+    fn the_system_is_at_most_twice_its_block_diagonal() {
+        // xᵀ K x ≤ 2 xᵀ D x, the bound behind the smoother's damping: with x = D⁻¹ y,
+        // xᵀ D x = yᵀ x. Also not loose by much: some vector gets above 1.
+        let (domain, x, w, nl, kernel) = random_system_parts(20);
+        let p = Particles::new(&domain, &x, &w, &nl, &kernel);
+        let b = crate::Renormalization::compute(&p, Default::default()).unwrap();
+        let mut a = Vec::new();
+        let sys = System::new(&p, &b, &mut a).unwrap();
+        let len = x.len() * 6;
+        let (mut z, mut kz) = (vec![0.0; len], vec![0.0; len]);
+        let mut largest = 0.0f64;
+        for seed in 0..20 {
+            let y = pseudo_random(len, seed);
+            sys.precondition(&y, &mut z);
+            sys.apply(&z, &mut kz);
+            let ratio = dot(&z, &kz) / dot(&y, &z);
+            assert!(ratio <= 2.0 * (1.0 + 1e-12), "seed {seed}: {ratio}");
+            largest = largest.max(ratio);
+        }
+        // A random vector is rough, so it sees the top of the spectrum.
+        assert!(largest > 1.0, "{largest}");
+    }
+
+    #[test]
+    fn the_two_level_cycle_is_symmetric_positive_definite() {
+        // ⟨B r, s⟩ = ⟨r, B s⟩ to round-off and ⟨B r, r⟩ > 0, for the cycle of the solver on a
+        // random set.
+        let (domain, x, w, nl, kernel) = random_system_parts(24);
+        let p = Particles::new(&domain, &x, &w, &nl, &kernel);
+        let b = crate::Renormalization::compute(&p, Default::default()).unwrap();
+        let mut a = Vec::new();
+        let sys = System::new(&p, &b, &mut a).unwrap();
+        let coarse = Coarse::build(&sys, super::super::COARSE_RATIO)
+            .unwrap()
+            .unwrap();
+        let mut scratch = coarse.scratch();
+        let len = x.len() * 6;
+        let mut cycle = super::super::Cycle::new(len);
+        let mut apply = |r: &[f64]| {
+            let mut z = vec![0.0; len];
+            sys.precondition(r, &mut z);
+            cycle.apply(&sys, &coarse, &mut scratch, r, &mut z).unwrap();
+            z
+        };
+        // The roughest mode, by power iteration on D⁻¹ K: with a damping past 2/λ_max the
+        // smoother amplifies it and ⟨B r, r⟩ turns negative on r = K v.
+        let mut v = pseudo_random(len, 99);
+        let (mut kv, mut next) = (vec![0.0; len], vec![0.0; len]);
+        for _ in 0..40 {
+            sys.apply(&v, &mut kv);
+            sys.precondition(&kv, &mut next);
+            let norm = dot(&next, &next).sqrt();
+            v.iter_mut().zip(&next).for_each(|(v, n)| *v = n / norm);
+        }
+        sys.apply(&v, &mut kv);
+        assert!(dot(&apply(&kv), &kv) > 0.0);
+        for seed in 0..6 {
+            let r = pseudo_random(len, 2 * seed);
+            let q = pseudo_random(len, 2 * seed + 1);
+            let (br, bq) = (apply(&r), apply(&q));
+            let (x1, x2) = (dot(&br, &q), dot(&r, &bq));
+            let size = dot(&br, &br).sqrt() * dot(&q, &q).sqrt();
+            assert!((x1 - x2).abs() <= 1e-10 * size, "seed {seed}: {x1} vs {x2}");
+            assert!(dot(&br, &r) > 0.0, "seed {seed}");
+        }
     }
 
     #[test]
