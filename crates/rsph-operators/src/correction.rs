@@ -617,13 +617,16 @@ impl Cycle {
         r: &[f64],
         z: &mut [f64],
     ) -> Result<(), OperatorError> {
-        z.par_iter_mut().for_each(|v| *v *= SMOOTHING);
+        z.par_iter_mut()
+            .with_min_len(CHUNK)
+            .for_each(|v| *v *= SMOOTHING);
         self.remaining(sys, r, z);
         coarse.correct(&self.residual, z, scratch)?;
         self.remaining(sys, r, z);
         sys.precondition(&self.residual, &mut self.step);
         z.par_iter_mut()
             .zip(self.step.par_iter())
+            .with_min_len(CHUNK)
             .for_each(|(v, s)| *v += SMOOTHING * s);
         Ok(())
     }
@@ -634,6 +637,7 @@ impl Cycle {
         self.residual
             .par_iter_mut()
             .zip(r.par_iter())
+            .with_min_len(CHUNK)
             .for_each(|(q, r)| *q = r - *q);
     }
 }
@@ -970,6 +974,7 @@ impl<'a, 'p, V: Vector> System<'a, 'p, V> {
         self.apply(lambda, r);
         r.par_iter_mut()
             .zip(self.rhs.par_iter())
+            .with_min_len(CHUNK)
             .for_each(|(r, b)| *r = b - *r);
     }
 

@@ -367,8 +367,7 @@ impl Splines {
         let layer: usize = self.cells[..last].iter().product();
         let m_last = self.cells[last];
         let nb = 4usize.pow(d as u32);
-        // Per node offset o (first axis fastest): its window position and its band position
-        // relative to a row at offset 0 (both with the cell offset 0).
+        // The 4^d node offsets of a particle, first axis fastest.
         let offsets: Vec<[usize; 3]> = self.offsets().collect();
         let mut values = vec![0.0f64; self.nodes * band];
         let mut layers: Vec<Option<&mut [f64]>> =
@@ -430,6 +429,10 @@ impl Splines {
                                 let mut at0 = 0;
                                 let mut axis = [[0.0; 8]; 3];
                                 for a in (0..d).rev() {
+                                    // x_j's cell relative to x_i's: |dc| ≤ g since |s| ≤ R
+                                    // and the fraction is below 1; the clamp only catches a
+                                    // sum rounded onto the next integer, where the cubic
+                                    // pieces of the two cells agree to round-off (C²).
                                     let t = fi[a] + s.get(a) / self.h[a];
                                     let dc = (t.floor() as isize).clamp(-g[a], g[a]);
                                     let c = cubic(t - dc as f64);
@@ -626,7 +629,13 @@ impl Splines {
         let mut idx: Vec<usize> = (0..self.nodes).collect();
         let mut order = Vec::with_capacity(self.nodes);
         dissect(&u, d, r, &mut idx, lo, hi, wraps, &mut order);
-        factorize(self.nodes, col_ptr, row_idx, values, order)
+        factorize(self.nodes, col_ptr, row_idx, values, order).map_err(|e| match e {
+            OperatorError::CholeskyFailed(what) => OperatorError::CholeskyFailed(format!(
+                "coarse level of the two-level solver ({} B-spline nodes): {what}",
+                self.nodes
+            )),
+            other => other,
+        })
     }
 }
 
