@@ -747,10 +747,8 @@ mod tests {
         direct_assembly_matches_probing::<DVec3>(8, 1.5, 2.0);
     }
 
-    /// A 2D random set (uniform positions, Voronoi volumes) with its system.
-    fn random_system_parts(
-        n: usize,
-    ) -> (Domain<DVec2>, Vec<DVec2>, Vec<f64>, NeighborList, Kernel) {
+    /// Runs `f` on the system of a 2D random set (uniform positions, Voronoi volumes, ε = 2h).
+    fn with_random_system(n: usize, f: impl FnOnce(&System<'_, '_, DVec2>)) {
         let domain = Domain::<DVec2>::unit_periodic();
         let set = Distribution::Random { seed: 5 }
             .generate(&domain, &[n, n])
@@ -759,7 +757,10 @@ mod tests {
         let w = crate::voronoi_volumes(&domain, &x).unwrap();
         let kernel = Kernel::new(KernelKind::WendlandC2, 2, 2.0 * set.spacing()).unwrap();
         let nl = NeighborList::build(&domain, &x, kernel.support_radius()).unwrap();
-        (domain, x, w, nl, kernel)
+        let p = Particles::new(&domain, &x, &w, &nl, &kernel);
+        let b = crate::Renormalization::compute(&p, Default::default()).unwrap();
+        let mut a = Vec::new();
+        f(&System::new(&p, &b, &mut a).unwrap());
     }
 
     fn pseudo_random(len: usize, seed: usize) -> Vec<f64> {
@@ -776,68 +777,62 @@ mod tests {
     fn the_system_is_at_most_twice_its_block_diagonal() {
         // xᵀ K x ≤ 2 xᵀ D x, the bound behind the smoother's damping: with x = D⁻¹ y,
         // xᵀ D x = yᵀ x. Also not loose by much: some vector gets above 1.
-        let (domain, x, w, nl, kernel) = random_system_parts(20);
-        let p = Particles::new(&domain, &x, &w, &nl, &kernel);
-        let b = crate::Renormalization::compute(&p, Default::default()).unwrap();
-        let mut a = Vec::new();
-        let sys = System::new(&p, &b, &mut a).unwrap();
-        let len = x.len() * 6;
-        let (mut z, mut kz) = (vec![0.0; len], vec![0.0; len]);
-        let mut largest = 0.0f64;
-        for seed in 0..20 {
-            let y = pseudo_random(len, seed);
-            sys.precondition(&y, &mut z);
-            sys.apply(&z, &mut kz);
-            let ratio = dot(&z, &kz) / dot(&y, &z);
-            assert!(ratio <= 2.0 * (1.0 + 1e-12), "seed {seed}: {ratio}");
-            largest = largest.max(ratio);
-        }
-        // A random vector is rough, so it sees the top of the spectrum.
-        assert!(largest > 1.0, "{largest}");
+        with_random_system(20, |sys| {
+            let len = sys.p.len() * 6;
+            let (mut z, mut kz) = (vec![0.0; len], vec![0.0; len]);
+            let mut largest = 0.0f64;
+            for seed in 0..20 {
+                let y = pseudo_random(len, seed);
+                sys.precondition(&y, &mut z);
+                sys.apply(&z, &mut kz);
+                let ratio = dot(&z, &kz) / dot(&y, &z);
+                assert!(ratio <= 2.0 * (1.0 + 1e-12), "seed {seed}: {ratio}");
+                largest = largest.max(ratio);
+            }
+            // A random vector is rough, so it sees the top of the spectrum.
+            assert!(largest > 1.0, "{largest}");
+        });
     }
 
     #[test]
     fn the_two_level_cycle_is_symmetric_positive_definite() {
         // ⟨B r, s⟩ = ⟨r, B s⟩ to round-off and ⟨B r, r⟩ > 0, for the cycle of the solver on a
         // random set.
-        let (domain, x, w, nl, kernel) = random_system_parts(24);
-        let p = Particles::new(&domain, &x, &w, &nl, &kernel);
-        let b = crate::Renormalization::compute(&p, Default::default()).unwrap();
-        let mut a = Vec::new();
-        let sys = System::new(&p, &b, &mut a).unwrap();
-        let coarse = Coarse::build(&sys, super::super::COARSE_RATIO)
-            .unwrap()
-            .unwrap();
-        let mut scratch = coarse.scratch();
-        let len = x.len() * 6;
-        let mut cycle = super::super::Cycle::new(len);
-        let mut apply = |r: &[f64]| {
-            let mut z = vec![0.0; len];
-            sys.precondition(r, &mut z);
-            cycle.apply(&sys, &coarse, &mut scratch, r, &mut z).unwrap();
-            z
-        };
-        // The roughest mode, by power iteration on D⁻¹ K: with a damping past 2/λ_max the
-        // smoother amplifies it and ⟨B r, r⟩ turns negative on r = K v.
-        let mut v = pseudo_random(len, 99);
-        let (mut kv, mut next) = (vec![0.0; len], vec![0.0; len]);
-        for _ in 0..40 {
+        with_random_system(24, |sys| {
+            let coarse = Coarse::build(sys, super::super::COARSE_RATIO)
+                .unwrap()
+                .unwrap();
+            let mut scratch = coarse.scratch();
+            let len = sys.p.len() * 6;
+            let mut cycle = super::super::Cycle::new(len);
+            let mut apply = |r: &[f64]| {
+                let mut z = vec![0.0; len];
+                sys.precondition(r, &mut z);
+                cycle.apply(sys, &coarse, &mut scratch, r, &mut z).unwrap();
+                z
+            };
+            // The roughest mode, by power iteration on D⁻¹ K: with a damping past 2/λ_max the
+            // smoother amplifies it and ⟨B r, r⟩ turns negative on r = K v.
+            let mut v = pseudo_random(len, 99);
+            let (mut kv, mut next) = (vec![0.0; len], vec![0.0; len]);
+            for _ in 0..40 {
+                sys.apply(&v, &mut kv);
+                sys.precondition(&kv, &mut next);
+                let norm = dot(&next, &next).sqrt();
+                v.iter_mut().zip(&next).for_each(|(v, n)| *v = n / norm);
+            }
             sys.apply(&v, &mut kv);
-            sys.precondition(&kv, &mut next);
-            let norm = dot(&next, &next).sqrt();
-            v.iter_mut().zip(&next).for_each(|(v, n)| *v = n / norm);
-        }
-        sys.apply(&v, &mut kv);
-        assert!(dot(&apply(&kv), &kv) > 0.0);
-        for seed in 0..6 {
-            let r = pseudo_random(len, 2 * seed);
-            let q = pseudo_random(len, 2 * seed + 1);
-            let (br, bq) = (apply(&r), apply(&q));
-            let (x1, x2) = (dot(&br, &q), dot(&r, &bq));
-            let size = dot(&br, &br).sqrt() * dot(&q, &q).sqrt();
-            assert!((x1 - x2).abs() <= 1e-10 * size, "seed {seed}: {x1} vs {x2}");
-            assert!(dot(&br, &r) > 0.0, "seed {seed}");
-        }
+            assert!(dot(&apply(&kv), &kv) > 0.0);
+            for seed in 0..6 {
+                let r = pseudo_random(len, 2 * seed);
+                let q = pseudo_random(len, 2 * seed + 1);
+                let (br, bq) = (apply(&r), apply(&q));
+                let (x1, x2) = (dot(&br, &q), dot(&r, &bq));
+                let size = dot(&br, &br).sqrt() * dot(&q, &q).sqrt();
+                assert!((x1 - x2).abs() <= 1e-10 * size, "seed {seed}: {x1} vs {x2}");
+                assert!(dot(&br, &r) > 0.0, "seed {seed}");
+            }
+        });
     }
 
     #[test]
