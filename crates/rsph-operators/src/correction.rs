@@ -80,8 +80,9 @@ pub enum CorrectionSolver {
     /// cubic B-splines of spacing about `2h`, which carry the near-null modes `(φ, ∇φ/2)` of
     /// the system, and a second damped block-Jacobi step (`docs/theory.md` §11, "The
     /// two-level solver"); the coarse matrix is factorised by sparse Cholesky. Its iteration
-    /// count does not grow with `N` (about 35 from 16² to 1000² particles in 2D). A grid of fewer than 4 coarse cells on an axis has no coarse level (block Jacobi
-    /// alone). Needs the `sparse-cholesky` feature.
+    /// count does not grow with `N` (about 35 from 16² to 1000² particles in 2D). A grid of
+    /// fewer than 4 coarse cells on an axis has no coarse level (block Jacobi alone). Needs the
+    /// `sparse-cholesky` feature.
     TwoLevel {
         /// Relative residual at which to stop (e.g. `1e-12`).
         tolerance: f64,
