@@ -355,11 +355,14 @@ impl Splines {
         let radius = p.neighbors.radius();
         let lower = p.domain.lower();
         let last = d - 1;
+        // Per axis: cells a pair can span (g), the window of Y_i (4 + 2g nodes) and the band
+        // of a row (offsets within ±reach = ±(3 + g)).
         let (mut g, mut win, mut width) = ([0isize; 3], [1usize; 3], [1usize; 3]);
         for a in 0..d {
-            g[a] = (radius / self.h[a]).ceil() as isize;
-            win[a] = 4 + 2 * g[a] as usize;
-            width[a] = 2 * (3 + g[a] as usize) + 1;
+            let rho = reach(radius, self.h[a]);
+            g[a] = rho as isize - 3;
+            win[a] = 2 * rho - 2;
+            width[a] = 2 * rho + 1;
         }
         let band: usize = width[..d].iter().product();
         let window: usize = win[..d].iter().product();
@@ -369,6 +372,29 @@ impl Splines {
         let nb = 4usize.pow(d as u32);
         // The 4^d node offsets of a particle, first axis fastest.
         let offsets: Vec<[usize; 3]> = self.offsets().collect();
+        // Constant positions, first axis fastest: of node o in the window (`node_at`), of the
+        // run of four nodes o = (0, r) in the window (`run_at`), and of window row r in the
+        // band of the row of node o (`band_at[o · rows + r]`; window position P lies at band
+        // position P + 3 − o per axis).
+        let position = |digit: &dyn Fn(usize) -> usize, radix: &[usize; 3]| {
+            let (mut at, mut stride) = (0, 1);
+            for a in 0..d {
+                at += digit(a) * stride;
+                stride *= radix[a];
+            }
+            at
+        };
+        let node_at: Vec<usize> = offsets.iter().map(|o| position(&|a| o[a], &win)).collect();
+        let run_at: Vec<usize> = (0..nb / 4).map(|r| node_at[4 * r]).collect();
+        let band_at: Vec<usize> = offsets
+            .iter()
+            .flat_map(|o| {
+                (0..rows_of_window).map(move |r| {
+                    let row = digits(r * win[0], win, d);
+                    position(&|a| row[a] + 3 - o[a], &width)
+                })
+            })
+            .collect();
         let mut values = vec![0.0f64; self.nodes * band];
         let mut layers: Vec<Option<&mut [f64]>> =
             values.chunks_mut(layer * band).map(Some).collect();
@@ -454,14 +480,7 @@ impl Splines {
                                 for x in 0..=d {
                                     let yx = &mut yw[x * window..(x + 1) * window];
                                     for (r, wr) in w.chunks_exact(4).enumerate() {
-                                        let mut at = at0;
-                                        let mut rest = r;
-                                        let mut stride = win[0];
-                                        for a in 1..d {
-                                            at += (rest % 4) * stride;
-                                            rest /= 4;
-                                            stride *= win[a];
-                                        }
+                                        let at = at0 + run_at[r];
                                         for (yv, wv) in yx[at..at + 4].iter_mut().zip(wr) {
                                             *yv -= v[x] * wv;
                                         }
@@ -481,33 +500,20 @@ impl Splines {
                                     col[1 + a] = 0.5 * grad[a];
                                 }
                                 q[f] = col;
-                                let mut at = at0;
-                                let mut stride = 1;
-                                for a in 0..d {
-                                    at += o[a] * stride;
-                                    stride *= win[a];
-                                }
+                                let at = at0 + node_at[f];
                                 for x in 0..=d {
                                     yw[x * window + at] +=
                                         (0..=d).map(|z| diag[x * 4 + z] * col[z]).sum::<f64>();
                                 }
                             }
                             // Rows K = cell − 1 + o_i: += Q_i[o_i] · Y_i, one window row (along
-                            // the first axis) at a time; window position P lies at band
-                            // position P + 3 − o_i per axis.
+                            // the first axis) at a time.
                             for (f, oi) in offsets.iter().enumerate() {
                                 let row = &mut rows[oi[last]][self.row_in_layer(ci, *oi) * band..]
                                     [..band];
                                 let qf = q[f];
                                 for r in 0..rows_of_window {
-                                    let mut at = 3 - oi[0];
-                                    let mut rest = r;
-                                    let mut stride = width[0];
-                                    for a in 1..d {
-                                        at += (rest % win[a] + 3 - oi[a]) * stride;
-                                        rest /= win[a];
-                                        stride *= width[a];
-                                    }
+                                    let at = band_at[f * rows_of_window + r];
                                     let dst = &mut row[at..at + win[0]];
                                     let src = r * win[0];
                                     for x in 0..=d {
