@@ -59,7 +59,7 @@ fn run<V: Vector>(set: &str, solver: &str, volumes: &str, n: usize) {
     let t = Instant::now();
     match ConsistentPairs::build(&p, &b, &options) {
         Ok((_, r)) => println!(
-            "{}D {set} ({volumes} volumes, {volume_time:.2} s) N = {:>8}: {:>6} iterations in {} round(s), residuals {:.1e} / {:.1e}, {:.2} s, workspace {:.1} MB, factor {}",
+            "{}D {set} ({volumes} volumes, {volume_time:.2} s) N = {:>8}: {:>6} iterations in {} round(s), residuals {:.1e} / {:.1e}, {:.2} s, workspace {:.1} MB, factor {}, coarse levels {}",
             V::DIM,
             s.len(),
             r.iterations,
@@ -68,7 +68,8 @@ fn run<V: Vector>(set: &str, solver: &str, volumes: &str, n: usize) {
             r.first_order_residual,
             t.elapsed().as_secs_f64(),
             r.workspace_bytes as f64 / 1e6,
-            r.factor_nonzeros
+            r.factor_nonzeros,
+            r.coarse_levels
         ),
         Err(e) => println!(
             "{}D {set} N = {:>8}: {e} ({:.2} s)",

@@ -51,9 +51,6 @@ use rsph_geometry::{Matrix, Vector};
 /// Particles per parallel task (fixed, so that partial sums do not depend on the thread count).
 const CHUNK: usize = 1024;
 
-/// Largest multiplier block `d (1 + d)` (d = 3).
-const MAX_BLOCK: usize = 12;
-
 /// The linear solver for the multipliers (`docs/theory.md` §11).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum CorrectionSolver {
@@ -79,8 +76,10 @@ pub enum CorrectionSolver {
     /// symmetric two-level cycle: a damped block-Jacobi step, a coarse correction in periodic
     /// cubic B-splines of spacing about `2h`, which carry the near-null modes `(φ, ∇φ/2)` of
     /// the system, and a second damped block-Jacobi step (`docs/theory.md` §11, "The
-    /// two-level solver"); the coarse matrix is factorised by sparse Cholesky. Its iteration
-    /// count does not grow with `N` (about 35 from 16² to 1000² particles in 2D). A grid of
+    /// two-level solver"); the coarse matrix is factorised by sparse Cholesky up to 4096 nodes
+    /// (512 in 3D), and beyond that coarsened by the B-spline subdivision into a symmetric
+    /// V-cycle whose coarsest grid is factorised ("The coarse hierarchy"). Its iteration
+    /// count does not grow with `N` (33–38 from 16² to 1000² particles in 2D). A grid of
     /// fewer than 4 coarse cells on an axis has no coarse level (block Jacobi alone). Needs the
     /// `sparse-cholesky` feature.
     TwoLevel {
@@ -171,14 +170,18 @@ pub struct CorrectionReport {
     /// later ones are of the size of the residual they remove).
     pub max_relative_correction: f64,
     /// Stored entries of the Cholesky factor: of the whole system for
-    /// [`CorrectionSolver::Cholesky`], of the coarse matrix for [`CorrectionSolver::TwoLevel`],
-    /// 0 for the conjugate gradient.
+    /// [`CorrectionSolver::Cholesky`], of the coarsest coarse matrix for
+    /// [`CorrectionSolver::TwoLevel`], 0 for the conjugate gradient.
     pub factor_nonzeros: usize,
     /// Peak heap memory of the solver's work arrays (matrix and factor included), in bytes.
     pub workspace_bytes: usize,
     /// Whether the two-level solver reused the coarse level of an earlier build (moving
     /// particles, [`ConsistentPairs::rebuild`]).
     pub reused_coarse_level: bool,
+    /// Grids of the coarse hierarchy of [`CorrectionSolver::TwoLevel`]: the B-spline grid
+    /// and those below it, the last one factorised (1 when the B-spline grid is factorised
+    /// itself); 0 for the other solvers and for sets too small for a coarse level.
+    pub coarse_levels: usize,
 }
 
 /// The corrected pair vectors `Ã_ij = C̃_ij / (w_i w_j) = A_ij + δ_ij / (w_i w_j)`, one per
@@ -427,8 +430,16 @@ impl<V: Vector> ConsistentPairs<V> {
             (_, true, Some(k)) if iterations > 2 * k.iterations => self.kept = None,
             _ => {}
         }
+        #[cfg(feature = "sparse-cholesky")]
+        let coarse_levels = match &prepared {
+            Some(Prepared::TwoLevel(Some(c))) => c.levels(),
+            _ => 0,
+        };
+        #[cfg(not(feature = "sparse-cholesky"))]
+        let coarse_levels = 0;
         let report = CorrectionReport {
             reused_coarse_level: reused,
+            coarse_levels,
             iterations,
             rounds,
             zero_order_residual: zero,
@@ -516,7 +527,7 @@ fn solve_multipliers<V: Vector>(
             let it =
                 sys.conjugate_gradient(lambda, tolerance, max_iterations, &mut |_, _| Ok(()))?;
             // r, z, p, q and the preconditioner.
-            Ok((it, 0, 4 * lambda.len() * 8 + sys.precond.len() * 8 * 16))
+            Ok((it, 0, 4 * lambda.len() * 8 + sys.precond.len() * 8))
         }
         CorrectionSolver::TwoLevel {
             tolerance,
@@ -542,11 +553,11 @@ fn solve_multipliers<V: Vector>(
                         (Some(c), Some((s, cycle))) => cycle.apply(sys, c, s, r, z),
                         _ => Ok(()),
                     })?;
-                let bytes = coarse.map_or(0, |c| c.memory_bytes() + 2 * lambda.len() * 8);
+                let bytes = coarse.map_or(0, |c| c.memory_bytes() + lambda.len() * 8);
                 Ok((
                     it,
                     coarse.map_or(0, |c| c.factor_entries()),
-                    4 * lambda.len() * 8 + sys.precond.len() * 8 * 16 + bytes,
+                    4 * lambda.len() * 8 + sys.precond.len() * 8 + bytes,
                 ))
             }
             #[cfg(not(feature = "sparse-cholesky"))]
@@ -597,7 +608,6 @@ const SMOOTHING: f64 = 0.8;
 #[cfg(feature = "sparse-cholesky")]
 struct Cycle {
     residual: Vec<f64>,
-    step: Vec<f64>,
 }
 
 #[cfg(feature = "sparse-cholesky")]
@@ -605,7 +615,6 @@ impl Cycle {
     fn new(len: usize) -> Self {
         Self {
             residual: vec![0.0; len],
-            step: vec![0.0; len],
         }
     }
 
@@ -624,22 +633,13 @@ impl Cycle {
         self.remaining(sys, r, z);
         coarse.correct(&self.residual, z, scratch)?;
         self.remaining(sys, r, z);
-        sys.precondition(&self.residual, &mut self.step);
-        z.par_iter_mut()
-            .zip(self.step.par_iter())
-            .with_min_len(CHUNK)
-            .for_each(|(v, s)| *v += SMOOTHING * s);
+        sys.precondition_add(&self.residual, SMOOTHING, z);
         Ok(())
     }
 
     /// `residual = r − K z`.
     fn remaining<V: Vector>(&mut self, sys: &System<'_, '_, V>, r: &[f64], z: &[f64]) {
-        sys.apply(z, &mut self.residual);
-        self.residual
-            .par_iter_mut()
-            .zip(r.par_iter())
-            .with_min_len(CHUNK)
-            .for_each(|(q, r)| *q = r - *q);
+        sys.residual_of(r, z, &mut self.residual);
     }
 }
 
@@ -692,8 +692,8 @@ struct System<'a, 'p, V: Vector> {
     rhs: Vec<f64>,
     /// Per-row scales of the residual: `Σ_j |C_ij|` (zero order), `w_i` (first order).
     scale0: Vec<f64>,
-    /// Inverse diagonal blocks, `(1+d) × (1+d)` row-major in a 4 × 4 array.
-    precond: Vec<[f64; 16]>,
+    /// Inverse diagonal blocks, `(1+d) × (1+d)` row-major, one after the other.
+    precond: Vec<f64>,
     initial_residual: f64,
 }
 
@@ -746,10 +746,10 @@ impl<'a, 'p, V: Vector> System<'a, 'p, V> {
         connected(p, &omega)?;
         // Per particle: scales, preconditioner.
         let mut scale0 = vec![0.0; n];
-        let mut precond = vec![[0.0; 16]; n];
+        let mut precond = vec![0.0; n * bs * bs];
         let bad: Vec<Option<usize>> = scale0
             .par_chunks_mut(CHUNK)
-            .zip(precond.par_chunks_mut(CHUNK))
+            .zip(precond.par_chunks_mut(CHUNK * bs * bs))
             .enumerate()
             .map(|(c, (s0, pc))| {
                 let mut bad = None;
@@ -771,7 +771,13 @@ impl<'a, 'p, V: Vector> System<'a, 'p, V> {
                     }
                     s0[li] = sum_abs;
                     match invert_spd(&diag, bs) {
-                        Some(inv) if sum_abs > 0.0 => pc[li] = inv,
+                        Some(inv) if sum_abs > 0.0 => {
+                            for x in 0..bs {
+                                for y in 0..bs {
+                                    pc[(li * bs + x) * bs + y] = inv[x * 4 + y];
+                                }
+                            }
+                        }
                         _ => {
                             bad.get_or_insert(i);
                         }
@@ -852,45 +858,74 @@ impl<'a, 'p, V: Vector> System<'a, 'p, V> {
         self.omega.capacity() * 8
             + self.rhs.capacity() * 8
             + self.scale0.capacity() * 8
-            + self.precond.capacity() * 16 * 8
+            + self.precond.capacity() * 8
     }
 
     /// `out = G Ω Gᵀ x`: for every particle, `Σ_j y_ij (1, s_ij)` with
     /// `y_ij = ω_ij (λ_i − λ_j + s_ij·(μ_i + μ_j))`, `s_ij = x_j − x_i`.
     fn apply(&self, x: &[f64], out: &mut [f64]) {
-        let d = V::DIM;
-        let bs = 1 + d;
-        let m = d * bs;
+        self.apply_from(None, x, out);
+    }
+
+    /// `out = b − G Ω Gᵀ x` in the same sweep.
+    fn residual_of(&self, b: &[f64], x: &[f64], out: &mut [f64]) {
+        self.apply_from(Some(b), x, out);
+    }
+
+    fn apply_from(&self, b: Option<&[f64]>, x: &[f64], out: &mut [f64]) {
+        match V::DIM {
+            1 => self.apply_blocks::<1, 2>(b, x, out),
+            2 => self.apply_blocks::<2, 6>(b, x, out),
+            _ => self.apply_blocks::<3, 12>(b, x, out),
+        }
+    }
+
+    /// [`System::apply`] (or `b −` it) with the dimension `D` and the block `M = D (1 + D)` as
+    /// constants, so that the per-pair arithmetic is fully unrolled and the accumulators stay
+    /// in registers.
+    fn apply_blocks<const D: usize, const M: usize>(
+        &self,
+        b: Option<&[f64]>,
+        x: &[f64],
+        out: &mut [f64],
+    ) {
+        let bs = 1 + D;
         let p = self.p;
-        out.par_chunks_mut(m * CHUNK)
+        out.par_chunks_mut(M * CHUNK)
             .enumerate()
             .for_each(|(c, o)| {
-                for (li, i) in (c * CHUNK..c * CHUNK + o.len() / m).enumerate() {
+                for (li, i) in (c * CHUNK..c * CHUNK + o.len() / M).enumerate() {
                     let xi = p.positions[i];
-                    let ui = &x[i * m..(i + 1) * m];
-                    let mut acc = [0.0; MAX_BLOCK];
+                    let ui: &[f64; M] = x[i * M..(i + 1) * M].try_into().expect("a block");
+                    let mut acc = [0.0; M];
                     for (k, &j) in p.neighbors.range(i).zip(p.neighbors.neighbors(i)) {
                         let w = self.omega[k];
-                        if w == 0.0 {
-                            continue;
-                        }
                         let j = j as usize;
-                        let s = p.domain.displacement(p.positions[j], xi);
-                        let uj = &x[j * m..(j + 1) * m];
-                        for al in 0..d {
+                        let sv = p.domain.displacement(p.positions[j], xi);
+                        let s: [f64; D] = std::array::from_fn(|b| sv.get(b));
+                        let uj: &[f64; M] = x[j * M..(j + 1) * M].try_into().expect("a block");
+                        for al in 0..D {
                             let o = al * bs;
                             let mut y = ui[o] - uj[o];
-                            for be in 0..d {
-                                y += s.get(be) * (ui[o + 1 + be] + uj[o + 1 + be]);
+                            for be in 0..D {
+                                y += s[be] * (ui[o + 1 + be] + uj[o + 1 + be]);
                             }
                             y *= w;
                             acc[o] += y;
-                            for be in 0..d {
-                                acc[o + 1 + be] += y * s.get(be);
+                            for be in 0..D {
+                                acc[o + 1 + be] += y * s[be];
                             }
                         }
                     }
-                    o[li * m..(li + 1) * m].copy_from_slice(&acc[..m]);
+                    let o = &mut o[li * M..(li + 1) * M];
+                    match b {
+                        Some(b) => {
+                            for ((o, b), a) in o.iter_mut().zip(&b[i * M..(i + 1) * M]).zip(&acc) {
+                                *o = b - a;
+                            }
+                        }
+                        None => o.copy_from_slice(&acc),
+                    }
                 }
             });
     }
@@ -948,22 +983,49 @@ impl<'a, 'p, V: Vector> System<'a, 'p, V> {
 
     /// `z = M⁻¹ r` with the inverse diagonal blocks.
     fn precondition(&self, r: &[f64], z: &mut [f64]) {
-        let d = V::DIM;
-        let bs = 1 + d;
-        let m = d * bs;
-        z.par_chunks_mut(m * CHUNK)
-            .zip(r.par_chunks(m * CHUNK))
-            .enumerate()
-            .for_each(|(c, (z, r))| {
-                for (li, (zi, ri)) in z.chunks_exact_mut(m).zip(r.chunks_exact(m)).enumerate() {
-                    let inv = &self.precond[c * CHUNK + li];
-                    for al in 0..d {
+        self.precondition_to(r, None, z);
+    }
+
+    /// `z += c M⁻¹ r` in the same sweep.
+    #[cfg_attr(not(feature = "sparse-cholesky"), allow(dead_code))]
+    fn precondition_add(&self, r: &[f64], c: f64, z: &mut [f64]) {
+        self.precondition_to(r, Some(c), z);
+    }
+
+    fn precondition_to(&self, r: &[f64], add: Option<f64>, z: &mut [f64]) {
+        match V::DIM {
+            1 => self.precondition_blocks::<1, 2>(r, add, z),
+            2 => self.precondition_blocks::<2, 6>(r, add, z),
+            _ => self.precondition_blocks::<3, 12>(r, add, z),
+        }
+    }
+
+    fn precondition_blocks<const D: usize, const M: usize>(
+        &self,
+        r: &[f64],
+        add: Option<f64>,
+        z: &mut [f64],
+    ) {
+        let bs = 1 + D;
+        z.par_chunks_mut(M * CHUNK)
+            .zip(r.par_chunks(M * CHUNK))
+            .zip(self.precond.par_chunks(bs * bs * CHUNK))
+            .for_each(|((z, r), inv)| {
+                for ((zi, ri), inv) in z
+                    .chunks_exact_mut(M)
+                    .zip(r.chunks_exact(M))
+                    .zip(inv.chunks_exact(bs * bs))
+                {
+                    for al in 0..D {
                         for x in 0..bs {
                             let mut s = 0.0;
                             for y in 0..bs {
-                                s += inv[x * 4 + y] * ri[al * bs + y];
+                                s += inv[x * bs + y] * ri[al * bs + y];
                             }
-                            zi[al * bs + x] = s;
+                            match add {
+                                Some(c) => zi[al * bs + x] += c * s,
+                                None => zi[al * bs + x] = s,
+                            }
                         }
                     }
                 }
@@ -972,11 +1034,7 @@ impl<'a, 'p, V: Vector> System<'a, 'p, V> {
 
     /// `r = rhs − K λ`.
     fn true_residual(&self, lambda: &[f64], r: &mut [f64]) {
-        self.apply(lambda, r);
-        r.par_iter_mut()
-            .zip(self.rhs.par_iter())
-            .with_min_len(CHUNK)
-            .for_each(|(r, b)| *r = b - *r);
+        self.residual_of(&self.rhs, lambda, r);
     }
 
     /// Block-Jacobi preconditioned conjugate gradient, the d right-hand sides in one sweep.

@@ -612,6 +612,41 @@ fn two_level_is_bitwise_identical_for_one_and_two_threads() {
 
 #[cfg(feature = "sparse-cholesky")]
 #[test]
+fn two_level_with_a_coarse_hierarchy() {
+    // 144² particles: the B-spline grid has 72² = 5184 nodes, more than the 4096 that are
+    // factorised, so it is coarsened once (36²) and smoothed by damped Jacobi. The V-cycle
+    // must not cost iterations against the exact coarse solve of a 48² set of the same kind
+    // (measured 39 against 38), and it stays bitwise independent of the thread count.
+    let fixture = |n| {
+        Fixture::<DVec2>::new(
+            Domain::unit_periodic(),
+            Distribution::Jittered {
+                amplitude: 0.3,
+                seed: 4,
+            },
+            n,
+            1.5,
+        )
+    };
+    let (large, small) = (fixture(144), fixture(48));
+    let (_, rl) = large.build(&two_level(1e-12));
+    let (_, rs) = small.build(&two_level(1e-12));
+    assert_eq!((rl.coarse_levels, rs.coarse_levels), (2, 1));
+    assert!(
+        rl.zero_order_residual < 1e-12 && rl.first_order_residual < 1e-12,
+        "{rl:?}"
+    );
+    assert!(
+        rl.iterations <= rs.iterations + 5 && rl.iterations <= 50,
+        "hierarchy {} against one level {}",
+        rl.iterations,
+        rs.iterations
+    );
+    same_for_one_and_two_threads(&large, &two_level(1e-12));
+}
+
+#[cfg(feature = "sparse-cholesky")]
+#[test]
 fn two_level_rebuilds_reuse_the_coarse_level_of_the_first_build() {
     // Particles moved by 0.1h in a smooth pattern: the rebuild keeps the coarse level built at
     // the old positions (still a valid preconditioner), reaches the tolerance, and gives the

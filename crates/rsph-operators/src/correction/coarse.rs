@@ -2,10 +2,15 @@
 //! multipliers of a smooth field `φ = Σ_K c_K B_K` in periodic cubic B-splines on a grid of
 //! spacing `H`, `λ_i = φ(x_i)`, `μ_i = ∇φ(x_i)/2` — the near-null modes of `K`, whose pair
 //! brackets are the trapezoidal-rule errors of `φ`. The coarse matrix `Pᵀ K P` is assembled in
-//! one sweep over the pairs and factorised by sparse Cholesky in nested-dissection order.
+//! one sweep over the pairs, coarsened on grids of spacing `2H`, `4H`, … by the two-scale
+//! relation of the B-splines, and the coarsest is factorised by sparse Cholesky in
+//! nested-dissection order; the levels between are smoothed by damped Jacobi.
 
-use super::{CHUNK, Factor, System, dissect, factorize, unit_and};
+mod grid;
+
+use super::{CHUNK, Factor, System, unit_and};
 use crate::{OperatorError, Particles};
+use grid::{Grid, Nodes};
 use rayon::prelude::*;
 use rsph_geometry::Vector;
 
@@ -57,10 +62,53 @@ fn tensor(w: &[[f64; 8]; 3], o: [usize; 3], d: usize) -> (f64, [f64; 3]) {
     (value, grad)
 }
 
-/// The coarse level: the B-spline space and the factor of its matrix.
+/// [`tensor`] with the dimension as a constant.
+#[inline]
+fn tensor_of<const D: usize>(w: &[[f64; 8]; 3], o: [usize; D]) -> (f64, [f64; D]) {
+    let mut value = 1.0;
+    let mut grad = [1.0; D];
+    for a in 0..D {
+        value *= w[a][o[a]];
+        for (b, g) in grad.iter_mut().enumerate() {
+            *g *= if a == b { w[a][4 + o[a]] } else { w[a][o[a]] };
+        }
+    }
+    (value, grad)
+}
+
+/// The coarse levels: the B-spline space, the hierarchy of its grids with their matrices, and
+/// the factor of the coarsest.
 pub(super) struct Coarse {
     space: Splines,
+    /// From the grid of `space` down, each on half as many nodes per axis as the one before;
+    /// the coarsest is `coarsest`.
+    levels: Vec<Level>,
+    coarsest: Nodes,
     factor: Factor,
+}
+
+/// One coarse level above the coarsest: its matrix and its damped Jacobi smoother.
+struct Level {
+    matrix: Grid,
+    /// `ω / A[K, K]`.
+    smoother: Vec<f64>,
+    /// Jacobi steps before and after the correction from the next level.
+    steps: usize,
+}
+
+/// Jacobi steps and damping `ω λ̂` on the B-spline grid, whose products are the costliest
+/// (their time is that of streaming its band from memory), and on the levels below it
+/// (`docs/theory.md` §11, "The coarse hierarchy").
+const FIRST_LEVEL_SMOOTHING: (usize, f64) = (1, 1.6);
+const LEVEL_SMOOTHING: (usize, f64) = (2, 4.0 / 3.0);
+
+/// Power iterations behind the damping of a level's smoother.
+const POWER_STEPS: usize = 10;
+
+/// Most nodes of a coarsest level (factorised): `4096` in 1D and 2D, `512` in 3D, where the
+/// band of a row is `9³` nodes wide.
+fn coarsest_nodes(d: usize) -> usize {
+    if d == 3 { 512 } else { 4096 }
 }
 
 /// Periodic cubic B-splines on a grid, evaluated at the particles.
@@ -71,8 +119,9 @@ struct Splines {
     nodes: usize,
     /// Per particle and axis: its cell.
     cell: Vec<[u32; 3]>,
-    /// Per particle and axis: the four weights, then the four derivatives divided by `H`.
-    weight: Vec<[[f64; 8]; 3]>,
+    /// Per particle and axis: its fraction of its cell, in [0, 1] (the weights are evaluated
+    /// from it on the fly: cheaper than streaming them from memory).
+    fraction: Vec<[f64; 3]>,
     /// Particles bucketed by cell (CSR).
     bucket_start: Vec<usize>,
     bucket: Vec<u32>,
@@ -82,70 +131,217 @@ struct Splines {
 
 /// Work arrays of one coarse correction.
 pub(super) struct Scratch {
-    y: Vec<f64>,
     local: Vec<f64>,
+    /// Per level: right-hand side, solution, residual (`nodes × d`).
+    b: Vec<Vec<f64>>,
+    x: Vec<Vec<f64>>,
+    r: Vec<Vec<f64>>,
     rhs: faer::Mat<f64>,
 }
 
 impl Coarse {
-    /// Builds the B-spline space with cells about `ratio` mean spacings wide and factorises
-    /// `Pᵀ K P`. `None` when the grid would have fewer than 4 cells on an axis.
+    /// Builds the B-spline space with cells about `ratio` mean spacings wide, assembles
+    /// `Pᵀ K P`, coarsens it by subdivision while the grid has more than
+    /// [`coarsest_nodes`] nodes and an even number of nodes per axis, and factorises the
+    /// coarsest matrix. `None` when the grid would have fewer than 4 cells on an axis.
     pub(super) fn build<V: Vector>(
         sys: &System<'_, '_, V>,
         ratio: f64,
     ) -> Result<Option<Self>, OperatorError> {
+        Self::build_to(sys, ratio, coarsest_nodes(V::DIM))
+    }
+
+    /// [`Coarse::build`] with the coarsest level at most `coarsest` nodes (where the grid
+    /// halves).
+    pub(super) fn build_to<V: Vector>(
+        sys: &System<'_, '_, V>,
+        ratio: f64,
+        coarsest: usize,
+    ) -> Result<Option<Self>, OperatorError> {
         let Some(space) = Splines::new(sys.p, ratio) else {
             return Ok(None);
         };
-        let factor = space.assemble(sys)?;
-        Ok(Some(Self { space, factor }))
+        let mut grid = space.matrix(sys);
+        let mut levels = Vec::new();
+        while grid.nodes > coarsest {
+            let Some(next) = grid.coarsen() else {
+                break;
+            };
+            let (diag, bound) = grid.diagonal().ok_or_else(|| {
+                OperatorError::CholeskyFailed(format!(
+                    "coarse level {} of the two-level solver ({} B-spline nodes): a diagonal \
+                     entry is not positive",
+                    levels.len() + 1,
+                    grid.nodes
+                ))
+            })?;
+            // Damping c/λ̂ with λ̂ = min(Gershgorin bound, 1.25 × Rayleigh-quotient estimate)
+            // and c = 1.6 or 4/3: ω λ_max < 2 unless λ_max exceeds the estimate 1.56-fold
+            // (`docs/theory.md` §11, "The coarse hierarchy").
+            let (steps, c) = if levels.is_empty() {
+                FIRST_LEVEL_SMOOTHING
+            } else {
+                LEVEL_SMOOTHING
+            };
+            let estimate = grid.largest_eigenvalue(&diag, POWER_STEPS);
+            let omega = c / bound.min(1.25 * estimate);
+            let smoother = diag.iter().map(|a| omega / a).collect();
+            levels.push(Level {
+                matrix: std::mem::replace(&mut grid, next),
+                smoother,
+                steps,
+            });
+        }
+        let factor = grid.factor().map_err(|e| match e {
+            OperatorError::CholeskyFailed(what) => OperatorError::CholeskyFailed(format!(
+                "coarsest level of the two-level solver ({} B-spline nodes): {what}",
+                grid.nodes
+            )),
+            other => other,
+        })?;
+        Ok(Some(Self {
+            space,
+            levels,
+            coarsest: grid.grid(),
+            factor,
+        }))
     }
 
     /// Work arrays for [`Coarse::correct`].
     pub(super) fn scratch(&self) -> Scratch {
+        let d = self.space.d;
+        let per_level = || {
+            self.levels
+                .iter()
+                .map(|l| l.matrix.nodes)
+                .chain([self.coarsest.count()])
+                .map(|n| vec![0.0; n * d])
+                .collect::<Vec<_>>()
+        };
         Scratch {
-            y: vec![0.0; self.space.nodes * self.space.d],
-            local: vec![0.0; self.space.nodes * 4usize.pow(self.space.d as u32) * self.space.d],
-            rhs: faer::Mat::zeros(self.space.nodes, self.space.d),
+            local: vec![0.0; self.space.nodes * 4usize.pow(d as u32) * d],
+            b: per_level(),
+            x: per_level(),
+            r: per_level(),
+            rhs: faer::Mat::zeros(self.coarsest.count(), d),
         }
     }
 
-    /// `z += P (Pᵀ K P)⁻¹ Pᵀ r`.
+    /// The node grid of level `l` (`levels.len()` is the coarsest).
+    fn grid(&self, l: usize) -> Nodes {
+        self.levels
+            .get(l)
+            .map_or(self.coarsest, |level| level.matrix.grid())
+    }
+
+    /// `z += P B Pᵀ r`, with `B` the symmetric V-cycle of the coarse levels: on each level
+    /// damped Jacobi steps (one on the B-spline grid, two below), the correction from the next
+    /// level, as many steps again; on the coarsest the exact solve (`docs/theory.md` §11, "The coarse hierarchy"). With a single
+    /// level, `B = (Pᵀ K P)⁻¹`.
     pub(super) fn correct(
         &self,
         r: &[f64],
         z: &mut [f64],
         s: &mut Scratch,
     ) -> Result<(), OperatorError> {
-        let (d, nodes) = (self.space.d, self.space.nodes);
-        self.space.restrict(r, &mut s.y, &mut s.local);
+        self.space.restrict(r, &mut s.b[0], &mut s.local);
+        self.cycle(s)?;
+        self.space.prolong_add(&s.x[0], z);
+        Ok(())
+    }
+
+    /// `x₀ = B b₀` on the B-spline grid (`s.b[0]`, `s.x[0]`), by the V-cycle of
+    /// [`Coarse::correct`].
+    fn cycle(&self, s: &mut Scratch) -> Result<(), OperatorError> {
+        let d = self.space.d;
+        let last = self.levels.len();
+        // Down: smooth from zero, restrict the residual.
+        for (l, level) in self.levels.iter().enumerate() {
+            let (b, x, res) = (&s.b[l], &mut s.x[l], &mut s.r[l]);
+            x.par_chunks_mut(d)
+                .zip(b.par_chunks(d))
+                .zip(level.smoother.par_iter())
+                .with_min_len(CHUNK)
+                .for_each(|((x, b), w)| {
+                    for q in 0..d {
+                        x[q] = w * b[q];
+                    }
+                });
+            for _ in 1..level.steps {
+                level.smooth(b, x, res, d);
+            }
+            level.matrix.apply(x, res, d);
+            res.par_iter_mut()
+                .zip(b.par_iter())
+                .with_min_len(CHUNK)
+                .for_each(|(q, b)| *q = b - *q);
+            self.grid(l)
+                .restrict(&self.grid(l + 1), &s.r[l], &mut s.b[l + 1], d);
+        }
+        // The coarsest level, exactly (node 0 pinned).
+        let nodes = self.coarsest.count();
         for k in 0..nodes {
             for al in 0..d {
-                s.rhs[(k, al)] = if k == 0 { 0.0 } else { s.y[k * d + al] };
+                s.rhs[(k, al)] = if k == 0 { 0.0 } else { s.b[last][k * d + al] };
             }
         }
         self.factor.solve_in_place(s.rhs.as_mut())?;
         for k in 0..nodes {
             for al in 0..d {
-                s.y[k * d + al] = s.rhs[(k, al)];
+                s.x[last][k * d + al] = s.rhs[(k, al)];
             }
         }
-        self.space.prolong_add(&s.y, z);
+        // Up: add the correction from below, smooth.
+        for (l, level) in self.levels.iter().enumerate().rev() {
+            let (upper, lower) = s.x.split_at_mut(l + 1);
+            self.grid(l)
+                .prolong_add(&self.grid(l + 1), &lower[0], &mut upper[l], d);
+            for _ in 0..level.steps {
+                level.smooth(&s.b[l], &mut s.x[l], &mut s.r[l], d);
+            }
+        }
         Ok(())
     }
 
-    /// Stored entries of the coarse factor.
+    /// Coarse levels, the B-spline grid and the coarsest included.
+    pub(super) fn levels(&self) -> usize {
+        self.levels.len() + 1
+    }
+
+    /// Stored entries of the coarsest factor.
     pub(super) fn factor_entries(&self) -> usize {
         self.factor.symbolic.len_val()
     }
 
-    /// Heap bytes of the coarse level.
+    /// Heap bytes of the coarse levels.
     pub(super) fn memory_bytes(&self) -> usize {
         let s = &self.space;
         s.cell.capacity() * 12
-            + s.weight.capacity() * 192
+            + s.fraction.capacity() * 24
             + (s.bucket_start.capacity() + s.bucket.capacity() / 2) * 8
+            + self
+                .levels
+                .iter()
+                .map(|l| l.matrix.bytes() + l.smoother.capacity() * 8)
+                .sum::<usize>()
             + self.factor.bytes()
+    }
+}
+
+impl Level {
+    /// One damped Jacobi step `x += ω D⁻¹ (b − A x)`, with `r` as work.
+    fn smooth(&self, b: &[f64], x: &mut [f64], r: &mut [f64], d: usize) {
+        self.matrix.apply(x, r, d);
+        x.par_chunks_mut(d)
+            .zip(r.par_chunks(d))
+            .zip(b.par_chunks(d))
+            .zip(self.smoother.par_iter())
+            .with_min_len(CHUNK)
+            .for_each(|(((x, r), b), w)| {
+                for q in 0..d {
+                    x[q] += w * (b[q] - r[q]);
+                }
+            });
     }
 }
 
@@ -159,9 +355,15 @@ impl Splines {
         let mut h = [1.0f64; 3];
         for a in 0..d {
             let l = p.domain.length().get(a);
-            let m = (l / (ratio * spacing)).round() as usize;
+            let mut m = (l / (ratio * spacing)).round() as usize;
             if m < 4 {
                 return None;
+            }
+            // A multiple of 2^k with 16 ≤ m / 2^k < 32, so that the grid halves k times: the
+            // cells change by at most 1/32.
+            if m >= 32 {
+                let k = (m / 16).ilog2();
+                m = (m + (1 << (k - 1))) >> k << k;
             }
             cells[a] = m;
             h[a] = l / m as f64;
@@ -169,9 +371,9 @@ impl Splines {
         let nodes: usize = cells[..d].iter().product();
         let lower = p.domain.lower();
         let mut cell = vec![[0u32; 3]; n];
-        let mut weight = vec![[[0.0; 8]; 3]; n];
+        let mut fraction = vec![[0.0; 3]; n];
         cell.par_iter_mut()
-            .zip(weight.par_iter_mut())
+            .zip(fraction.par_iter_mut())
             .enumerate()
             .with_min_len(CHUNK)
             .for_each(|(i, (c, w))| {
@@ -182,10 +384,7 @@ impl Splines {
                     c[a] = k as u32;
                     // The fraction lies in [0, 1] (1 only for a position rounded onto the
                     // upper face, where the spline values equal those at 0 in the next cell).
-                    w[a] = cubic((t - k as f64).clamp(0.0, 1.0));
-                    for v in &mut w[a][4..] {
-                        *v /= h[a];
-                    }
+                    w[a] = (t - k as f64).clamp(0.0, 1.0);
                 }
             });
         let mut space = Splines {
@@ -193,13 +392,27 @@ impl Splines {
             cells,
             nodes,
             cell,
-            weight,
+            fraction,
             bucket_start: Vec::new(),
             bucket: Vec::new(),
             h,
         };
         space.bucket_particles();
         Some(space)
+    }
+
+    /// The per-axis weights of particle `i`: the four spline values of its nodes, then their
+    /// derivatives divided by `H`.
+    #[inline]
+    fn weights(&self, i: usize) -> [[f64; 8]; 3] {
+        let mut w = [[0.0; 8]; 3];
+        for (a, w) in w.iter_mut().enumerate().take(self.d) {
+            *w = cubic(self.fraction[i][a]);
+            for v in &mut w[4..] {
+                *v /= self.h[a];
+            }
+        }
+        w
     }
 
     /// Counting sort of the particles by cell, for the gather form of the restriction.
@@ -232,19 +445,6 @@ impl Splines {
         idx
     }
 
-    /// The node of particle `i` at offsets `o ∈ {0..3}^d` (node `cell − 1 + o`), with its
-    /// weight `B_K(x_i)` and gradient `∇B_K(x_i)`.
-    #[inline]
-    fn node(&self, i: usize, o: [usize; 3]) -> (usize, f64, [f64; 3]) {
-        let mut k = [0u32; 3];
-        for a in 0..self.d {
-            let m = self.cells[a];
-            k[a] = ((self.cell[i][a] as usize + m - 1 + o[a]) % m) as u32;
-        }
-        let (value, grad) = tensor(&self.weight[i], o, self.d);
-        (self.index(k), value, grad)
-    }
-
     /// The `4^d` offsets of a particle's nodes.
     fn offsets(&self) -> impl Iterator<Item = [usize; 3]> + '_ {
         (0..4usize.pow(self.d as u32)).map(|f| {
@@ -256,21 +456,51 @@ impl Splines {
         })
     }
 
+    /// Per axis, the contributions to the linear index of the nodes `cell − 1 + o`,
+    /// `o = 0 … 3`, of particle `i`.
+    #[inline]
+    fn node_indices<const D: usize>(&self, i: usize) -> [[usize; 4]; D] {
+        let mut stride = 1;
+        std::array::from_fn(|a| {
+            let m = self.cells[a];
+            let out = std::array::from_fn(|o| {
+                // cell − 1 + o + m < 3m since m ≥ 4.
+                let mut k = self.cell[i][a] as usize + m - 1 + o;
+                while k >= m {
+                    k -= m;
+                }
+                k * stride
+            });
+            stride *= m;
+            out
+        })
+    }
+
     /// `z += P c` (fine layout `i (1 + d) d`, coarse layout `K d`).
     fn prolong_add(&self, c: &[f64], z: &mut [f64]) {
-        let d = self.d;
-        let bs = 1 + d;
-        let m = d * bs;
-        z.par_chunks_mut(m)
+        match self.d {
+            1 => self.prolong_add_in::<1, 2>(c, z),
+            2 => self.prolong_add_in::<2, 6>(c, z),
+            _ => self.prolong_add_in::<3, 12>(c, z),
+        }
+    }
+
+    fn prolong_add_in<const D: usize, const M: usize>(&self, c: &[f64], z: &mut [f64]) {
+        let bs = 1 + D;
+        z.par_chunks_mut(M)
             .enumerate()
             .with_min_len(CHUNK)
             .for_each(|(i, zi)| {
-                for o in self.offsets() {
-                    let (k, v, g) = self.node(i, o);
-                    for al in 0..d {
-                        let ck = c[k * d + al];
+                let nodes = self.node_indices::<D>(i);
+                let w = &self.weights(i);
+                for f in 0..1usize << (2 * D) {
+                    let o: [usize; D] = std::array::from_fn(|a| (f >> (2 * a)) & 3);
+                    let k: usize = (0..D).map(|a| nodes[a][o[a]]).sum();
+                    let (v, g) = tensor_of::<D>(w, o);
+                    for al in 0..D {
+                        let ck = c[k * D + al];
                         zi[al * bs] += v * ck;
-                        for b in 0..d {
+                        for b in 0..D {
                             zi[al * bs + 1 + b] += 0.5 * g[b] * ck;
                         }
                     }
@@ -282,10 +512,21 @@ impl Splines {
     /// node gathers from the `4^d` cells around it (fixed orders: bitwise independent of the
     /// thread count). `local` holds `4^d d` values per cell.
     fn restrict(&self, r: &[f64], y: &mut [f64], local: &mut [f64]) {
-        let d = self.d;
-        let bs = 1 + d;
-        let m = d * bs;
-        let per_cell = 4usize.pow(d as u32) * d;
+        match self.d {
+            1 => self.restrict_in::<1, 2>(r, y, local),
+            2 => self.restrict_in::<2, 6>(r, y, local),
+            _ => self.restrict_in::<3, 12>(r, y, local),
+        }
+    }
+
+    fn restrict_in<const D: usize, const M: usize>(
+        &self,
+        r: &[f64],
+        y: &mut [f64],
+        local: &mut [f64],
+    ) {
+        let bs = 1 + D;
+        let per_cell = (1usize << (2 * D)) * D;
         local
             .par_chunks_mut(per_cell)
             .enumerate()
@@ -294,38 +535,50 @@ impl Splines {
                 acc.fill(0.0);
                 for &i in &self.bucket[self.bucket_start[cell]..self.bucket_start[cell + 1]] {
                     let i = i as usize;
-                    let w = &self.weight[i];
-                    let ri = &r[i * m..(i + 1) * m];
-                    for (f, o) in self.offsets().enumerate() {
-                        let (v, g) = tensor(w, o, d);
-                        for al in 0..d {
+                    let w = &self.weights(i);
+                    let ri: &[f64; M] = r[i * M..(i + 1) * M].try_into().expect("a block");
+                    for (f, acc) in acc.chunks_exact_mut(D).enumerate() {
+                        let o: [usize; D] = std::array::from_fn(|a| (f >> (2 * a)) & 3);
+                        let (v, g) = tensor_of::<D>(w, o);
+                        for al in 0..D {
                             let mut s = v * ri[al * bs];
-                            for b in 0..d {
+                            for b in 0..D {
                                 s += 0.5 * g[b] * ri[al * bs + 1 + b];
                             }
-                            acc[f * d + al] += s;
+                            acc[al] += s;
                         }
                     }
                 }
             });
-        y.par_chunks_mut(d)
+        y.par_chunks_mut(D)
             .enumerate()
             .with_min_len(256)
             .for_each(|(node, yk)| {
-                yk.fill(0.0);
                 let kk = self.coords(node);
-                for (f, o) in self.offsets().enumerate() {
-                    // Cell c sees node c − 1 + o.
-                    let mut c = [0u32; 3];
-                    for a in 0..d {
-                        let m = self.cells[a];
-                        c[a] = ((kk[a] + 2 * m + 1 - o[a]) % m) as u32;
-                    }
-                    let src = &local[self.index(c) * per_cell + f * d..][..d];
-                    for al in 0..d {
-                        yk[al] += src[al];
+                // Cell c sees node c − 1 + o: per axis, the index contributions of the cells
+                // node + 1 − o.
+                let mut stride = 1;
+                let cells: [[usize; 4]; D] = std::array::from_fn(|a| {
+                    let m = self.cells[a];
+                    let out = std::array::from_fn(|o| {
+                        let mut c = kk[a] + m + 1 - o;
+                        while c >= m {
+                            c -= m;
+                        }
+                        c * stride
+                    });
+                    stride *= m;
+                    out
+                });
+                let mut sum = [0.0; D];
+                for f in 0..1usize << (2 * D) {
+                    let cell: usize = (0..D).map(|a| cells[a][(f >> (2 * a)) & 3]).sum();
+                    let src = &local[cell * per_cell + f * D..][..D];
+                    for al in 0..D {
+                        sum[al] += src[al];
                     }
                 }
+                yk.copy_from_slice(&sum);
             });
     }
 
@@ -335,9 +588,8 @@ impl Splines {
         digits(node, self.cells, self.d)
     }
 
-    /// `Pᵀ K P` assembled from the pairs, as the lower triangle in compressed columns with node
-    /// 0 pinned (the constants are its null space; `docs/theory.md` §11, "The two-level
-    /// solver"). With `Q_i = (B_K(x_i), ½∇B_K(x_i))_K`, the pair bracket of `P c` is
+    /// `Pᵀ K P` assembled from the pairs, by rows over the node offsets (`docs/theory.md` §11,
+    /// "The two-level solver"; the constants are its null space). With `Q_i = (B_K(x_i), ½∇B_K(x_i))_K`, the pair bracket of `P c` is
     /// `(u_i − w_j)·c` with `u_i = Q_i (1, s_ij)` and `w_j(s)_L = B_L(x_j) − ½ s·∇B_L(x_j)`, so
     ///
     /// `Pᵀ K P = Σ_i Q_i Y_i`,   `Y_i = D_i Q_iᵀ − Σ_j ω_ij (1, s_ij) w_j(s_ij)ᵀ`,
@@ -349,8 +601,8 @@ impl Splines {
     /// in slabs along the last axis: a slab writes only the rows of the four node layers its
     /// cells touch, so slabs four apart run in parallel, and every entry is summed in the
     /// same order for any thread count.
-    fn matrix<V: Vector>(&self, sys: &System<'_, '_, V>) -> (Vec<usize>, Vec<usize>, Vec<f64>) {
-        let d = self.d;
+    fn matrix<V: Vector>(&self, sys: &System<'_, '_, V>) -> Grid {
+        let d = V::DIM;
         let p = sys.p;
         let radius = p.neighbors.radius();
         let lower = p.domain.lower();
@@ -492,8 +744,9 @@ impl Splines {
                             for a in (0..d).rev() {
                                 at0 = at0 * win[a] + g[a] as usize;
                             }
+                            let weights = self.weights(i);
                             for (f, o) in offsets.iter().enumerate() {
-                                let (b, grad) = tensor(&self.weight[i], *o, d);
+                                let (b, grad) = tensor(&weights, *o, d);
                                 let mut col = [0.0; 4];
                                 col[0] = b;
                                 for a in 0..d {
@@ -536,61 +789,14 @@ impl Splines {
             }
         }
         drop(layers);
-        // Column K of the lower triangle from row K of the (symmetric) matrix: the entries
-        // of the nodes L ≥ K, duplicates (offsets that wrap onto one node on a short axis)
-        // summed in band order; node 0 pinned.
-        let columns: Vec<Vec<(usize, f64)>> = values
-            .par_chunks(band)
-            .enumerate()
-            .with_min_len(256)
-            .map(|(k, row)| {
-                if k == 0 {
-                    return vec![(0, 1.0)];
-                }
-                let kk = self.coords(k);
-                let mut col: Vec<(usize, f64)> = Vec::new();
-                for (at, &v) in row.iter().enumerate() {
-                    if v == 0.0 {
-                        continue;
-                    }
-                    let off = digits(at, width, d);
-                    let mut l = [0u32; 3];
-                    for a in 0..d {
-                        let m = self.cells[a] as isize;
-                        let rho = 3 + g[a];
-                        l[a] = (kk[a] as isize + off[a] as isize - rho).rem_euclid(m) as u32;
-                    }
-                    let l = self.index(l);
-                    if l >= k {
-                        col.push((l, v));
-                    }
-                }
-                col.sort_by_key(|e| e.0);
-                col.dedup_by(|b, a| {
-                    if a.0 == b.0 {
-                        a.1 += b.1;
-                        true
-                    } else {
-                        false
-                    }
-                });
-                col
-            })
-            .collect();
-        drop(values);
-        let mut col_ptr = Vec::with_capacity(self.nodes + 1);
-        col_ptr.push(0);
-        let total: usize = columns.iter().map(Vec::len).sum();
-        let mut row_idx = Vec::with_capacity(total);
-        let mut vals = Vec::with_capacity(total);
-        for col in columns {
-            for (r, v) in col {
-                row_idx.push(r);
-                vals.push(v);
-            }
-            col_ptr.push(row_idx.len());
+        Grid {
+            d,
+            cells: self.cells,
+            nodes: self.nodes,
+            reach: std::array::from_fn(|a| if a < d { 3 + g[a] as usize } else { 0 }),
+            h: self.h,
+            values,
         }
-        (col_ptr, row_idx, vals)
     }
 
     /// The position of node `cell − 1 + o` of a particle in its layer of the last axis.
@@ -602,46 +808,6 @@ impl Splines {
             idx = idx * m + (cell[a] as usize + m - 1 + o[a]) % m;
         }
         idx
-    }
-
-    /// Factorises `Pᵀ K P` (see [`Splines::matrix`]).
-    fn assemble<V: Vector>(&self, sys: &System<'_, '_, V>) -> Result<Factor, OperatorError> {
-        let d = self.d;
-        let h = self.h;
-        let radius = sys.p.neighbors.radius();
-        let (col_ptr, row_idx, values) = self.matrix(sys);
-        let reach: [usize; 3] =
-            std::array::from_fn(|a| if a < d { reach(radius, h[a]) } else { 0 });
-        // Nested dissection on the node grid: couplings span at most `reach` nodes.
-        let u: Vec<[f64; 3]> = (0..self.nodes)
-            .map(|node| {
-                let kk = self.coords(node);
-                let mut p = [0.0; 3];
-                for a in 0..d {
-                    p[a] = kk[a] as f64 * h[a];
-                }
-                p
-            })
-            .collect();
-        let r = (0..d)
-            .map(|a| (reach[a] as f64 + 0.5) * h[a])
-            .fold(0.0, f64::max);
-        let mut lo = [0.0; 3];
-        let mut hi = [0.0; 3];
-        let mut wraps = [false; 3];
-        for a in 0..d {
-            (lo[a], hi[a], wraps[a]) = (0.0, self.cells[a] as f64 * h[a], true);
-        }
-        let mut idx: Vec<usize> = (0..self.nodes).collect();
-        let mut order = Vec::with_capacity(self.nodes);
-        dissect(&u, d, r, &mut idx, lo, hi, wraps, &mut order);
-        factorize(self.nodes, col_ptr, row_idx, values, order).map_err(|e| match e {
-            OperatorError::CholeskyFailed(what) => OperatorError::CholeskyFailed(format!(
-                "coarse level of the two-level solver ({} B-spline nodes): {what}",
-                self.nodes
-            )),
-            other => other,
-        })
     }
 }
 
@@ -697,7 +863,12 @@ mod tests {
     /// The assembled lower triangle, dense.
     fn assembled<V: Vector>(sys: &System<'_, '_, V>, s: &Splines) -> Vec<f64> {
         let nodes = s.nodes;
-        let (col_ptr, row_idx, values) = s.matrix(sys);
+        lower_dense(&s.matrix(sys), nodes)
+    }
+
+    /// The pinned lower triangle of a grid matrix, dense.
+    fn lower_dense(grid: &Grid, nodes: usize) -> Vec<f64> {
+        let (col_ptr, row_idx, values) = grid.lower_triangle();
         let mut dense = vec![0.0; nodes * nodes];
         for col in 0..nodes {
             for k in col_ptr[col]..col_ptr[col + 1] {
@@ -753,6 +924,164 @@ mod tests {
         direct_assembly_matches_probing::<DVec3>(8, 1.5, 2.0);
     }
 
+    /// The system of a jittered set of `n` particles per axis (ε = 1.5h), passed to `f`.
+    fn with_jittered_system<V: Vector>(n: usize, f: impl FnOnce(&System<'_, '_, V>)) {
+        let domain = Domain::<V>::unit_periodic();
+        let set = Distribution::Jittered {
+            amplitude: 0.4,
+            seed: 11,
+        }
+        .generate(&domain, &vec![n; V::DIM])
+        .unwrap();
+        let kernel = Kernel::new(KernelKind::WendlandC2, V::DIM, 1.5 * set.spacing()).unwrap();
+        let nl = NeighborList::build(&domain, set.positions(), kernel.support_radius()).unwrap();
+        let p = Particles::new(&domain, set.positions(), set.volumes(), &nl, &kernel);
+        let b = crate::Renormalization::compute(&p, Default::default()).unwrap();
+        let mut a = Vec::new();
+        f(&System::new(&p, &b, &mut a).unwrap());
+    }
+
+    /// The grid of `Splines::new(p, ratio)` as a node grid.
+    fn nodes_of(s: &Splines) -> Nodes {
+        Nodes {
+            d: s.d,
+            cells: s.cells,
+        }
+    }
+
+    fn two_scale_relation<V: Vector>(n: usize) {
+        with_jittered_system::<V>(n, |sys| {
+            let (fine, coarse) = (
+                Splines::new(sys.p, 2.0).unwrap(),
+                Splines::new(sys.p, 4.0).unwrap(),
+            );
+            let d = V::DIM;
+            assert!((0..d).all(|a| fine.cells[a] == 2 * coarse.cells[a]));
+            let c = pseudo_random(coarse.nodes * d, 4);
+            let mut direct = vec![0.0; sys.p.len() * d * (1 + d)];
+            coarse.prolong_add(&c, &mut direct);
+            let mut refined = vec![0.0; fine.nodes * d];
+            nodes_of(&fine).prolong_add(&nodes_of(&coarse), &c, &mut refined, d);
+            let mut nested = vec![0.0; direct.len()];
+            fine.prolong_add(&refined, &mut nested);
+            let scale = direct.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let worst = direct
+                .iter()
+                .zip(&nested)
+                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+            assert!(
+                worst <= 1e-13 * scale,
+                "{}D: {worst:e} of {scale:e}",
+                V::DIM
+            );
+        });
+    }
+
+    #[test]
+    fn the_spline_grids_are_nested_by_the_two_scale_relation() {
+        // The B-splines of spacing 2H are those of spacing H combined by the mask
+        // [1, 4, 6, 4, 1]/8 per axis: P_{2H} c = P_H (S c) at every particle, values and
+        // gradients (sums of a few products of O(1) numbers: 1e-13 is a few hundred round-offs).
+        two_scale_relation::<f64>(64);
+        two_scale_relation::<DVec2>(32);
+        two_scale_relation::<DVec2>(16);
+        two_scale_relation::<DVec3>(16);
+    }
+
+    fn galerkin_matches_assembly<V: Vector>(n: usize) {
+        with_jittered_system::<V>(n, |sys| {
+            let (fine, coarse) = (
+                Splines::new(sys.p, 2.0).unwrap(),
+                Splines::new(sys.p, 4.0).unwrap(),
+            );
+            let galerkin = fine.matrix(sys).coarsen().expect("an even grid");
+            assert_eq!(galerkin.nodes, coarse.nodes);
+            let want = lower_dense(&coarse.matrix(sys), coarse.nodes);
+            let got = lower_dense(&galerkin, coarse.nodes);
+            let scale = want[1..].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let worst = want
+                .iter()
+                .zip(&got)
+                .fold(0.0f64, |m, (w, g)| m.max((w - g).abs()));
+            // Both sum ~10³ products per entry in different orders.
+            assert!(
+                worst <= 1e-12 * scale,
+                "{}D, {} cells: {worst:e} of {scale:e}",
+                V::DIM,
+                coarse.cells[0]
+            );
+        });
+    }
+
+    #[test]
+    fn galerkin_coarsening_matches_the_direct_assembly_on_the_coarser_grid() {
+        // The spaces are nested, so Sᵀ (P_Hᵀ K P_H) S = P_{2H}ᵀ K P_{2H} exactly: the coarsened
+        // matrix of the grid of spacing H against the one assembled from the pairs on the
+        // grid of spacing 2H. Coarse grids of 16, 8 and 4 nodes per axis (on the short ones
+        // the band wraps around several times).
+        galerkin_matches_assembly::<f64>(64);
+        galerkin_matches_assembly::<DVec2>(32);
+        galerkin_matches_assembly::<DVec2>(16);
+        galerkin_matches_assembly::<DVec3>(16);
+    }
+
+    #[test]
+    fn grid_transfers_are_transposes() {
+        // ⟨S e, r⟩ = ⟨e, Sᵀ r⟩ on a 2D grid of 12 × 8 nodes and a 3D one, 2 columns.
+        for (d, cells) in [(2, [12, 8, 1]), (3, [8, 4, 6])] {
+            let fine = Nodes { d, cells };
+            let coarse = Nodes {
+                d,
+                cells: std::array::from_fn(|a| if a < d { cells[a] / 2 } else { 1 }),
+            };
+            let e = pseudo_random(coarse.count() * 2, 1);
+            let r = pseudo_random(fine.count() * 2, 2);
+            let mut se = vec![0.0; fine.count() * 2];
+            fine.prolong_add(&coarse, &e, &mut se, 2);
+            let mut str = vec![0.0; coarse.count() * 2];
+            fine.restrict(&coarse, &r, &mut str, 2);
+            let (lhs, rhs) = (dot(&se, &r), dot(&e, &str));
+            assert!(
+                (lhs - rhs).abs() < 1e-12 * lhs.abs().max(1.0),
+                "{lhs} vs {rhs}"
+            );
+            // The mask weights of each fine node sum to 1 (1 + 6 + 1 or 4 + 4 eighths): S
+            // keeps the constants, the null space of every level.
+            let ones = vec![1.0; coarse.count() * 2];
+            let mut s1 = vec![0.0; fine.count() * 2];
+            fine.prolong_add(&coarse, &ones, &mut s1, 2);
+            assert!(s1.iter().all(|v| (v - 1.0).abs() < 1e-15));
+        }
+    }
+
+    #[test]
+    fn the_banded_product_matches_the_assembled_matrix() {
+        // Grid::apply against the dense symmetric matrix of the lower triangle (node 0, which
+        // the triangle pins, held at zero), on grids of 12 and 4 nodes per axis.
+        for n in [24, 8] {
+            with_jittered_system::<DVec2>(n, |sys| {
+                let grid = Splines::new(sys.p, 2.0).unwrap().matrix(sys);
+                let nodes = grid.nodes;
+                let lower = lower_dense(&grid, nodes);
+                let mut x = pseudo_random(nodes * 2, 3);
+                x[0] = 0.0;
+                x[1] = 0.0;
+                let mut y = vec![0.0; nodes * 2];
+                grid.apply(&x, &mut y, 2);
+                let scale = lower.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                for k in 1..nodes {
+                    for q in 0..2 {
+                        let want: f64 = (1..nodes)
+                            .map(|l| lower[k.max(l) * nodes + k.min(l)] * x[l * 2 + q])
+                            .sum();
+                        let got = y[k * 2 + q];
+                        assert!((want - got).abs() <= 1e-11 * scale, "{n}: row {k}");
+                    }
+                }
+            });
+        }
+    }
+
     /// Runs `f` on the system of a 2D random set (uniform positions, Voronoi volumes, ε = 2h).
     fn with_random_system(n: usize, f: impl FnOnce(&System<'_, '_, DVec2>)) {
         let domain = Domain::<DVec2>::unit_periodic();
@@ -803,11 +1132,18 @@ mod tests {
     #[test]
     fn the_two_level_cycle_is_symmetric_positive_definite() {
         // ⟨B r, s⟩ = ⟨r, B s⟩ to round-off and ⟨B r, r⟩ > 0, for the cycle of the solver on a
-        // random set.
-        with_random_system(24, |sys| {
-            let coarse = Coarse::build(sys, super::super::COARSE_RATIO)
+        // random set: with the coarse matrix factorised (one coarse level), and with the
+        // V-cycle down to a grid of 16 nodes (three levels: 16², 8², 4²).
+        cycle_is_spd(24, 4096, 1);
+        cycle_is_spd(32, 16, 3);
+    }
+
+    fn cycle_is_spd(n: usize, coarsest: usize, levels: usize) {
+        with_random_system(n, |sys| {
+            let coarse = Coarse::build_to(sys, super::super::COARSE_RATIO, coarsest)
                 .unwrap()
                 .unwrap();
+            assert_eq!(coarse.levels(), levels);
             let mut scratch = coarse.scratch();
             let len = sys.p.len() * 6;
             let mut cycle = super::super::Cycle::new(len);
@@ -838,6 +1174,56 @@ mod tests {
                 assert!((x1 - x2).abs() <= 1e-10 * size, "seed {seed}: {x1} vs {x2}");
                 assert!(dot(&br, &r) > 0.0, "seed {seed}");
             }
+        });
+    }
+
+    #[test]
+    fn the_v_cycle_contracts_the_error_in_energy() {
+        // On the B-spline grid of a random set with three levels (16², 8², 4² nodes): the
+        // V-cycle B is symmetric and its error propagation E = I − B A contracts in the energy
+        // norm, ‖E x‖_A < ‖x‖_A, on random vectors and on the roughest mode of D⁻¹ A (found by
+        // power iteration), which a smoother damped past 2/λ_max amplifies.
+        with_random_system(32, |sys| {
+            let coarse = Coarse::build_to(sys, super::super::COARSE_RATIO, 16)
+                .unwrap()
+                .unwrap();
+            assert_eq!(coarse.levels(), 3);
+            let a = &coarse.levels[0].matrix;
+            let len = a.nodes * 2;
+            let mut s = coarse.scratch();
+            let mut apply_b = |b: &[f64]| {
+                s.b[0].copy_from_slice(b);
+                coarse.cycle(&mut s).unwrap();
+                s.x[0].clone()
+            };
+            let product = |x: &[f64]| {
+                let mut y = vec![0.0; len];
+                a.apply(x, &mut y, 2);
+                y
+            };
+            let energy = |x: &[f64]| dot(x, &product(x));
+            let (diag, _) = a.diagonal().unwrap();
+            let mut rough = pseudo_random(len, 7);
+            for _ in 0..200 {
+                let mut y = product(&rough);
+                y.iter_mut()
+                    .enumerate()
+                    .for_each(|(k, v)| *v /= diag[k / 2]);
+                let norm = dot(&y, &y).sqrt();
+                rough = y.iter().map(|v| v / norm).collect();
+            }
+            let mut vectors: Vec<Vec<f64>> = (0..4).map(|k| pseudo_random(len, 20 + k)).collect();
+            vectors.push(rough);
+            for (k, x) in vectors.iter().enumerate() {
+                let bax = apply_b(&product(x));
+                let ex: Vec<f64> = x.iter().zip(&bax).map(|(x, b)| x - b).collect();
+                let (before, after) = (energy(x), energy(&ex));
+                assert!(after < before, "vector {k}: {after:e} ≥ {before:e}");
+            }
+            let (r, q) = (pseudo_random(len, 40), pseudo_random(len, 41));
+            let (br, bq) = (apply_b(&r), apply_b(&q));
+            let (x1, x2) = (dot(&br, &q), dot(&r, &bq));
+            assert!((x1 - x2).abs() <= 1e-10 * dot(&br, &br).sqrt() * dot(&q, &q).sqrt());
         });
     }
 
