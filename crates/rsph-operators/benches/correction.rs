@@ -3,9 +3,13 @@
 //! peak memory of the process belongs to it:
 //!
 //! ```text
-//! cargo bench -p rsph-operators --bench correction -- <cg|cholesky> <n per axis> [max iterations] [tolerance]
+//! cargo bench -p rsph-operators --bench correction -- <cg|cholesky|two-level> <n per axis> [max iterations] [tolerance]
 //! cargo bench -p rsph-operators --features sparse-cholesky --bench correction -- cholesky 100
+//! cargo bench -p rsph-operators --features sparse-cholesky --bench correction -- two-level 1000
 //! ```
+//!
+//! The last is the target of 10⁶ particles in under 30 s (`docs/performance.md`; the generator's
+//! volumes here, Voronoi volumes in the `correction_scaling` example).
 //!
 //! Prints the set-up and build times, the iterations, the constraint residuals and the memory
 //! (the solver's own accounting and the process's peak resident set).
@@ -55,6 +59,10 @@ fn main() {
     let options = CorrectionOptions {
         solver: match solver {
             "cholesky" => CorrectionSolver::Cholesky,
+            "two-level" => CorrectionSolver::TwoLevel {
+                tolerance,
+                max_iterations,
+            },
             _ => CorrectionSolver::ConjugateGradient {
                 tolerance,
                 max_iterations,
@@ -78,14 +86,15 @@ fn main() {
     match result {
         Ok((pairs, r)) => println!(
             "  iterations {}, residuals {:.1e} (zero order) {:.1e} (first order), before {:.1e}; \
-             max |δ|/max |C| {:.3}; factor entries {}; result {:.0} B/particle, solver workspace \
-             {:.0} B/particle; {:.3} ms per iteration",
+             max |δ|/max |C| {:.3}; factor entries {}, coarse levels {}; result {:.0} B/particle, \
+             solver workspace {:.0} B/particle; {:.3} ms per iteration",
             r.iterations,
             r.zero_order_residual,
             r.first_order_residual,
             r.initial_residual,
             r.max_relative_correction,
             r.factor_nonzeros,
+            r.coarse_levels,
             pairs.memory_bytes() as f64 / p.len() as f64,
             r.workspace_bytes as f64 / p.len() as f64,
             1e3 * build / r.iterations.max(1) as f64

@@ -368,6 +368,7 @@ impl<V: Vector> ConsistentPairs<V> {
         let (mut max_c, mut max_delta) = (0.0, 0.0);
         let (mut zero, mut first) = (f64::INFINITY, f64::INFINITY);
         let mut rounds = 0;
+        let mut stalled = false;
         // Refinement on the corrected vectors (docs/theory.md §11, "Solvers"): each round solves
         // for the defect the previous rounds left, so the new multipliers are small and their
         // brackets lose no digits to cancellation; the sum of the rounds' multipliers is the
@@ -397,6 +398,7 @@ impl<V: Vector> ConsistentPairs<V> {
             };
             let (it, nz, bytes) =
                 solve_multipliers(&sys, &round_options, &mut lambda, &mut prepared)?;
+            stalled = sys.stalled.load(std::sync::atomic::Ordering::Relaxed);
             iterations += it;
             factor_nonzeros = factor_nonzeros.max(nz);
             extra_bytes = usize::max(extra_bytes, bytes);
@@ -457,6 +459,15 @@ impl<V: Vector> ConsistentPairs<V> {
                 iterations,
                 residual: res,
                 tolerance: 1e-8,
+            });
+        }
+        // An iterative solve that stalled in its last round and left the constraints above the
+        // tolerance has not converged.
+        if stalled && !(res <= target) {
+            return Err(OperatorError::CorrectionNotConverged {
+                iterations,
+                residual: res,
+                tolerance: target,
             });
         }
         Ok(report)
@@ -695,6 +706,8 @@ struct System<'a, 'p, V: Vector> {
     /// Inverse diagonal blocks, `(1+d) × (1+d)` row-major, one after the other.
     precond: Vec<f64>,
     initial_residual: f64,
+    /// Whether the last conjugate gradient ended because its true residual stopped decreasing.
+    stalled: std::sync::atomic::AtomicBool,
 }
 
 impl<'a, 'p, V: Vector> System<'a, 'p, V> {
@@ -800,6 +813,7 @@ impl<'a, 'p, V: Vector> System<'a, 'p, V> {
             scale0,
             precond,
             initial_residual: 0.0,
+            stalled: false.into(),
         };
         sys.set_defect(a);
         sys.initial_residual = sys.residual_norm(&sys.rhs).into_iter().fold(0.0, f64::max);
@@ -1055,6 +1069,9 @@ impl<'a, 'p, V: Vector> System<'a, 'p, V> {
         let mut q = vec![0.0; len];
         self.true_residual(lambda, &mut r);
         let mut res = self.residual_norm(&r);
+        let mut restarted = res;
+        self.stalled
+            .store(false, std::sync::atomic::Ordering::Relaxed);
         let mut iterations = 0;
         let not_converged =
             |iterations: usize, res: [f64; 3]| OperatorError::CorrectionNotConverged {
@@ -1136,6 +1153,18 @@ impl<'a, 'p, V: Vector> System<'a, 'p, V> {
             if stagnated && res.iter().zip(&before).all(|(a, b)| a >= b) {
                 return Err(not_converged(iterations, res));
             }
+            // The true residual stalls where the brackets of large multipliers cancel: when a
+            // restart has not halved it on any right-hand side still above the tolerance, the
+            // solve ends, and the next refinement round goes on from the exactly recomputed
+            // defect (`docs/theory.md` §11, "Refinement on the corrected vectors").
+            let open: Vec<usize> = (0..d).filter(|&al| res[al] > tolerance).collect();
+            let met = done.iter().all(|&x| x);
+            if met && !open.is_empty() && open.iter().all(|&al| !(res[al] <= 0.5 * restarted[al])) {
+                self.stalled
+                    .store(true, std::sync::atomic::Ordering::Relaxed);
+                return Ok(iterations);
+            }
+            restarted = res;
         }
     }
 

@@ -1228,6 +1228,34 @@ mod tests {
     }
 
     #[test]
+    fn the_conjugate_gradient_ends_where_its_true_residual_stalls() {
+        // Asked for 1e-15, below what round-off lets the true residual reach from a cold start
+        // on this set (measured: it ends at 42 iterations), the recursive residual still gets
+        // there; the true one, checked at each restart, does not. The solve must end (flagged
+        // as stalled, for the refinement rounds to go on) instead of restarting until the
+        // iteration limit.
+        with_random_system(24, |sys| {
+            let coarse = Coarse::build(sys, super::super::COARSE_RATIO)
+                .unwrap()
+                .unwrap();
+            let mut scratch = coarse.scratch();
+            let mut cycle = super::super::Cycle::new(sys.rhs.len());
+            let mut lambda = vec![0.0; sys.rhs.len()];
+            let iterations = sys
+                .conjugate_gradient(&mut lambda, 1e-15, 5000, &mut |r, z| {
+                    cycle.apply(sys, &coarse, &mut scratch, r, z)
+                })
+                .unwrap();
+            assert!(sys.stalled.load(std::sync::atomic::Ordering::Relaxed));
+            assert!(iterations < 1000, "{iterations} iterations");
+            let mut r = vec![0.0; lambda.len()];
+            sys.true_residual(&lambda, &mut r);
+            let res = sys.residual_norm(&r);
+            assert!(res[0].max(res[1]) < 1e-12, "{res:?}");
+        });
+    }
+
+    #[test]
     fn cubic_b_splines_reproduce_quadratics() {
         // Hand-derived moments of the uniform cubic B-spline with node k at t = k:
         // Σ_k N_k(t) = 1, Σ_k k N_k(t) = t, Σ_k k² N_k(t) = t² + 1/3 (and the derivatives).
