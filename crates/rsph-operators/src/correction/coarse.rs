@@ -879,6 +879,17 @@ mod tests {
         dense
     }
 
+    /// The largest difference of two dense pinned matrices, and the largest entry of the first
+    /// apart from the pinned (0, 0).
+    fn difference(want: &[f64], got: &[f64]) -> (f64, f64) {
+        let scale = want[1..].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let worst = want
+            .iter()
+            .zip(got)
+            .fold(0.0f64, |m, (w, g)| m.max((w - g).abs()));
+        (worst, scale)
+    }
+
     fn direct_assembly_matches_probing<V: Vector>(n: usize, eta: f64, ratio: f64) {
         let domain = Domain::<V>::unit_periodic();
         let set = Distribution::Jittered {
@@ -895,14 +906,9 @@ mod tests {
         let sys = System::new(&p, &b, &mut a).unwrap();
         let s = Splines::new(&p, ratio).unwrap();
         let (want, got) = (probed(&sys, &s), assembled(&sys, &s));
-        // The largest entry apart from the pinned (0, 0).
-        let scale = want[1..].iter().fold(0.0f64, |m, v| m.max(v.abs()));
         // Both sum the same ~10² products per entry in different orders: 1e-12 of the
         // largest entry is a few hundred round-offs.
-        let worst = want
-            .iter()
-            .zip(&got)
-            .fold(0.0f64, |m, (w, g)| m.max((w - g).abs()));
+        let (worst, scale) = difference(&want, &got);
         assert!(
             worst <= 1e-12 * scale,
             "{}D, {n} per axis, {} cells: off by {worst:e} of {scale:e}",
@@ -998,12 +1004,8 @@ mod tests {
             assert_eq!(galerkin.nodes, coarse.nodes);
             let want = lower_dense(&coarse.matrix(sys), coarse.nodes);
             let got = lower_dense(&galerkin, coarse.nodes);
-            let scale = want[1..].iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            let worst = want
-                .iter()
-                .zip(&got)
-                .fold(0.0f64, |m, (w, g)| m.max((w - g).abs()));
             // Both sum ~10³ products per entry in different orders.
+            let (worst, scale) = difference(&want, &got);
             assert!(
                 worst <= 1e-12 * scale,
                 "{}D, {} cells: {worst:e} of {scale:e}",
