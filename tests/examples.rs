@@ -27,10 +27,91 @@ fn scratch(name: &str) -> PathBuf {
     dir
 }
 
+/// Regression values of every example, as stored reference errors: `(example, steps, L2 error at
+/// T, E(T)/E(0))`, from the runs of commit 75ef165 (the state before the application layer, the
+/// pair loop and the correction solver were restructured; the three examples that commit did not
+/// have were run with its binary). Runs are bitwise reproducible for any thread count, so an
+/// unintended change of the numerics shows here; an intended one updates this table in the same
+/// commit and says why. Tolerance `1e-12 |ref| + 1e-15`: 1e-12 relative, with an absolute floor
+/// for the Lagrangian example, whose error is round-off (1.2e-15).
+const REFERENCE: &[(&str, usize, f64, f64)] = &[
+    (
+        "acoustics-2d-disordered",
+        32,
+        0.027304091232595685,
+        0.978598815491118,
+    ),
+    (
+        "acoustics-2d-muscl",
+        94,
+        0.02257392561513122,
+        0.9733914872885534,
+    ),
+    ("acoustics-2d", 95, 0.37942622191807157, 0.21568805350437487),
+    ("acoustics-3d", 20, 0.29730731659087506, 0.34518360257653435),
+    (
+        "advection-1d-random",
+        280,
+        0.07256897053624543,
+        0.8075201573399272,
+    ),
+    ("advection-1d", 300, 0.05583284004593863, 0.8483172290042861),
+    ("advection-lagrangian-2d", 50, 1.1714070690953702e-15, 1.0),
+    (
+        "elastodynamics-2d",
+        74,
+        0.1574688868535397,
+        0.6770832785293835,
+    ),
+    ("general-1d", 150, 0.028490372834653947, 0.9210413828945394),
+    (
+        "linearized-euler-2d",
+        57,
+        0.1873543838541339,
+        0.5410764859492248,
+    ),
+    ("maxwell-3d", 16, 0.24777477754624203, 0.4256832127451966),
+    ("maxwell-te-2d", 94, 0.18556071946968217, 0.5446695595851442),
+    ("maxwell-tm-2d", 54, 0.08823712990473274, 0.7666377963638867),
+    (
+        "moving-particles-2d",
+        36,
+        0.13088307504609883,
+        0.665277284223439,
+    ),
+    (
+        "variable-coefficient-1d",
+        188,
+        0.0309147990784299,
+        0.9361178635883447,
+    ),
+];
+
+/// The stored values of an example (see [`REFERENCE`]).
+fn check_reference(name: &str, s: &rsph::driver::RunSummary) {
+    let &(_, steps, l2, energy) = REFERENCE
+        .iter()
+        .find(|r| r.0 == name)
+        .unwrap_or_else(|| panic!("{name}: no stored reference values"));
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs() + 1e-15;
+    let got = s.l2_error.expect("every example has an exact solution");
+    assert_eq!(s.steps, steps, "{name}: steps");
+    assert!(close(got, l2), "{name}: L2 error {got:e} against {l2:e}");
+    assert!(
+        close(s.energy_ratio, energy),
+        "{name}: energy ratio {} against {energy}",
+        s.energy_ratio
+    );
+}
+
 #[test]
 fn every_example_runs_and_its_output_reads_back() {
     let files = examples();
-    assert!(files.len() >= 7, "examples missing: {files:?}");
+    assert_eq!(
+        files.len(),
+        REFERENCE.len(),
+        "one stored reference per example: {files:?}"
+    );
     for file in files {
         let name = file.file_stem().unwrap().to_string_lossy().into_owned();
         let cfg = RunConfig::from_file(&file, &[]).unwrap_or_else(|e| panic!("{name}: {e}"));
@@ -44,6 +125,7 @@ fn every_example_runs_and_its_output_reads_back() {
         )
         .unwrap_or_else(|e| panic!("{name}: {e:#}"));
         let s = &result.summary;
+        check_reference(&name, s);
         assert_eq!(s.final_time, cfg.time.final_time, "{name}");
         assert!(s.steps > 0, "{name}");
 
