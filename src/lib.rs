@@ -1,7 +1,7 @@
 //! rsph: the renormalized weak particle scheme of Lanson & Vila (2005) for Friedrichs systems.
 //!
 //! This package re-exports the crates of the workspace and holds the application layer: the run
-//! configuration ([`config`]), the driver that turns a configuration into a run ([`driver`]) and
+//! configuration ([`config`]), the run itself — setup, stepping, output, summary — ([`run`]) and
 //! the `rsph` command line.
 //!
 //! | crate | re-exported as | job |
@@ -14,7 +14,7 @@
 //! | `rsph-io` | [`io`] | VTK, CSV, particle files, checkpoints |
 
 pub mod config;
-pub mod driver;
+pub mod run;
 
 pub use rsph_geometry as geometry;
 pub use rsph_io as io;

@@ -3,7 +3,7 @@
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use rsph::config::RunConfig;
-use rsph::driver::{self, RunOptions};
+use rsph::run::{self, RunOptions};
 use std::path::PathBuf;
 
 /// The renormalized weak particle scheme (Lanson & Vila 2005) for Friedrichs systems.
@@ -82,7 +82,7 @@ fn real_main() -> Result<()> {
                 stop_after_steps: stop_after,
                 progress: true,
             };
-            let r = driver::run(&cfg, &options)
+            let r = run::run(&cfg, &options)
                 .with_context(|| format!("running {}", config.display()))?;
             let s = &r.summary;
             println!(
@@ -109,8 +109,7 @@ fn real_main() -> Result<()> {
         }
         Command::Check { config, overrides } => {
             let cfg = RunConfig::from_file(&config, &overrides)?;
-            let msg =
-                driver::check(&cfg).with_context(|| format!("checking {}", config.display()))?;
+            let msg = run::check(&cfg).with_context(|| format!("checking {}", config.display()))?;
             println!("{}: ok\n{msg}", config.display());
         }
         Command::Models => print!("{}", models_text()),
@@ -119,7 +118,8 @@ fn real_main() -> Result<()> {
 }
 
 fn models_text() -> String {
-    use rsph::models::catalogue::{ParameterDefault, catalogue};
+    use rsph::models::catalogue::ParameterDefault;
+    use rsph::models::registry::catalogue;
     let mut s = String::new();
     for m in catalogue() {
         s.push_str(&format!(

@@ -4,7 +4,7 @@
 //! uninterrupted run bitwise.
 
 use rsph::config::RunConfig;
-use rsph::driver::{RunOptions, run};
+use rsph::run::{RunOptions, run};
 use std::f64::consts::TAU;
 use std::path::{Path, PathBuf};
 
@@ -88,7 +88,7 @@ const REFERENCE: &[(&str, usize, f64, f64)] = &[
 ];
 
 /// The stored values of an example (see [`REFERENCE`]).
-fn check_reference(name: &str, s: &rsph::driver::RunSummary) {
+fn check_reference(name: &str, s: &rsph::run::RunSummary) {
     let &(_, steps, l2, energy) = REFERENCE
         .iter()
         .find(|r| r.0 == name)
@@ -321,10 +321,44 @@ fn restart_from_a_checkpoint_is_bitwise_the_uninterrupted_run() {
 #[test]
 fn a_bad_configuration_names_the_key() {
     let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/acoustics-2d.toml");
-    let e = RunConfig::from_file(&file, &["kernel.eta=-1".into()])
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("kernel.eta"), "{e}");
+    // Ranges belong to the libraries that own them; `rsph check` and `rsph run` report them
+    // under the key that set them.
+    let checked = |set: &[&str]| {
+        let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
+        let cfg = RunConfig::from_file(&file, &set).unwrap();
+        format!("{:#}", rsph::run::check(&cfg).unwrap_err())
+    };
+    for (set, key) in [
+        (&["kernel.eta=-1"][..], "kernel.eta"),
+        (&["time.cfl=1.5"], "time.cfl"),
+        (&["scheme.skin=-1"], "scheme.skin"),
+        (&["time.max_dt=0"], "time.max_dt"),
+        (&["scheme.min_rcond=2"], "scheme.min_rcond"),
+        (
+            &["scheme.singular=regularize", "scheme.lambda=0"],
+            "scheme.lambda",
+        ),
+        (&["scheme.reconstruction=muscl"], "scheme.reconstruction"),
+        (&["kernel.width=voronoi"], "kernel.width"),
+        (
+            &["particles.distribution=jittered", "particles.jitter=0.7"],
+            "particles.jitter",
+        ),
+        (
+            &["particles.distribution=mapped", "particles.amplitude=1.5"],
+            "particles.amplitude",
+        ),
+        (&["domain.length=[1.0, -2.0]"], "domain"),
+        (&["model.c0=-1"], "model.c0"),
+        (&["initial.amplitude=nan"], "initial.amplitude"),
+        (&["output.interval=1e-300"], "output.interval"),
+        (&["initial.solution=manufactured"], "initial.solution"),
+    ] {
+        let e = checked(set);
+        assert!(e.contains(&format!("key `{key}`")), "{set:?}: {e}");
+    }
+    let e = checked(&["time.cfl=1.5"]);
+    assert!(e.contains("1.5 is outside (0, 1]"), "{e}");
     let cfg = RunConfig::from_file(&file, &["model.speed=2".into()]).unwrap();
     let e = format!("{:#}", run(&cfg, &RunOptions::default()).unwrap_err());
     assert!(e.contains("model.speed") && e.contains("c0"), "{e}");

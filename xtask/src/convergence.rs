@@ -413,7 +413,7 @@ fn execute(spec: &RunSpec) -> Result<Level> {
     if let Some((g, path)) = &spec.particle_file {
         generate::write(g, &spec.config, spec.per_side, path)?;
     }
-    let r = rsph::driver::run(&spec.config, &rsph::driver::RunOptions::default())?;
+    let r = rsph::run::run(&spec.config, &rsph::run::RunOptions::default())?;
     let total = start.elapsed().as_secs_f64();
     let s = r.summary;
     let l2 = s.l2_error.with_context(

@@ -167,7 +167,9 @@ fn main() {
         positions: points.iter().flat_map(|p| [p[0], p[1]]).collect(),
         volumes: volume.clone(),
         states: (0..4 * n).map(|k| pressure[k / 4] * k as f64).collect(),
-        metadata: "[model]\nname = \"acoustics\"\n".into(),
+        reference_positions: points.iter().flat_map(|p| [p[0], p[1]]).collect(),
+        spacetime_error_squared: 0.0,
+        configuration: "[model]\nname = \"acoustics\"\n".into(),
     };
     let path = dir.join("checkpoint.rsph");
     let t = median_seconds(|| checkpoint.write(&path).expect("write checkpoint"));

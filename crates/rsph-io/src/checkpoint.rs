@@ -1,7 +1,7 @@
 //! Checkpoint files: the complete state of a run in a compact binary format that reads back
 //! bit for bit.
 //!
-//! # Layout (version 1)
+//! # Layout (version 2)
 //!
 //! All integers are little-endian; every `f64` is stored as its raw IEEE-754 bit pattern
 //! (little-endian `u64`), so values such as `-0.0`, subnormals and NaN payloads survive exactly.
@@ -9,19 +9,24 @@
 //! | offset | size | content |
 //! |---|---|---|
 //! | 0 | 8 | signature `RSPHCKPT` |
-//! | 8 | 4 | format version (`u32`, 1) |
+//! | 8 | 4 | format version (`u32`, 2) |
 //! | 12 | 4 | dimension d (`u32`, 1..=3) |
 //! | 16 | 4 | components p per particle (`u32`, ≥ 1) |
 //! | 20 | 4 | reserved, 0 |
 //! | 24 | 8 | step (`u64`) |
 //! | 32 | 8 | time (`f64`) |
 //! | 40 | 8 | number of particles N (`u64`) |
-//! | 48 | 8 | metadata length M in bytes (`u64`) |
-//! | 56 | 8·N·d | positions, particle after particle |
+//! | 48 | 8 | running space–time error `Σ_n Δt_n Σ_i w_i |u_i^n − u(x_i^n, t^n)|²` (`f64`) |
+//! | 56 | 8 | configuration length M in bytes (`u64`) |
+//! | 64 | 8·N·d | positions, particle after particle |
 //! | … | 8·N | volumes |
 //! | … | 8·N·p | states, particle after particle |
-//! | … | M | metadata, UTF-8 text |
+//! | … | 8·N·d | reference positions (those of the last neighbour-list build) |
+//! | … | M | the run configuration, UTF-8 text (TOML) |
 //! | end − 8 | 8 | FNV-1a 64-bit hash of every preceding byte (`u64`) |
+//!
+//! Version 1 (until rsph 0.1.0's typed checkpoints) had no error or reference-position fields
+//! and kept them as text in its metadata; it is refused with a message saying so.
 
 use std::io::Write;
 use std::path::Path;
@@ -32,12 +37,12 @@ use crate::util::write_atomically;
 /// The file signature.
 const MAGIC: [u8; 8] = *b"RSPHCKPT";
 /// Size of the fixed header in bytes.
-const HEADER_LEN: usize = 56;
+const HEADER_LEN: usize = 64;
 /// Size of the trailing checksum in bytes.
 const CHECKSUM_LEN: usize = 8;
 
 /// The checkpoint format version written and read by this library.
-pub const CHECKPOINT_VERSION: u32 = 1;
+pub const CHECKPOINT_VERSION: u32 = 2;
 
 /// FNV-1a 64-bit offset basis.
 const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
@@ -88,11 +93,11 @@ impl<W: Write> Write for HashingWriter<'_, W> {
     }
 }
 
-/// The state of a run at one step, enough to restart it.
+/// The state of a run at one step, everything a bitwise restart needs.
 ///
-/// `positions` holds `N × dim` coordinates and `states` holds `N × components` unknowns,
-/// particle after particle, where `N = volumes.len()`. `metadata` is free text (typically the
-/// run configuration as TOML) stored verbatim.
+/// `positions` and `reference_positions` hold `N × dim` coordinates and `states` holds
+/// `N × components` unknowns, particle after particle, where `N = volumes.len()`.
+/// `configuration` is the text of the run configuration, stored verbatim.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Checkpoint {
     /// Space dimension, 1, 2 or 3.
@@ -109,8 +114,13 @@ pub struct Checkpoint {
     pub volumes: Vec<f64>,
     /// Particle states, `N × components` values.
     pub states: Vec<f64>,
-    /// Free text stored with the checkpoint.
-    pub metadata: String,
+    /// Positions at the last neighbour-list build, `N × dim` values (the neighbour order of a
+    /// moving set depends on them).
+    pub reference_positions: Vec<f64>,
+    /// The space–time error accumulated so far (0 without exact solution).
+    pub spacetime_error_squared: f64,
+    /// The run configuration (TOML text).
+    pub configuration: String,
 }
 
 fn bad_header(reason: impl Into<String>) -> CheckpointProblem {
@@ -150,15 +160,20 @@ impl Checkpoint {
             ));
         }
         let n = self.len();
-        if Some(self.positions.len()) != n.checked_mul(self.dim) {
-            return Err(IoError::invalid(
-                what,
-                format!(
-                    "{} position coordinates for {n} particles in {} dimensions",
-                    self.positions.len(),
-                    self.dim
-                ),
-            ));
+        for (name, xs) in [
+            ("position", &self.positions),
+            ("reference position", &self.reference_positions),
+        ] {
+            if Some(xs.len()) != n.checked_mul(self.dim) {
+                return Err(IoError::invalid(
+                    what,
+                    format!(
+                        "{} {name} coordinates for {n} particles in {} dimensions",
+                        xs.len(),
+                        self.dim
+                    ),
+                ));
+            }
         }
         if Some(self.states.len()) != n.checked_mul(self.components) {
             return Err(IoError::invalid(
@@ -195,9 +210,15 @@ impl Checkpoint {
             hw.write_all(&self.step.to_le_bytes())?;
             hw.write_all(&self.time.to_bits().to_le_bytes())?;
             hw.write_all(&(self.len() as u64).to_le_bytes())?;
-            hw.write_all(&(self.metadata.len() as u64).to_le_bytes())?;
+            hw.write_all(&self.spacetime_error_squared.to_bits().to_le_bytes())?;
+            hw.write_all(&(self.configuration.len() as u64).to_le_bytes())?;
             let mut buf = Vec::with_capacity(1 << 16);
-            for values in [&self.positions, &self.volumes, &self.states] {
+            for values in [
+                &self.positions,
+                &self.volumes,
+                &self.states,
+                &self.reference_positions,
+            ] {
                 for chunk in values.chunks(8192) {
                     buf.clear();
                     chunk
@@ -206,7 +227,7 @@ impl Checkpoint {
                     hw.write_all(&buf)?;
                 }
             }
-            hw.write_all(self.metadata.as_bytes())?;
+            hw.write_all(self.configuration.as_bytes())?;
             let checksum = hw.hash.0;
             w.write_all(&checksum.to_le_bytes())
         })
@@ -220,7 +241,7 @@ impl Checkpoint {
     /// [`IoError::Checkpoint`] with [`CheckpointProblem::BadMagic`] (not a checkpoint),
     /// [`CheckpointProblem::UnsupportedVersion`], [`CheckpointProblem::Truncated`],
     /// [`CheckpointProblem::TrailingBytes`], [`CheckpointProblem::ChecksumMismatch`] (corrupt
-    /// content), [`CheckpointProblem::BadHeader`] or [`CheckpointProblem::BadMetadata`].
+    /// content), [`CheckpointProblem::BadHeader`] or [`CheckpointProblem::BadConfiguration`].
     pub fn read(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
         let bytes = std::fs::read(path).map_err(|e| IoError::io(path, "open", e))?;
@@ -285,11 +306,13 @@ fn decode(bytes: &[u8]) -> std::result::Result<Checkpoint, CheckpointProblem> {
     let step = u64_at(bytes, 24);
     let time = f64::from_bits(u64_at(bytes, 32));
     let n = u64_at(bytes, 40);
-    let meta_len = u64_at(bytes, 48);
+    let spacetime_error_squared = f64::from_bits(u64_at(bytes, 48));
+    let meta_len = u64_at(bytes, 56);
 
     // Total size announced by the header, with overflow checks (a corrupt count must not wrap).
     let values = (dim as u64)
-        .checked_add(1)
+        .checked_mul(2)
+        .and_then(|per| per.checked_add(1))
         .and_then(|per| per.checked_add(components as u64))
         .and_then(|per| per.checked_mul(n));
     let expected = values
@@ -298,7 +321,7 @@ fn decode(bytes: &[u8]) -> std::result::Result<Checkpoint, CheckpointProblem> {
         .and_then(|v| v.checked_add(minimum))
         .ok_or_else(|| {
             bad_header(format!(
-                "{n} particles and {meta_len} metadata bytes overflow"
+                "{n} particles and {meta_len} configuration bytes overflow"
             ))
         })?;
     if found < expected {
@@ -335,8 +358,9 @@ fn decode(bytes: &[u8]) -> std::result::Result<Checkpoint, CheckpointProblem> {
     let positions = f64s(take(8 * n * dim));
     let volumes = f64s(take(8 * n));
     let states = f64s(take(8 * n * components));
-    let metadata = std::str::from_utf8(take(meta_len as usize))
-        .map_err(|_| CheckpointProblem::BadMetadata)?
+    let reference_positions = f64s(take(8 * n * dim));
+    let configuration = std::str::from_utf8(take(meta_len as usize))
+        .map_err(|_| CheckpointProblem::BadConfiguration)?
         .to_owned();
     Ok(Checkpoint {
         dim,
@@ -346,7 +370,9 @@ fn decode(bytes: &[u8]) -> std::result::Result<Checkpoint, CheckpointProblem> {
         positions,
         volumes,
         states,
-        metadata,
+        reference_positions,
+        spacetime_error_squared,
+        configuration,
     })
 }
 

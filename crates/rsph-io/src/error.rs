@@ -355,14 +355,22 @@ pub enum CheckpointProblem {
         /// Which field, and why.
         reason: String,
     },
-    /// The metadata block is not UTF-8 text.
-    BadMetadata,
+    /// The configuration block is not UTF-8 text.
+    BadConfiguration,
 }
 
 impl fmt::Display for CheckpointProblem {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             CheckpointProblem::BadMagic => write!(f, "not an rsph checkpoint (bad signature)"),
+            CheckpointProblem::UnsupportedVersion { found, supported } if found < supported => {
+                write!(
+                    f,
+                    "format version {found} was written by an older rsph (this build reads \
+                     version {supported}, which stores the restart state in typed fields); \
+                     rerun from the start"
+                )
+            }
             CheckpointProblem::UnsupportedVersion { found, supported } => write!(
                 f,
                 "format version {found} is not supported (this build reads version {supported})"
@@ -380,7 +388,9 @@ impl fmt::Display for CheckpointProblem {
                 "corrupt file: checksum {computed:#018x} does not match the stored {stored:#018x}"
             ),
             CheckpointProblem::BadHeader { reason } => write!(f, "bad header: {reason}"),
-            CheckpointProblem::BadMetadata => write!(f, "metadata is not valid UTF-8 text"),
+            CheckpointProblem::BadConfiguration => {
+                write!(f, "the stored configuration is not valid UTF-8 text")
+            }
         }
     }
 }

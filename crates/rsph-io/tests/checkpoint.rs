@@ -39,7 +39,9 @@ fn sample(n: usize, dim: usize, components: usize) -> Checkpoint {
         positions: (0..n * dim).map(|_| next()).collect(),
         volumes: (0..n).map(|i| 1.0 / (i as f64 + 3.0)).collect(),
         states: (0..n * components).map(|_| next()).collect(),
-        metadata: "[model]\nname = \"acoustics\"\n# ünïcödé ✓\n".to_owned(),
+        reference_positions: (0..n * dim).map(|_| next()).collect(),
+        spacetime_error_squared: 1.0 / 7.0,
+        configuration: "[model]\nname = \"acoustics\"\n# ünïcödé ✓\n".to_owned(),
     }
 }
 
@@ -53,7 +55,12 @@ fn assert_bitwise_equal(a: &Checkpoint, b: &Checkpoint) {
     assert_eq!(bits(&a.positions), bits(&b.positions));
     assert_eq!(bits(&a.volumes), bits(&b.volumes));
     assert_eq!(bits(&a.states), bits(&b.states));
-    assert_eq!(a.metadata, b.metadata);
+    assert_eq!(bits(&a.reference_positions), bits(&b.reference_positions));
+    assert_eq!(
+        a.spacetime_error_squared.to_bits(),
+        b.spacetime_error_squared.to_bits()
+    );
+    assert_eq!(a.configuration, b.configuration);
 }
 
 #[test]
@@ -66,7 +73,10 @@ fn round_trip_is_bitwise() {
         assert!(!dir.join(format!("c-{n}-{dim}-{p}.rsph.tmp")).exists());
         // Header, data, checksum: nothing else.
         let size = std::fs::metadata(&path).unwrap().len() as usize;
-        assert_eq!(size, 56 + 8 * n * (dim + 1 + p) + c.metadata.len() + 8);
+        assert_eq!(
+            size,
+            64 + 8 * n * (2 * dim + 1 + p) + c.configuration.len() + 8
+        );
         let back = Checkpoint::read(&path).unwrap();
         assert_bitwise_equal(&c, &back);
     }
@@ -85,7 +95,20 @@ fn header_is_little_endian_as_documented() {
     assert_eq!(bytes[24..32], 123_456_789_012u64.to_le_bytes());
     assert_eq!(bytes[32..40], (0.1f64 + 0.2).to_bits().to_le_bytes());
     assert_eq!(bytes[40..48], 3u64.to_le_bytes());
-    assert_eq!(bytes[56..64], c.positions[0].to_bits().to_le_bytes());
+    assert_eq!(bytes[48..56], (1.0f64 / 7.0).to_bits().to_le_bytes());
+    let m = c.configuration.len() as u64;
+    assert_eq!(bytes[56..64], m.to_le_bytes());
+    assert_eq!(bytes[64..72], c.positions[0].to_bits().to_le_bytes());
+    // The reference positions follow the states, the configuration text closes the body.
+    let refs = 64 + 8 * (3 * 2 + 3 + 3);
+    assert_eq!(
+        bytes[refs..refs + 8],
+        c.reference_positions[0].to_bits().to_le_bytes()
+    );
+    assert_eq!(
+        &bytes[bytes.len() - 8 - m as usize..bytes.len() - 8],
+        c.configuration.as_bytes()
+    );
 }
 
 fn read_err(path: &Path) -> (IoError, CheckpointProblem) {
@@ -115,7 +138,7 @@ fn every_corrupted_byte_is_detected() {
         damaged[at] ^= 0x10;
         std::fs::write(&bad, &damaged).unwrap();
         let (_, problem) = read_err(&bad);
-        if (56..bytes.len() - 8).contains(&at) {
+        if (64..bytes.len() - 8).contains(&at) {
             // Data bytes: only the checksum can tell.
             assert!(
                 matches!(problem, CheckpointProblem::ChecksumMismatch { .. }),
@@ -139,7 +162,18 @@ fn truncated_and_foreign_files_are_detected() {
     c.write(&good).unwrap();
     let bytes = std::fs::read(&good).unwrap();
     let path = dir.join("cut.rsph");
-    for len in [0, 5, 8, 11, 30, 56, 57, bytes.len() / 2, bytes.len() - 1] {
+    for len in [
+        0,
+        5,
+        8,
+        11,
+        30,
+        56,
+        64,
+        65,
+        bytes.len() / 2,
+        bytes.len() - 1,
+    ] {
         std::fs::write(&path, &bytes[..len]).unwrap();
         let (err, problem) = read_err(&path);
         assert!(
@@ -160,18 +194,28 @@ fn truncated_and_foreign_files_are_detected() {
     assert_eq!(read_err(&path).1, CheckpointProblem::BadMagic);
 
     let mut newer = bytes.clone();
-    newer[8..12].copy_from_slice(&2u32.to_le_bytes());
+    newer[8..12].copy_from_slice(&3u32.to_le_bytes());
     std::fs::write(&path, &newer).unwrap();
     let (err, problem) = read_err(&path);
     assert_eq!(
         problem,
         CheckpointProblem::UnsupportedVersion {
-            found: 2,
-            supported: 1
+            found: 3,
+            supported: 2
         }
     );
     assert!(
-        err.to_string().contains("version 2 is not supported"),
+        err.to_string().contains("version 3 is not supported"),
+        "{err}"
+    );
+    // A version-1 file (its metadata held the restart state as text) is named as older.
+    let mut older = bytes.clone();
+    older[8..12].copy_from_slice(&1u32.to_le_bytes());
+    std::fs::write(&path, &older).unwrap();
+    let (err, _) = read_err(&path);
+    assert!(
+        err.to_string()
+            .contains("version 1 was written by an older rsph"),
         "{err}"
     );
 
@@ -205,6 +249,9 @@ fn inconsistent_checkpoints_are_not_written() {
     let mut c = good.clone();
     c.states.push(1.0);
     cases.push((c, "13 state values for 4 particles × 3 components"));
+    let mut c = good.clone();
+    c.reference_positions.push(1.0);
+    cases.push((c, "9 reference position coordinates for 4 particles"));
     for (c, message) in cases {
         let err = c.write(&path).unwrap_err();
         assert!(

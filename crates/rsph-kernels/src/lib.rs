@@ -35,9 +35,15 @@ use std::fmt;
 use std::str::FromStr;
 
 /// The kernel families of `docs/theory.md` §3.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "kebab-case")
+)]
 pub enum KernelKind {
-    /// Wendland C2, support `q < 2`.
+    /// Wendland C2, support `q < 2` (the default).
+    #[default]
     WendlandC2,
     /// Wendland C4, support `q < 2`.
     WendlandC4,

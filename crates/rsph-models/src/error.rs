@@ -76,6 +76,57 @@ pub enum ModelError {
     /// The requested operation needs a property the model lacks.
     #[error("{0}")]
     Unsupported(String),
+    /// No built-in model has this name.
+    #[error("unknown model '{name}' (known: {})", known.join(", "))]
+    UnknownModel {
+        /// The name asked for.
+        name: String,
+        /// The built-in models.
+        known: Vec<&'static str>,
+    },
+    /// The model exists, but not in this space dimension.
+    #[error("model '{model}' exists in {dimensions:?}D, not in {dimension}D")]
+    Dimension {
+        /// The model.
+        model: String,
+        /// Where it exists.
+        dimensions: &'static [usize],
+        /// The dimension asked for.
+        dimension: usize,
+    },
+    /// A parameter the model does not have.
+    #[error("model '{model}' has no parameter `{name}` (known: {})", known.join(", "))]
+    UnknownParameter {
+        /// The model.
+        model: String,
+        /// The parameter given.
+        name: String,
+        /// The model's parameters.
+        known: Vec<&'static str>,
+    },
+    /// A parameter value of the wrong kind, or a required parameter missing.
+    #[error("parameter `{name}`: {message}")]
+    Parameter {
+        /// The parameter.
+        name: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+impl ModelError {
+    /// The parameter at fault, when the error is about one (`velocity[1]` for an entry of a
+    /// vector): what a configuration layer names as the key.
+    pub fn parameter(&self) -> Option<&str> {
+        match self {
+            Self::NonFinite { name, .. }
+            | Self::NonPositive { name, .. }
+            | Self::OutOfRange { name, .. }
+            | Self::UnknownParameter { name, .. }
+            | Self::Parameter { name, .. } => Some(name),
+            _ => None,
+        }
+    }
 }
 
 /// Checks that `value` is finite.

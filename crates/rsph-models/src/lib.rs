@@ -15,7 +15,9 @@
 //! - [`exact`] holds the exact solutions: plane waves `r g(k·x − λ|k| t)` from the eigenpairs of
 //!   `M(k̂)`, Gaussian pulses and manufactured fields whose source is computed by automatic
 //!   differentiation.
-//! - [`catalogue`] lists the models with their parameters for the command line.
+//! - [`registry`] lists the built-in models by name and builds one from its [`Parameters`]
+//!   (each model file describes itself in the [`catalogue`] format: parameters with defaults,
+//!   exact-solution families).
 //!
 //! Every constructor is checked and returns [`ModelError`] on bad input (non-finite or
 //! non-positive parameters, non-symmetric matrices), naming the parameter or entry.
@@ -59,6 +61,8 @@ mod error;
 pub mod exact;
 mod model;
 pub mod models;
+pub mod parameters;
+pub mod registry;
 
 pub use error::{ModelError, SYMMETRY_TOL, check_symmetric};
 pub use exact::{ExactSolution, Scalar, SmoothField, Waves};
@@ -73,3 +77,4 @@ pub use models::maxwell::{Maxwell, MaxwellTe, MaxwellTm};
 pub use models::transported::Transported;
 pub use models::variable_acoustics::{Damping, VariableAcoustics};
 pub use num_dual::{Dual64, DualNum};
+pub use parameters::{ParameterValue, Parameters};

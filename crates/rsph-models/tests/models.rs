@@ -841,12 +841,39 @@ fn bad_input_is_rejected_with_a_named_error() {
     assert!(CompressiveAdvection::new(1.0, 0.1, f64::NAN).is_err());
 }
 
+/// A builder that reports what the registry built: the model's own name, its dimension, the
+/// state size and the variables' total length.
+struct Record {
+    dimension: usize,
+    manufactured: bool,
+}
+
+impl rsph_models::registry::Builder for Record {
+    type Output = (&'static str, usize, usize, usize, bool);
+    fn dimension(&self) -> usize {
+        self.dimension
+    }
+    fn lengths<V: rsph_geometry::Vector>(&self) -> V {
+        V::from_fn(|_| 1.0)
+    }
+    fn manufactured(&self) -> bool {
+        self.manufactured
+    }
+    fn model<V: rsph_geometry::Vector, M: Model<V, P> + 'static, const P: usize>(
+        self,
+        model: M,
+        manufactured: Option<rsph_models::Waves<P>>,
+    ) -> Self::Output {
+        let vars: usize = model.variables().iter().map(|v| v.len).sum();
+        (model.name(), V::DIM, P, vars, manufactured.is_some())
+    }
+}
+
 #[test]
-fn catalogue_lists_every_model() {
-    let names: Vec<&str> = rsph_models::catalogue::catalogue()
-        .iter()
-        .map(|m| m.name)
-        .collect();
+fn the_registry_builds_every_model_in_every_dimension_it_lists() {
+    use rsph_models::ParameterValue::{List, Number};
+    use rsph_models::registry::{build, catalogue, find_model};
+    let names: Vec<&str> = catalogue().iter().map(|m| m.name).collect();
     let expected = [
         "advection",
         "advection-lagrangian",
@@ -861,30 +888,108 @@ fn catalogue_lists_every_model() {
         "variable-acoustics",
     ];
     assert_eq!(names, expected);
-    // The catalogue names are the models' own names.
-    let built: Vec<&str> = vec![
-        Model::<f64, 1>::name(&Advection::new(1.0).unwrap()),
-        Model::<f64, 1>::name(&LagrangianAdvection::new(1.0).unwrap()),
-        Model::<f64, 1>::name(&CompressiveAdvection::new(1.0, 0.2, 1.0).unwrap()),
-        Model::<f64, 2>::name(&Acoustics::new(1.0).unwrap()),
-        Maxwell::new(1.0, 1.0).unwrap().name(),
-        MaxwellTe::new(1.0, 1.0).unwrap().name(),
-        MaxwellTm::new(1.0, 1.0).unwrap().name(),
-        Model::<f64, 2>::name(&Elastodynamics::new(1.0, 2.0, 1.0).unwrap()),
-        Model::<f64, 2>::name(&LinearizedEuler::new(1.0, 0.5).unwrap()),
-        Model::<f64, 1>::name(&General::<f64, 1>::new(&[vec![vec![1.0]]], None).unwrap()),
-        Model::<f64, 2>::name(
-            &VariableAcoustics::<f64, 2>::new(1.0, 0.2, 1.0, Damping::None).unwrap(),
-        ),
-    ];
-    assert_eq!(built, expected);
-    let ac = rsph_models::catalogue::find_model("acoustics").unwrap();
+    // State sizes by hand: scalar models 1, acoustics-like d + 1, Maxwell 6 and 3,
+    // elastodynamics d + d(d + 1)/2, the general system the size of its matrices (2 here).
+    let size = |name: &str, d: usize| match name {
+        "advection" | "advection-lagrangian" | "advection-compressive" => 1,
+        "acoustics" | "linearized-euler" | "variable-acoustics" => d + 1,
+        "maxwell" => 6,
+        "maxwell-te" | "maxwell-tm" => 3,
+        "elastodynamics" => d + d * (d + 1) / 2,
+        "general" => 2,
+        other => panic!("{other}"),
+    };
+    for info in catalogue() {
+        for &d in info.dimensions {
+            let mut values = std::collections::BTreeMap::new();
+            if info.name == "general" {
+                let m = List(vec![
+                    List(vec![Number(0.0), Number(1.0)]),
+                    List(vec![Number(1.0), Number(0.0)]),
+                ]);
+                values.insert("flux".to_owned(), List(vec![m; d]));
+            }
+            let manufactured = info.has_solution("manufactured");
+            let (name, dim, p, vars, exact) = build(
+                info.name,
+                &values,
+                Record {
+                    dimension: d,
+                    manufactured,
+                },
+            )
+            .unwrap_or_else(|e| panic!("{} in {d}D: {e}", info.name));
+            // The catalogue names are the models' own names.
+            assert_eq!((name, dim), (info.name, d));
+            assert_eq!(p, size(info.name, d), "{name} in {d}D");
+            assert_eq!(vars, p, "{name}: the variables cover the state once");
+            assert_eq!(exact, manufactured, "{name}");
+        }
+        // Not in the other dimensions.
+        for d in (1..=3).filter(|d| !info.dimensions.contains(d)) {
+            let e = build(
+                info.name,
+                &Default::default(),
+                Record {
+                    dimension: d,
+                    manufactured: false,
+                },
+            )
+            .unwrap_err();
+            assert!(e.to_string().contains("exists in"), "{e}");
+        }
+    }
+    let ac = find_model("acoustics").unwrap();
     assert_eq!(ac.dimensions, &[1, 2, 3]);
-    assert!(rsph_models::catalogue::find_model("nope").is_none());
-    // Output variables cover the state exactly once.
+    assert!(find_model("nope").is_none());
     let v = Model::<DVec3, 9>::variables(&Elastodynamics::new(1.0, 2.0, 1.0).unwrap());
-    assert_eq!(v.iter().map(|g| g.len).sum::<usize>(), 9);
     assert_eq!(v[0].name, "velocity");
+}
+
+#[test]
+fn the_registry_reads_parameters_against_the_description() {
+    use rsph_models::ParameterValue::{List, Number, Text};
+    use rsph_models::registry::build;
+    let record = |d: usize| Record {
+        dimension: d,
+        manufactured: false,
+    };
+    let run = |name: &str, d: usize, values: &[(&str, rsph_models::ParameterValue)]| {
+        let values = values
+            .iter()
+            .map(|(k, v)| ((*k).to_owned(), v.clone()))
+            .collect();
+        build(name, &values, record(d))
+    };
+    let e = run("acoustics", 2, &[("speed", Number(2.0))]).unwrap_err();
+    assert_eq!(e.parameter(), Some("speed"));
+    assert!(e.to_string().contains("(known: c0)"), "{e}");
+    let e = run("acoustics", 2, &[("c0", Text("fast".into()))]).unwrap_err();
+    assert!(e.to_string().contains("expected a number"), "{e}");
+    let e = run("acoustics", 2, &[("c0", Number(-1.0))]).unwrap_err();
+    assert_eq!(e.parameter(), Some("c0"));
+    let e = run("advection", 2, &[("velocity", List(vec![Number(1.0)]))]).unwrap_err();
+    assert!(e.to_string().contains("1 entries for a 2D domain"), "{e}");
+    // One number is a vector of R^1.
+    assert!(run("advection", 1, &[("velocity", Number(2.0))]).is_ok());
+    let e = run("linearized-euler", 2, &[("frame", Text("rotating".into()))]).unwrap_err();
+    assert!(e.to_string().contains("eulerian, lagrangian"), "{e}");
+    let e = run("general", 1, &[]).unwrap_err();
+    assert_eq!(e.parameter(), Some("flux"));
+    let e = run("general", 1, &[("flux", List(vec![Number(1.0)]))]).unwrap_err();
+    assert!(e.to_string().contains("list of matrices"), "{e}");
+    let e = run("nope", 1, &[]).unwrap_err();
+    assert!(e.to_string().contains("known: advection"), "{e}");
+    let e = build(
+        "acoustics",
+        &Default::default(),
+        Record {
+            dimension: 2,
+            manufactured: true,
+        },
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("no manufactured solution"), "{e}");
 }
 
 /// A user type can implement `ExactSolution` directly, next to the blanket impl for

@@ -198,6 +198,14 @@ pub enum OperatorError {
     /// An out-of-range option.
     #[error("invalid operator option: {0}")]
     InvalidOption(String),
+    /// A field of [`RenormalizationOptions`] out of range.
+    #[error("renormalization option `{option}`: {message}")]
+    BadOption {
+        /// The field at fault.
+        option: &'static str,
+        /// What is wrong.
+        message: String,
+    },
     /// Consistent pair coefficients need a periodic box (`docs/theory.md` §11).
     #[error(
         "consistent pair coefficients need every axis periodic, but axis {axis} is not: in a closed \

@@ -36,6 +36,31 @@ pub struct RenormalizationOptions {
     pub policy: SingularPolicy,
 }
 
+impl RenormalizationOptions {
+    /// Checks the ranges: `min_rcond` in `[0, 1)`, a finite `lambda > 0` for
+    /// [`SingularPolicy::Regularize`].
+    ///
+    /// # Errors
+    /// [`OperatorError::BadOption`] naming the field.
+    pub fn validate(&self) -> Result<(), OperatorError> {
+        if !(self.min_rcond.is_finite() && self.min_rcond >= 0.0 && self.min_rcond < 1.0) {
+            return Err(OperatorError::BadOption {
+                option: "min_rcond",
+                message: format!("{} is outside [0, 1)", self.min_rcond),
+            });
+        }
+        if let SingularPolicy::Regularize { lambda } = self.policy
+            && !(lambda.is_finite() && lambda > 0.0)
+        {
+            return Err(OperatorError::BadOption {
+                option: "lambda",
+                message: format!("the regularisation {lambda} is not finite and > 0"),
+            });
+        }
+        Ok(())
+    }
+}
+
 impl Default for RenormalizationOptions {
     fn default() -> Self {
         Self {
@@ -96,19 +121,7 @@ impl<V: Vector> Renormalization<V> {
         particles: &Particles<'_, V>,
         options: RenormalizationOptions,
     ) -> Result<(), OperatorError> {
-        if !(options.min_rcond.is_finite() && options.min_rcond >= 0.0 && options.min_rcond < 1.0) {
-            return Err(OperatorError::InvalidOption(format!(
-                "min_rcond = {} must lie in [0, 1)",
-                options.min_rcond
-            )));
-        }
-        if let SingularPolicy::Regularize { lambda } = options.policy
-            && !(lambda.is_finite() && lambda > 0.0)
-        {
-            return Err(OperatorError::InvalidOption(format!(
-                "regularisation lambda = {lambda} must be finite and > 0"
-            )));
-        }
+        options.validate()?;
         let n = particles.len();
         self.b.resize(n, V::Matrix::ZERO);
         let rconds: Vec<f64> = self

@@ -37,10 +37,12 @@
 //! ```
 
 mod diagnostics;
+mod dynamic;
 mod scheme;
 mod simulation;
 
 pub use diagnostics::{Diagnostics, ExactFn};
+pub use dynamic::{DiagnosticsView, DynSimulation, FlatSnapshot};
 pub use rsph_operators::{
     CorrectionOptions, CorrectionReport, CorrectionSolver, RenormalizationOptions, SingularPolicy,
 };
@@ -51,6 +53,11 @@ use std::str::FromStr;
 
 /// The time integrator.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "kebab-case")
+)]
 pub enum Integrator {
     /// Explicit Euler: the paper's scheme (Lanson & Vila 2005, eq. (8)).
     #[default]
@@ -97,6 +104,11 @@ impl FromStr for Integrator {
 /// `b = u_j − u_i`, component by component; every choice returns `a` when `a = b` (linear data are
 /// reconstructed exactly).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "kebab-case")
+)]
 pub enum Limiter {
     /// `φ = a`: no limiting. Second order on smooth data, oscillates at discontinuities.
     Unlimited,
@@ -286,6 +298,11 @@ pub struct SolverOptions {
 
 /// The smoothing length of each pair (`docs/theory.md` §3).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "kebab-case")
+)]
 pub enum KernelWidth {
     /// `ε` for every pair: the paper's kernel.
     #[default]
@@ -327,22 +344,28 @@ impl SolverOptions {
     /// Checks the ranges.
     ///
     /// # Errors
-    /// [`SolverError::InvalidOption`] naming the option.
+    /// [`SolverError::BadOption`] naming the option.
     pub fn validate(&self) -> Result<(), SolverError> {
-        let bad = |m: String| Err(SolverError::InvalidOption(m));
+        let bad =
+            |option: &'static str, message: String| Err(SolverError::BadOption { option, message });
+        self.renormalization.validate()?;
         if !(self.cfl.is_finite() && self.cfl > 0.0 && self.cfl <= 1.0) {
-            return bad(format!("cfl = {} must lie in (0, 1]", self.cfl));
+            return bad("cfl", format!("{} is outside (0, 1]", self.cfl));
         }
         if !(self.skin.is_finite() && self.skin >= 0.0) {
-            return bad(format!("skin = {} must be finite and ≥ 0", self.skin));
+            return bad("skin", format!("{} is not a finite number ≥ 0", self.skin));
         }
         if !(self.max_dt > 0.0) {
-            return bad(format!("max_dt = {} must be > 0", self.max_dt));
+            return bad(
+                "max_dt",
+                format!("{} is not a positive time step", self.max_dt),
+            );
         }
         if matches!(self.reconstruction, Reconstruction::Muscl { .. })
             && self.integrator == Integrator::Euler
         {
             return bad(
+                "reconstruction",
                 "MUSCL reconstruction with explicit Euler is unstable for wave problems \
                  (docs/theory.md §10); choose the ssp-rk2 or ssp-rk3 integrator"
                     .to_owned(),
@@ -352,7 +375,8 @@ impl SolverOptions {
             && !matches!(self.pair_correction, PairCorrection::Consistent(_))
         {
             return bad(
-                "kernel width 'voronoi' changes the pair vectors, which the scheme then needs \
+                "kernel_width",
+                "voronoi widths change the pair vectors, which the scheme then needs \
                  consistent (docs/theory.md §3); set the pair correction to 'consistent'"
                     .to_owned(),
             );
@@ -364,7 +388,16 @@ impl SolverOptions {
 /// Errors of the solver.
 #[derive(Debug, thiserror::Error)]
 pub enum SolverError {
-    /// An out-of-range option.
+    /// An option of [`SolverOptions`] out of range, or inconsistent with another.
+    #[error("solver option `{option}`: {message}")]
+    BadOption {
+        /// The field of [`SolverOptions`] at fault.
+        option: &'static str,
+        /// What is wrong.
+        message: String,
+    },
+    /// An invalid argument of a call (a time before the current one, a kernel of another
+    /// dimension, …).
     #[error("invalid solver option: {0}")]
     InvalidOption(String),
     /// Bad initial data.

@@ -100,7 +100,8 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
     /// Sets up a run at `t = 0` with `u_i = u0(x_i)`.
     ///
     /// # Errors
-    /// [`SolverError::InvalidOption`] for out-of-range options or a kernel of another dimension;
+    /// [`SolverError::BadOption`] for out-of-range options, [`SolverError::InvalidOption`] for a
+    /// kernel of another dimension;
     /// [`SolverError::InvalidInitialState`] when `u0` is not finite at some particle;
     /// geometry and renormalization errors (search radius too large for the box, singular `E_i`).
     pub fn new(
@@ -143,11 +144,12 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         let widths = match options.kernel_width {
             KernelWidth::Uniform => None,
             KernelWidth::Voronoi if moving => {
-                return Err(SolverError::InvalidOption(
-                    "kernel width 'voronoi' is computed once, for fixed particles; this model \
-                     moves them"
+                return Err(SolverError::BadOption {
+                    option: "kernel_width",
+                    message: "kernel width 'voronoi' is computed once, for fixed particles; \
+                              this model moves them"
                         .to_owned(),
-                ));
+                });
             }
             KernelWidth::Voronoi => Some(voronoi_widths(&domain, &x)?),
         };
@@ -160,12 +162,15 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
                 .find(|&a| domain.is_periodic(a) && 2.0 * radius >= domain.length().get(a))
         {
             let i = (0..s.len()).fold(0, |m, i| if s[i] > s[m] { i } else { m });
-            return Err(SolverError::InvalidOption(format!(
-                "kernel width 'voronoi': particle {i} at {:?} has the width factor {:.3}, so \
-                 its support {radius:.3e} exceeds half the periodic box on axis {axis}; the \
-                 set is too sparse there for this kernel (use more particles)",
-                x[i], s[i],
-            )));
+            return Err(SolverError::BadOption {
+                option: "kernel_width",
+                message: format!(
+                    "kernel width 'voronoi': particle {i} at {:?} has the width factor {:.3}, \
+                     so its support {radius:.3e} exceeds half the periodic box on axis {axis}; \
+                     the set is too sparse there for this kernel (use more particles)",
+                    x[i], s[i],
+                ),
+            });
         }
         let n = x.len();
         let mut geometry = Geometry {

@@ -306,7 +306,13 @@ fn voronoi_widths_keep_the_energy_non_increasing_on_random_1d_sets() {
     .err()
     .expect("moving particles with Voronoi widths");
     assert!(
-        matches!(err, SolverError::InvalidOption(_)) && err.to_string().contains("fixed"),
+        matches!(
+            err,
+            SolverError::BadOption {
+                option: "kernel_width",
+                ..
+            }
+        ) && err.to_string().contains("fixed"),
         "{err}"
     );
 }

@@ -200,7 +200,13 @@ fn explicit_euler_with_reconstruction_is_refused() {
     )
     .err()
     .expect("Euler + MUSCL must be refused");
-    assert!(matches!(err, SolverError::InvalidOption(_)));
+    assert!(matches!(
+        err,
+        SolverError::BadOption {
+            option: "reconstruction",
+            ..
+        }
+    ));
     let msg = err.to_string();
     assert!(msg.contains("Euler") && msg.contains("ssp-rk"), "{msg}");
 }

@@ -6,12 +6,31 @@
 //! `±c0` (eigenvectors `(1, ±n)/√2`) and `0` (`d − 1` times, `(0, t)` with `t ⊥ n`), hence
 //! `|M(n)| u = c0 (q, n (n·v))` and `ρ(M(n)) = c0 |n|`.
 
+use crate::catalogue::{ModelInfo, WAVES, scalar};
 use crate::error::{ModelError, positive};
 use crate::exact::{Waves, convergence_wave};
 use crate::models::variables;
+use crate::parameters::Parameters;
+use crate::registry::{Builder, by_dimension};
 use crate::{Mat, Model, State, Variable, VariableKind};
 use glam::{DVec2, DVec3};
 use rsph_geometry::Vector;
+
+/// `acoustics` in the model registry.
+pub const INFO: ModelInfo = ModelInfo {
+    name: "acoustics",
+    pde: "∂t q + c0 div v = 0, ∂t v + c0 ∇q = 0, q = p/(ρ0 c0)",
+    dimensions: &[1, 2, 3],
+    unknowns: "q (pressure), v (velocity)",
+    parameters: &[scalar("c0", 1.0, "sound speed (> 0)")],
+    exact_solutions: WAVES,
+};
+
+/// [`Acoustics`] from its parameters, `P = d + 1`.
+pub fn build<B: Builder>(p: &Parameters<'_>, b: B) -> Result<B::Output, ModelError> {
+    let m = Acoustics::new(p.scalar("c0")?)?;
+    by_dimension!(b, INFO, |V, P = [2, 3, 4]| Ok(b.model::<V, _, P>(m, None)))
+}
 
 /// `F̃^α = c0 (e0 e_αᵀ + e_α e0ᵀ)` of acoustics in `d = V::DIM` dimensions, `P = d + 1`.
 #[inline]

@@ -6,11 +6,56 @@
 //! - [`Advection`] (Eulerian): `a = 0`, `F̃^α = c^α`, `M(n) = c·n`, `|M(n)| = |c·n|`;
 //! - [`LagrangianAdvection`]: `a = c`, `div a = 0`, `F̃ = 0`; the particles carry `u` exactly.
 
+use crate::catalogue::{ModelInfo, WAVES, vector};
 use crate::error::ModelError;
 use crate::exact::{Waves, convergence_wave};
 use crate::models::{finite_vector, variables};
+use crate::parameters::Parameters;
+use crate::registry::{Builder, by_dimension};
 use crate::{Mat, Model, State, Variable, VariableKind};
 use rsph_geometry::Vector;
+
+/// `advection` in the model registry.
+pub const INFO: ModelInfo = ModelInfo {
+    name: "advection",
+    pde: "∂t u + Σα ∂α(c^α u) = 0, Eulerian: F̃^α = c^α",
+    dimensions: &[1, 2, 3],
+    unknowns: "u",
+    parameters: &[vector(
+        "velocity",
+        &[1.0, 0.5, 0.25],
+        "advection velocity c (finite)",
+    )],
+    exact_solutions: WAVES,
+};
+
+/// [`Advection`] from its parameters.
+pub fn build<B: Builder>(p: &Parameters<'_>, b: B) -> Result<B::Output, ModelError> {
+    by_dimension!(b, INFO, |V| Ok(
+        b.model(Advection::<V>::new(p.vector("velocity")?)?, None)
+    ))
+}
+
+/// `advection-lagrangian` in the model registry.
+pub const LAGRANGIAN_INFO: ModelInfo = ModelInfo {
+    name: "advection-lagrangian",
+    pde: "∂t u + Σα ∂α(a^α u) = 0, particles moving with a = c, F̃ = 0",
+    dimensions: &[1, 2, 3],
+    unknowns: "u",
+    parameters: &[vector(
+        "velocity",
+        &[1.0, 0.5, 0.25],
+        "transport velocity a = c (finite)",
+    )],
+    exact_solutions: WAVES,
+};
+
+/// [`LagrangianAdvection`] from its parameters.
+pub fn build_lagrangian<B: Builder>(p: &Parameters<'_>, b: B) -> Result<B::Output, ModelError> {
+    by_dimension!(b, LAGRANGIAN_INFO, |V| Ok(
+        b.model(LagrangianAdvection::<V>::new(p.vector("velocity")?)?, None)
+    ))
+}
 
 /// Eulerian scalar advection, `F̃^α = c^α` (a 1 × 1 matrix), wave speed `c·n`.
 #[derive(Clone, Copy, Debug, PartialEq)]

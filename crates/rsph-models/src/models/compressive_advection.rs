@@ -23,11 +23,76 @@
 //! exactly by forward-mode automatic differentiation (num-dual), so `u*` is an exact solution in
 //! both frames.
 
+use crate::catalogue::{ExactFamily, ModelInfo, choice, scalar, vector};
 use crate::error::{ModelError, finite};
 use crate::exact::{Profile, Scalar, WaveMode, Waves, box_wave_vector, jet};
 use crate::models::{finite_vector, variables};
+use crate::parameters::Parameters;
+use crate::registry::{Builder, by_dimension};
 use crate::{Mat, Model, State, Variable, VariableKind};
 use rsph_geometry::Vector;
+use std::f64::consts::TAU;
+
+/// `advection-compressive` in the model registry.
+pub const INFO: ModelInfo = ModelInfo {
+    name: "advection-compressive",
+    pde: "∂t u + Σα ∂α(c^α u) = S, particles moving with a^α = A sin(κ^α x^α), \
+          F̃^α = c^α − a^α(x)",
+    dimensions: &[1, 2, 3],
+    unknowns: "u",
+    parameters: &[
+        vector(
+            "velocity",
+            &[1.0, 0.5, 0.25],
+            "advection velocity c of the PDE (finite)",
+        ),
+        scalar(
+            "amplitude",
+            0.2,
+            "amplitude A of the transport field (finite; spacings change by up to \
+             exp(±A κ^α t))",
+        ),
+        vector(
+            "wave_vector",
+            &[TAU, TAU, TAU],
+            "wave vector κ of the transport field (2π(1, 1, 1) fits the unit box)",
+        ),
+        choice(
+            "frame",
+            "moving",
+            &["moving", "eulerian"],
+            "moving: particles follow a, div a ≠ 0; eulerian: particles fixed, F̃ = c",
+        ),
+    ],
+    exact_solutions: &[ExactFamily {
+        name: "manufactured",
+        description: "u* = sin(k·x − (c·k)t/2), k = 2π(1/L_1, …), with the source \
+                      S = ∂t u* + c·∇u* computed by automatic differentiation",
+    }],
+};
+
+/// [`CompressiveAdvection`] from its parameters; with its manufactured solution when asked
+/// for, the source that makes it exact.
+pub fn build<B: Builder>(p: &Parameters<'_>, b: B) -> Result<B::Output, ModelError> {
+    by_dimension!(b, INFO, |V| {
+        let m = CompressiveAdvection::<V>::new(
+            p.vector("velocity")?,
+            p.scalar("amplitude")?,
+            p.vector("wave_vector")?,
+        )?;
+        let m = if p.choice("frame")? == "eulerian" {
+            m.eulerian()
+        } else {
+            m
+        };
+        if b.manufactured() {
+            let field = m.convergence_solution(b.lengths::<V>())?;
+            Ok(b.model(m.with_manufactured_source(field.clone()), Some(field)))
+        } else {
+            Ok(b.model(m, None))
+        }
+    })
+}
 
 /// Advection at velocity `c` on particles moving with `a^α(x) = A sin(κ^α x^α)` (or fixed, in
 /// the Eulerian frame), with an optional manufactured source.

@@ -24,12 +24,35 @@
 //! `E_2 = (e_x e_yᵀ + e_y e_xᵀ)/√2`; 3D `E_0 = I/√3`, `E_1 = diag(1, −1, 0)/√2`,
 //! `E_2 = diag(1, 1, −2)/√6`, then the shears `xy`, `xz`, `yz` normalised by `1/√2`.
 
+use crate::catalogue::{ModelInfo, WAVES, scalar};
 use crate::error::{ModelError, positive};
 use crate::exact::{Waves, convergence_wave};
+use crate::parameters::Parameters;
+use crate::registry::{Builder, by_dimension};
 use crate::{Mat, Model, State, Variable, VariableKind};
 use glam::{DVec2, DVec3};
 use rsph_geometry::Vector;
 use std::f64::consts::FRAC_1_SQRT_2 as S2;
+
+/// `elastodynamics` in the model registry.
+pub const INFO: ModelInfo = ModelInfo {
+    name: "elastodynamics",
+    pde: "ρ ∂t v = div σ, ∂t σ = λ (div v) I + μ (∇v + ∇vᵀ), symmetrised",
+    dimensions: &[1, 2, 3],
+    unknowns: "v (velocity), τ (scaled stress, d(d+1)/2 components)",
+    parameters: &[
+        scalar("rho", 1.0, "density ρ (> 0)"),
+        scalar("lambda", 2.0, "first Lamé parameter λ (λ + 2μ/3 > 0)"),
+        scalar("mu", 1.0, "shear modulus μ (> 0)"),
+    ],
+    exact_solutions: WAVES,
+};
+
+/// [`Elastodynamics`] from its parameters, `P = d + d(d + 1)/2`.
+pub fn build<B: Builder>(p: &Parameters<'_>, b: B) -> Result<B::Output, ModelError> {
+    let m = Elastodynamics::new(p.scalar("rho")?, p.scalar("lambda")?, p.scalar("mu")?)?;
+    by_dimension!(b, INFO, |V, P = [2, 5, 9]| Ok(b.model::<V, _, P>(m, None)))
+}
 
 /// `1/√3`.
 const S3: f64 = 0.577_350_269_189_625_8;

@@ -14,12 +14,68 @@
 //! [`General::from_symmetric_variables`] convert states. `|M(n)|` has no closed form here and
 //! comes from the symmetric eigendecomposition of [`crate::eigen`].
 
+use crate::catalogue::{ModelInfo, ParameterDefault, ParameterInfo, WAVES};
 use crate::eigen::SymmetricEigen;
 use crate::error::{ModelError, check_symmetric};
 use crate::exact::{Waves, convergence_wave};
+use crate::parameters::Parameters;
+use crate::registry::{Builder, by_dimension};
 use crate::{Mat, Model, State, Variable, VariableKind, mat_vec};
 use rsph_geometry::Vector;
 use std::marker::PhantomData;
+
+/// `general` in the model registry.
+pub const INFO: ModelInfo = ModelInfo {
+    name: "general",
+    pde: "A0 ∂t u + Σα ∂α(F^α u) = 0, evolved as w = A0^{1/2} u with F̃ = A0^{-1/2} F A0^{-1/2}",
+    dimensions: &[1, 2, 3],
+    unknowns: "u0, u1, … (p given by the matrices)",
+    parameters: &[
+        ParameterInfo {
+            name: "flux",
+            default: ParameterDefault::Required,
+            meaning: "d symmetric p × p matrices F^α",
+        },
+        ParameterInfo {
+            name: "symmetriser",
+            default: ParameterDefault::Optional,
+            meaning: "symmetriser A0, a symmetric positive definite p × p matrix (absent: \
+                      A0 = I)",
+        },
+    ],
+    exact_solutions: WAVES,
+};
+
+/// Largest state size of the general system that is built in.
+pub const MAX_UNKNOWNS: usize = 6;
+
+/// [`General`] from its matrices; the state size `P` (1 to [`MAX_UNKNOWNS`]) is the size of the
+/// flux matrices.
+pub fn build<B: Builder>(p: &Parameters<'_>, b: B) -> Result<B::Output, ModelError> {
+    let flux = p.matrices("flux")?.ok_or_else(|| ModelError::Parameter {
+        name: "flux".to_owned(),
+        message: "is required for the general model".to_owned(),
+    })?;
+    let sym = p.matrix("symmetriser")?;
+    let size = flux.first().map_or(0, Vec::len);
+    macro_rules! with_size {
+        ($($n:literal),*) => {
+            match size {
+                $($n => by_dimension!(b, INFO, |V| Ok(b.model(
+                    General::<V, $n>::new(&flux, sym.as_deref())?,
+                    None
+                ))),)*
+                other => Err(ModelError::Parameter {
+                    name: "flux".to_owned(),
+                    message: format!(
+                        "systems of {other} unknowns are not built in (1 to {MAX_UNKNOWNS} are)"
+                    ),
+                }),
+            }
+        };
+    }
+    with_size!(1, 2, 3, 4, 5, 6)
+}
 
 /// Names of the unknowns `u0, u1, …` (single-component groups).
 const NAMES: [&str; 16] = [

@@ -13,14 +13,51 @@
 //!
 //! [`LinearizedEuler::lagrangian`] gives the same PDE as acoustics carried by `a = U0`.
 
+use crate::catalogue::{ModelInfo, WAVES, choice, scalar, vector};
 use crate::error::{ModelError, positive};
 use crate::exact::{Waves, convergence_wave};
 use crate::models::acoustics::{acoustic_flux, acoustic_matrix, acoustic_variables};
 use crate::models::finite_vector;
 use crate::models::transported::Transported;
+use crate::parameters::Parameters;
+use crate::registry::{Builder, by_dimension};
 use crate::{Acoustics, Mat, Model, State, Variable};
 use glam::{DVec2, DVec3};
 use rsph_geometry::Vector;
+
+/// `linearized-euler` in the model registry.
+pub const INFO: ModelInfo = ModelInfo {
+    name: "linearized-euler",
+    pde: "∂t q + U0·∇q + c0 div v = 0, ∂t v + (U0·∇)v + c0 ∇q = 0",
+    dimensions: &[1, 2, 3],
+    unknowns: "q (pressure), v (velocity)",
+    parameters: &[
+        scalar("c0", 1.0, "sound speed (> 0)"),
+        vector("flow", &[0.5, 0.25, 0.125], "background flow U0 (finite)"),
+        choice(
+            "frame",
+            "eulerian",
+            &["eulerian", "lagrangian"],
+            "eulerian: F̃ = U0 I + acoustics; lagrangian: acoustics with particles moving with \
+             a = U0",
+        ),
+    ],
+    exact_solutions: WAVES,
+};
+
+/// [`LinearizedEuler`] from its parameters, or in the Lagrangian frame acoustics carried by the
+/// flow; `P = d + 1`.
+pub fn build<B: Builder>(p: &Parameters<'_>, b: B) -> Result<B::Output, ModelError> {
+    let lagrangian = p.choice("frame")? == "lagrangian";
+    by_dimension!(b, INFO, |V, P = [2, 3, 4]| {
+        let m = LinearizedEuler::<V>::new(p.scalar("c0")?, p.vector("flow")?)?;
+        if lagrangian {
+            Ok(b.model::<V, _, P>(m.lagrangian()?, None))
+        } else {
+            Ok(b.model::<V, _, P>(m, None))
+        }
+    })
+}
 
 /// Linearised Euler with sound speed `c0` about the uniform flow `U0`.
 #[derive(Clone, Copy, Debug, PartialEq)]

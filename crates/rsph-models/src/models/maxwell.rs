@@ -15,11 +15,78 @@
 //! invariant subspaces; their flux matrices are the corresponding sub-blocks of the 3D ones.
 //! `MaxwellTe` is acoustics under `(q, v_x, v_y) = (h_z, e_y, −e_x)` (docs/theory.md §9).
 
+use crate::catalogue::{ModelInfo, WAVES, scalar};
 use crate::error::{ModelError, positive};
 use crate::exact::{Waves, convergence_wave};
 use crate::models::variables;
+use crate::parameters::Parameters;
+use crate::registry::{Builder, no_dimension};
 use crate::{Mat, Model, State, Variable, VariableKind};
 use glam::{DVec2, DVec3};
+
+/// `maxwell` in the model registry.
+pub const INFO: ModelInfo = ModelInfo {
+    name: "maxwell",
+    pde: "∂t e − c curl h = 0, ∂t h + c curl e = 0, (e, h) = (√ε E, √μ H), c = 1/√(εμ)",
+    dimensions: &[3],
+    unknowns: "e (E, 3 components), h (H, 3 components)",
+    parameters: MATERIAL,
+    exact_solutions: WAVES,
+};
+
+/// `maxwell-te` in the model registry.
+pub const TE_INFO: ModelInfo = ModelInfo {
+    name: "maxwell-te",
+    pde: "2D transverse electric Maxwell, fields independent of z",
+    dimensions: &[2],
+    unknowns: "e_x, e_y (E), h_z (Hz)",
+    parameters: MATERIAL,
+    exact_solutions: WAVES,
+};
+
+/// `maxwell-tm` in the model registry.
+pub const TM_INFO: ModelInfo = ModelInfo {
+    name: "maxwell-tm",
+    pde: "2D transverse magnetic Maxwell, fields independent of z",
+    dimensions: &[2],
+    unknowns: "h_x, h_y (H), e_z (Ez)",
+    parameters: MATERIAL,
+    exact_solutions: WAVES,
+};
+
+/// The parameters of the three Maxwell models.
+const MATERIAL: &[crate::catalogue::ParameterInfo] = &[
+    scalar("epsilon", 1.0, "permittivity ε (> 0)"),
+    scalar("mu", 1.0, "permeability μ (> 0)"),
+];
+
+/// [`Maxwell`] from its parameters (3D).
+pub fn build<B: Builder>(p: &Parameters<'_>, b: B) -> Result<B::Output, ModelError> {
+    match b.dimension() {
+        3 => Ok(b.model::<DVec3, _, 6>(Maxwell::new(p.scalar("epsilon")?, p.scalar("mu")?)?, None)),
+        d => Err(no_dimension(&INFO, d)),
+    }
+}
+
+/// [`MaxwellTe`] from its parameters (2D).
+pub fn build_te<B: Builder>(p: &Parameters<'_>, b: B) -> Result<B::Output, ModelError> {
+    match b.dimension() {
+        2 => Ok(
+            b.model::<DVec2, _, 3>(MaxwellTe::new(p.scalar("epsilon")?, p.scalar("mu")?)?, None)
+        ),
+        d => Err(no_dimension(&TE_INFO, d)),
+    }
+}
+
+/// [`MaxwellTm`] from its parameters (2D).
+pub fn build_tm<B: Builder>(p: &Parameters<'_>, b: B) -> Result<B::Output, ModelError> {
+    match b.dimension() {
+        2 => Ok(
+            b.model::<DVec2, _, 3>(MaxwellTm::new(p.scalar("epsilon")?, p.scalar("mu")?)?, None)
+        ),
+        d => Err(no_dimension(&TM_INFO, d)),
+    }
+}
 
 /// The Levi-Civita symbol `ε_{ijk}`.
 #[inline]

@@ -15,16 +15,75 @@
 //! `S = ∂t u* + Σα ∂α(F̃^α u*) + B0 u*`, evaluated exactly by forward-mode automatic
 //! differentiation of `c0(x) u*(x, t)` (num-dual), so `u*` is an exact solution.
 
+use crate::catalogue::{MANUFACTURED, ModelInfo, choice, scalar, vector};
 use crate::error::{ModelError, non_negative, positive};
 use crate::exact::{Profile, Scalar, SmoothField, WaveMode, Waves, box_wave_vector};
 use crate::models::acoustics::{
     acoustic_flux, acoustic_flux_abs, acoustic_matrix, acoustic_variables,
 };
 use crate::models::finite_vector;
+use crate::parameters::Parameters;
+use crate::registry::{Builder, by_dimension};
 use crate::{Mat, Model, State, Variable};
 use glam::{DVec2, DVec3};
 use num_dual::Dual64;
 use rsph_geometry::Vector;
+use std::f64::consts::TAU;
+
+/// `variable-acoustics` in the model registry.
+pub const INFO: ModelInfo = ModelInfo {
+    name: "variable-acoustics",
+    pde: "∂t q + div(c0(x) v) + B0 q = S_q, ∂t v + ∇(c0(x) q) + B0 v = S_v, \
+          c0(x) = c̄ (1 + δ sin(κ·x))",
+    dimensions: &[1, 2, 3],
+    unknowns: "q (pressure), v (velocity)",
+    parameters: &[
+        scalar("mean_speed", 1.0, "mean sound speed c̄ (> 0)"),
+        scalar(
+            "amplitude",
+            0.25,
+            "relative variation δ of the sound speed (0 ≤ δ < 1)",
+        ),
+        vector(
+            "wave_vector",
+            &[TAU, TAU, TAU],
+            "wave vector κ of the sound-speed variation (2π(1, 1, 1) fits the unit box)",
+        ),
+        scalar("sigma", 0.5, "damping rate σ (≥ 0)"),
+        choice(
+            "damping",
+            "all",
+            &["none", "all", "velocity"],
+            "B0 = 0, σ I, or σ diag(0, I_d)",
+        ),
+    ],
+    exact_solutions: &[MANUFACTURED],
+};
+
+/// [`VariableAcoustics`] from its parameters, `P = d + 1`; with its manufactured solution when
+/// asked for, the source that makes it exact.
+pub fn build<B: Builder>(p: &Parameters<'_>, b: B) -> Result<B::Output, ModelError> {
+    let sigma = p.scalar("sigma")?;
+    let damping = match p.choice("damping")? {
+        "none" => Damping::None,
+        "velocity" => Damping::Velocity(sigma),
+        _ => Damping::All(sigma),
+    };
+    by_dimension!(b, INFO, |V, P = [2, 3, 4]| {
+        let m = VariableAcoustics::<V, P>::new(
+            p.scalar("mean_speed")?,
+            p.scalar("amplitude")?,
+            p.vector("wave_vector")?,
+            damping,
+        )?;
+        if b.manufactured() {
+            let field = m.convergence_solution(b.lengths::<V>())?;
+            Ok(b.model(m.with_manufactured_source(field.clone()), Some(field)))
+        } else {
+            Ok(b.model(m, None))
+        }
+    })
+}
 
 /// The damping term `B0`.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -1,0 +1,171 @@
+//! The frames of a run: at each output time a `.vtu` file (listed in `frames.pvd`) and, when
+//! asked for, a particle CSV file, with the unknowns, their errors against the exact solution,
+//! the volumes, the kernel widths and the particle ids.
+
+use super::observer::{FrameTimes, Observer};
+use crate::config::{Compression, RunConfig};
+use anyhow::{Context, Result};
+use rsph_models::{Variable, VariableKind};
+use rsph_solver::DynSimulation;
+use std::path::{Path, PathBuf};
+
+/// Writes the frames of a run into its output directory.
+pub(crate) struct Frames {
+    dir: PathBuf,
+    pvd: Option<rsph_io::PvdWriter>,
+    encoding: rsph_io::Encoding,
+    csv_particles: bool,
+    variables: Vec<Variable>,
+}
+
+/// The name of frame `k` (0 for the initial state).
+pub(crate) fn frame_name(k: usize) -> String {
+    format!("frame_{k:05}.vtu")
+}
+
+impl Frames {
+    /// The frame writer of `c` in `dir`. A restarted run keeps the frames already written in
+    /// the collection.
+    pub(crate) fn open(
+        c: &RunConfig,
+        dir: &Path,
+        schedule: &FrameTimes,
+        variables: Vec<Variable>,
+        restart: bool,
+    ) -> Result<Self> {
+        let pvd = if c.output.vtu {
+            let path = dir.join("frames.pvd");
+            let mut entries: Vec<rsph_io::PvdEntry> = if restart {
+                std::iter::once((0, 0.0))
+                    .chain(schedule.iter().enumerate().map(|(k, t)| (k + 1, t)))
+                    .filter(|(k, _)| dir.join(frame_name(*k)).exists())
+                    .map(|(k, t)| rsph_io::PvdEntry {
+                        time: t,
+                        file: frame_name(k),
+                    })
+                    .collect()
+            } else {
+                Vec::new()
+            };
+            entries.sort_by(|a, b| a.time.total_cmp(&b.time));
+            Some(
+                rsph_io::PvdWriter::with_entries(&path, entries)
+                    .with_context(|| format!("writing {}", path.display()))?,
+            )
+        } else {
+            None
+        };
+        Ok(Self {
+            dir: dir.to_owned(),
+            pvd,
+            encoding: match c.output.compression {
+                Compression::None => rsph_io::Encoding::Binary,
+                Compression::Zlib => rsph_io::Encoding::Zlib,
+            },
+            csv_particles: c.output.csv_particles,
+            variables,
+        })
+    }
+
+    fn write(&mut self, sim: &dyn DynSimulation, k: usize) -> Result<()> {
+        let points = sim.positions();
+        let ids: Vec<u32> = (0..sim.len() as u32).collect();
+        let p = sim.components();
+        let mut fields = columns(&self.variables, sim.states(), p, "");
+        if let Some(errors) = sim.errors() {
+            fields.extend(columns(&self.variables, &errors, p, "error_"));
+        }
+        let mut data = rsph_io::PointData::new(&points);
+        for (n, comps, values) in &fields {
+            data.arrays
+                .push(rsph_io::PointArray::new(n, *comps, values.as_slice()));
+        }
+        data.arrays
+            .push(rsph_io::PointArray::scalar("volume", sim.volumes()));
+        if let Some(w) = sim.kernel_widths() {
+            data.arrays
+                .push(rsph_io::PointArray::scalar("kernel_width", w));
+        }
+        data.arrays.push(rsph_io::PointArray::ids("id", &ids));
+        if let Some(pvd) = self.pvd.as_mut() {
+            let name = frame_name(k);
+            let path = self.dir.join(&name);
+            rsph_io::write_vtu(&path, &data, self.encoding)
+                .with_context(|| format!("writing {}", path.display()))?;
+            pvd.add(sim.time(), &name)
+                .with_context(|| format!("writing {}", pvd.path().display()))?;
+        }
+        if self.csv_particles {
+            let path = self.dir.join(format!("particles_{k:05}.csv"));
+            rsph_io::write_particles_csv(&path, sim.dimension(), &data)
+                .with_context(|| format!("writing {}", path.display()))?;
+        }
+        Ok(())
+    }
+}
+
+/// Per variable, `(prefix + name, components, values)` from the flat `N × p` array `u`: scalars
+/// as they are, vectors padded to 3 components with zeros.
+fn columns(
+    variables: &[Variable],
+    u: &[f64],
+    p: usize,
+    prefix: &str,
+) -> Vec<(String, usize, Vec<f64>)> {
+    variables
+        .iter()
+        .map(|v| {
+            let comps = if v.kind == VariableKind::Scalar { 1 } else { 3 };
+            let mut data = Vec::with_capacity(u.len() / p * comps);
+            for s in u.chunks_exact(p) {
+                for k in 0..comps {
+                    data.push(if k < v.len { s[v.offset + k] } else { 0.0 });
+                }
+            }
+            (format!("{prefix}{}", v.name), comps, data)
+        })
+        .collect()
+}
+
+impl Observer for Frames {
+    fn start(&mut self, sim: &dyn DynSimulation, restarted: bool) -> Result<()> {
+        if restarted {
+            return Ok(());
+        }
+        self.write(sim, 0)
+    }
+    fn frame(&mut self, sim: &dyn DynSimulation, k: usize, _last: bool) -> Result<()> {
+        self.write(sim, k)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn vector_variables_are_padded_to_three_components() {
+        let vars = [
+            Variable {
+                name: "q",
+                offset: 0,
+                len: 1,
+                kind: VariableKind::Scalar,
+            },
+            Variable {
+                name: "v",
+                offset: 1,
+                len: 2,
+                kind: VariableKind::Vector,
+            },
+        ];
+        // Two particles of three unknowns.
+        let u = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0];
+        let c = columns(&vars, &u, 3, "error_");
+        assert_eq!(c[0], ("error_q".to_owned(), 1, vec![1.0, 4.0]));
+        assert_eq!(
+            c[1],
+            ("error_v".to_owned(), 3, vec![2.0, 3.0, 0.0, 5.0, 6.0, 0.0])
+        );
+    }
+}

@@ -1,0 +1,189 @@
+//! From a [`RunConfig`] to a finished run. The modules follow the life of a run:
+//!
+//! - [`registry`]: the model of the configuration becomes a concrete `Simulation<V, M, P>`,
+//!   built once per (dimension, model, state size) and used as a `DynSimulation` from then on,
+//!   with [`setup`] (box, particles, kernel, solver options) and [`initial`] (initial condition,
+//!   exact solution);
+//! - [`observer`]: the stepping from output time to output time, and the observers that watch
+//!   it — [`series`] (`diagnostics.csv`), [`frames`] (`.vtu`, `.pvd`, particle CSV),
+//!   [`checkpoint`] (checkpoints and restarts), the error history and the progress bar;
+//! - [`summary`]: `summary.json` and the description of `rsph check`.
+
+mod checkpoint;
+mod frames;
+mod initial;
+mod observer;
+mod registry;
+mod series;
+mod setup;
+mod summary;
+
+pub use summary::{CorrectionSummary, RunSummary};
+
+use crate::config::RunConfig;
+use anyhow::{Context, Result};
+use observer::{DriveError, Ending, ErrorHistory, FrameTimes, Observer, Progress, drive};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Where and how a run writes its files.
+#[derive(Clone, Debug, Default)]
+pub struct RunOptions {
+    /// Output directory; `None` writes nothing (studies, tests).
+    pub out_dir: Option<PathBuf>,
+    /// Continue from this checkpoint.
+    pub restart: Option<PathBuf>,
+    /// Stop after this many steps (writes a checkpoint if the output asks for one), for tests of
+    /// restart and for partial runs.
+    pub stop_after_steps: Option<usize>,
+    /// Show a progress bar on a terminal.
+    pub progress: bool,
+}
+
+/// The result of a run: the summary, plus the final states for callers that compare runs.
+#[derive(Clone, Debug)]
+pub struct RunResult {
+    /// The summary.
+    pub summary: RunSummary,
+    /// Final positions, `N × d` values.
+    pub positions: Vec<f64>,
+    /// Final states, `N × p` values.
+    pub states: Vec<f64>,
+    /// The L2 error at each output time `(t, error)`, when an exact solution exists.
+    pub errors: Vec<(f64, f64)>,
+    /// The unknowns as `(name, offset, components)`, in state order.
+    pub variables: Vec<(String, usize, usize)>,
+}
+
+/// Runs a configuration.
+///
+/// # Errors
+/// Any configuration, setup, numerical or I/O problem, with context naming the key, file,
+/// step or particle at fault.
+pub fn run(config: &RunConfig, options: &RunOptions) -> Result<RunResult> {
+    let schedule = FrameTimes::new(config.output.interval, config.time.final_time)?;
+    let registry::Built {
+        mut sim,
+        h,
+        abs_mass,
+    } = registry::build(config)?;
+    if let Some(path) = &options.restart {
+        checkpoint::restore(sim.as_mut(), path)?;
+    }
+    let restarted = options.restart.is_some();
+    let first_dt = sim.stable_time_step();
+    let mut outputs = match &options.out_dir {
+        Some(dir) => Some(Outputs::open(config, dir, &schedule, &*sim, restarted)?),
+        None => None,
+    };
+    let mut history = ErrorHistory::default();
+    let mut progress = Progress::new(options.progress, config.time.final_time);
+    let mut observers: Vec<&mut dyn Observer> = vec![&mut history];
+    if let Some(o) = outputs.as_mut() {
+        observers.extend(o.observers());
+    }
+    if let Some(p) = progress.as_mut() {
+        observers.push(p);
+    }
+    let steps_before = sim.steps();
+    let start = Instant::now();
+    let ending = drive(
+        sim.as_mut(),
+        &schedule,
+        options.stop_after_steps,
+        restarted,
+        &mut observers,
+    );
+    let wall = start.elapsed().as_secs_f64();
+    drop(observers);
+    drop(progress);
+    let ending = match ending {
+        Ok(e) => e,
+        Err(DriveError::Observer(e)) => return Err(e),
+        Err(DriveError::Solver(e)) => {
+            let stopped = match &outputs {
+                Some(_) => "run stopped (the last good state is in checkpoint last_good.rsphck)",
+                None => "run stopped",
+            };
+            return Err(anyhow::Error::new(e).context(stopped));
+        }
+    };
+    let summary = summary::summarize(
+        &*sim,
+        h,
+        abs_mass,
+        &summary::Timing {
+            wall,
+            steps: sim.steps() - steps_before,
+            first_dt,
+        },
+    );
+    if let Some(o) = &outputs
+        && ending == Ending::Finished
+    {
+        o.write_summary(&summary)?;
+    }
+    Ok(RunResult {
+        summary,
+        positions: sim.positions_flat(),
+        states: sim.states().to_vec(),
+        errors: history.0,
+        variables: sim
+            .variables()
+            .iter()
+            .map(|v| (v.name.to_owned(), v.offset, v.len))
+            .collect(),
+    })
+}
+
+/// Builds everything a run needs (particles, neighbours, renormalization, model, initial data)
+/// without stepping, and describes it: `rsph check`.
+///
+/// # Errors
+/// As [`run`].
+pub fn check(config: &RunConfig) -> Result<String> {
+    FrameTimes::new(config.output.interval, config.time.final_time)?;
+    let built = registry::build(config)?;
+    Ok(summary::describe(&*built.sim, built.h))
+}
+
+/// The files of a run in its output directory, as observers.
+struct Outputs {
+    dir: PathBuf,
+    series: series::Series,
+    frames: frames::Frames,
+    checkpoints: checkpoint::Checkpoints,
+}
+
+impl Outputs {
+    fn open(
+        c: &RunConfig,
+        dir: &Path,
+        schedule: &FrameTimes,
+        sim: &dyn rsph_solver::DynSimulation,
+        restart: bool,
+    ) -> Result<Self> {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("creating output directory {}", dir.display()))?;
+        let text = c.to_toml();
+        std::fs::write(dir.join("config.toml"), &text)
+            .with_context(|| format!("writing {}/config.toml", dir.display()))?;
+        let variables = sim.variables();
+        Ok(Self {
+            dir: dir.to_owned(),
+            series: series::Series::open(dir, &variables, restart)?,
+            frames: frames::Frames::open(c, dir, schedule, variables, restart)?,
+            checkpoints: checkpoint::Checkpoints::new(dir, text, c.output.checkpoint),
+        })
+    }
+
+    fn observers(&mut self) -> [&mut dyn Observer; 3] {
+        [&mut self.series, &mut self.frames, &mut self.checkpoints]
+    }
+
+    fn write_summary(&self, summary: &RunSummary) -> Result<()> {
+        let path = self.dir.join("summary.json");
+        let text = serde_json::to_string_pretty(summary).context("serialising the summary")?;
+        std::fs::write(&path, text + "\n").with_context(|| format!("writing {}", path.display()))
+    }
+}

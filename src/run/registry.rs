@@ -1,0 +1,106 @@
+//! The one place where a configuration becomes a concrete `Simulation<V, M, P>`: the model
+//! registry of `rsph-models` builds the model for the configured dimension and hands it to
+//! [`SimulationBuilder::model`], which is instantiated once per (dimension, model, state size)
+//! and returns it as a [`DynSimulation`]. Everything else of the application layer works on the
+//! trait object.
+
+use super::initial::initial;
+use super::setup::{setup, with_key};
+use crate::config::{RunConfig, SolutionChoice};
+use anyhow::{Context, Result};
+use rsph_geometry::Vector;
+use rsph_models::registry::Builder;
+use rsph_models::{Model, ModelError, Waves};
+use rsph_solver::{DynSimulation, ExactSolutionFn, Simulation};
+
+/// A simulation ready to step, with what the summary needs from its setup.
+pub(crate) struct Built {
+    pub sim: Box<dyn DynSimulation>,
+    /// The characteristic spacing h of the particle set.
+    pub h: f64,
+    /// `Σ_i w_i Σ_c |u_ic(0)|`, the scale of the mass drift.
+    pub abs_mass: f64,
+}
+
+/// Builds the simulation of a configuration.
+///
+/// # Errors
+/// Model, setup, initial-condition and solver errors, each under the configuration key at
+/// fault.
+pub(crate) fn build(c: &RunConfig) -> Result<Built> {
+    let builder = SimulationBuilder { c };
+    rsph_models::registry::build(&c.model.name, &c.model.parameters, builder)
+        .map_err(model_error)?
+}
+
+/// A model error under its key: `model.name`, `model.<parameter>` or `model`.
+fn model_error(e: ModelError) -> anyhow::Error {
+    let key = match &e {
+        ModelError::UnknownModel { .. } | ModelError::Dimension { .. } => "model.name".to_owned(),
+        ModelError::Unsupported(_) => "initial.solution".to_owned(),
+        _ => e
+            .parameter()
+            .map_or_else(|| "model".to_owned(), |p| format!("model.{p}")),
+    };
+    anyhow::Error::new(e).context(format!("key `{key}`"))
+}
+
+struct SimulationBuilder<'a> {
+    c: &'a RunConfig,
+}
+
+impl Builder for SimulationBuilder<'_> {
+    type Output = Result<Built>;
+
+    fn dimension(&self) -> usize {
+        self.c.domain.dimension
+    }
+
+    fn lengths<V: Vector>(&self) -> V {
+        let l = self.c.domain.length();
+        V::from_fn(|a| l[a])
+    }
+
+    fn manufactured(&self) -> bool {
+        self.c.initial.solution == SolutionChoice::Manufactured
+    }
+
+    fn model<V: Vector, M: Model<V, P> + 'static, const P: usize>(
+        self,
+        model: M,
+        manufactured: Option<Waves<P>>,
+    ) -> Result<Built> {
+        let c = self.c;
+        // The box first: the initial condition reads its lengths.
+        let s = setup::<V>(c)?;
+        let init = initial(c, &model, manufactured)?;
+        let h = s.particles.spacing();
+        let u0 = init.u0;
+        let abs_mass: f64 = s
+            .particles
+            .positions()
+            .iter()
+            .zip(s.particles.volumes())
+            .map(|(&x, w)| w * u0.value(x, 0.0).iter().map(|v| v.abs()).sum::<f64>())
+            .sum();
+        let mut sim = Simulation::new(
+            model,
+            s.domain,
+            s.kernel,
+            s.particles,
+            |x| u0.value(x, 0.0),
+            s.solver,
+        )
+        .map_err(with_key)
+        .context("setting up the simulation")?;
+        if let Some(e) = init.exact {
+            let f: ExactSolutionFn<V, P> = Box::new(move |x, t| e.value(x, t));
+            sim = sim.with_exact_solution(f);
+        }
+        Ok(Built {
+            sim: Box::new(sim),
+            h,
+            abs_mass,
+        })
+    }
+}

@@ -1,0 +1,103 @@
+//! `diagnostics.csv`: one row per step — step, time, Δt, mass, minimum and maximum per
+//! component, energy and L2 error — the observer that writes it.
+
+use super::observer::Observer;
+use anyhow::{Context, Result};
+use rsph_models::Variable;
+use rsph_solver::DynSimulation;
+use std::path::Path;
+
+/// The diagnostics series of a run.
+pub(crate) struct Series {
+    writer: rsph_io::CsvSeriesWriter,
+}
+
+impl Series {
+    /// Creates `diagnostics.csv` in `dir`, or appends to it when the run is restarted.
+    pub(crate) fn open(dir: &Path, variables: &[Variable], restart: bool) -> Result<Self> {
+        let path = dir.join("diagnostics.csv");
+        let columns = columns(variables);
+        let writer = if restart {
+            rsph_io::CsvSeriesWriter::append(&path, &columns)
+        } else {
+            rsph_io::CsvSeriesWriter::create(&path, &columns)
+        }
+        .with_context(|| format!("opening {}", path.display()))?;
+        Ok(Self { writer })
+    }
+
+    fn row(&mut self, sim: &dyn DynSimulation, dt: f64) -> Result<()> {
+        let d = sim.diagnostics();
+        let mut row = vec![sim.steps() as f64, sim.time(), dt];
+        row.extend_from_slice(d.mass);
+        row.extend_from_slice(d.min);
+        row.extend_from_slice(d.max);
+        row.push(d.energy);
+        row.push(d.l2_error.unwrap_or(f64::NAN));
+        self.writer
+            .write_row(&row)
+            .with_context(|| format!("writing {}", self.writer.path().display()))
+    }
+}
+
+/// The column names: `step, time, dt`, then `mass_`, `min_`, `max_` per unknown (`_k` for the
+/// components of a vector), `energy`, `l2_error`.
+fn columns(variables: &[Variable]) -> Vec<String> {
+    let mut columns: Vec<String> = vec!["step".into(), "time".into(), "dt".into()];
+    for what in ["mass", "min", "max"] {
+        for v in variables {
+            for k in 0..v.len {
+                columns.push(if v.len == 1 {
+                    format!("{what}_{}", v.name)
+                } else {
+                    format!("{what}_{}_{k}", v.name)
+                });
+            }
+        }
+    }
+    columns.extend(["energy".into(), "l2_error".into()]);
+    columns
+}
+
+impl Observer for Series {
+    fn start(&mut self, sim: &dyn DynSimulation, restarted: bool) -> Result<()> {
+        if restarted {
+            return Ok(());
+        }
+        self.row(sim, 0.0)
+    }
+    fn step(&mut self, sim: &dyn DynSimulation, dt: f64) -> Result<()> {
+        self.row(sim, dt)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rsph_models::VariableKind;
+
+    #[test]
+    fn columns_name_every_component_once() {
+        let vars = [
+            Variable {
+                name: "pressure",
+                offset: 0,
+                len: 1,
+                kind: VariableKind::Scalar,
+            },
+            Variable {
+                name: "velocity",
+                offset: 1,
+                len: 2,
+                kind: VariableKind::Vector,
+            },
+        ];
+        let c = columns(&vars);
+        assert_eq!(c.len(), 3 + 3 * 3 + 2);
+        assert_eq!(
+            c[3..6],
+            ["mass_pressure", "mass_velocity_0", "mass_velocity_1"]
+        );
+        assert_eq!(c[c.len() - 2..], ["energy", "l2_error"]);
+    }
+}

@@ -1,0 +1,206 @@
+//! From the configuration to what the solver takes: the box, the particle set with its volumes,
+//! the kernel and the solver options; and the reverse map from a library's error to the
+//! configuration key that set the value at fault.
+
+use crate::config::{
+    CorrectionSolverChoice, DistributionName, PairCorrectionChoice, ReconstructionChoice,
+    RunConfig, SingularChoice, VolumesChoice,
+};
+use anyhow::{Context, Result, anyhow, bail};
+use rsph_geometry::{Distribution, Domain, NeighborList, ParticleSet, Vector};
+use rsph_kernels::Kernel;
+use rsph_solver::{
+    CorrectionOptions, CorrectionSolver, PairCorrection, Reconstruction, RenormalizationOptions,
+    SingularPolicy, SolverError, SolverOptions,
+};
+
+/// Everything of a run that does not depend on the model.
+pub(crate) struct Setup<V: Vector> {
+    pub domain: Domain<V>,
+    pub particles: ParticleSet<V>,
+    pub kernel: Kernel,
+    pub solver: SolverOptions,
+}
+
+/// The box, the particles (with the volumes of `particles.volumes`), the kernel and the solver
+/// options of a configuration.
+///
+/// # Errors
+/// Geometry, file and kernel errors, under the key that set the value at fault.
+pub(crate) fn setup<V: Vector>(c: &RunConfig) -> Result<Setup<V>> {
+    let lower = c.domain.lower();
+    let length = c.domain.length();
+    let domain = Domain::new(
+        V::from_fn(|a| lower[a]),
+        V::from_fn(|a| length[a]),
+        c.domain.periodic(),
+    )
+    .context("key `domain`")?;
+    let particles = particle_set(c, &domain)?;
+    let eps = c.kernel.eta * particles.spacing();
+    let kernel = Kernel::new(c.kernel.name, V::DIM, eps).context("key `kernel.eta`")?;
+    let particles = volumes(c, &domain, &kernel, particles)?;
+    Ok(Setup {
+        domain,
+        particles,
+        kernel,
+        solver: solver_options(c),
+    })
+}
+
+fn particle_set<V: Vector>(c: &RunConfig, domain: &Domain<V>) -> Result<ParticleSet<V>> {
+    let p = &c.particles;
+    let n = p.per_side.unwrap_or(0);
+    let per_axis = vec![n; V::DIM];
+    let seed = p.seed.unwrap_or(1);
+    let (set, key) = match p.distribution {
+        DistributionName::Lattice => (
+            Distribution::Lattice.generate(domain, &per_axis),
+            "particles",
+        ),
+        DistributionName::Jittered => (
+            Distribution::Jittered {
+                amplitude: p.jitter.unwrap_or(0.2),
+                seed,
+            }
+            .generate(domain, &per_axis),
+            "particles.jitter",
+        ),
+        DistributionName::Random => {
+            let mut counts = vec![1; V::DIM];
+            counts[0] = n.pow(V::DIM as u32);
+            (
+                Distribution::Random { seed }.generate(domain, &counts),
+                "particles",
+            )
+        }
+        DistributionName::Hexagonal => (
+            Distribution::Hexagonal.generate(domain, &per_axis),
+            "particles",
+        ),
+        DistributionName::Mapped => (
+            Distribution::Mapped {
+                amplitude: p.amplitude.unwrap_or(0.3),
+            }
+            .generate(domain, &per_axis),
+            "particles.amplitude",
+        ),
+        DistributionName::File => {
+            let path = p
+                .file
+                .as_ref()
+                .ok_or_else(|| anyhow!("key `particles.file` is required"))?;
+            let data = rsph_io::read_particles(path, Some(V::DIM))
+                .with_context(|| format!("key `particles.file`: reading {}", path.display()))?;
+            let x = data
+                .positions
+                .iter()
+                .map(|q| V::from_fn(|a| q[a]))
+                .collect();
+            (ParticleSet::new(x, data.volumes), "particles.file")
+        }
+    };
+    let set = set.with_context(|| format!("key `{key}`"))?;
+    if set.is_empty() {
+        bail!("key `particles`: the particle set is empty");
+    }
+    Ok(set)
+}
+
+fn volumes<V: Vector>(
+    c: &RunConfig,
+    domain: &Domain<V>,
+    kernel: &Kernel,
+    set: ParticleSet<V>,
+) -> Result<ParticleSet<V>> {
+    let w = match c.particles.volumes {
+        VolumesChoice::Given => return Ok(set),
+        VolumesChoice::KernelSum => {
+            let nl = NeighborList::build(domain, set.positions(), kernel.support_radius())
+                .context("key `particles.volumes`")?;
+            let p =
+                rsph_operators::Particles::new(domain, set.positions(), set.volumes(), &nl, kernel);
+            rsph_operators::kernel_sum_volumes(&p)
+        }
+        VolumesChoice::Voronoi => rsph_operators::voronoi_volumes(domain, set.positions())
+            .context("key `particles.volumes`")?,
+    };
+    ParticleSet::new(set.positions().to_vec(), w).context("key `particles.volumes`")
+}
+
+/// The solver options of `[time]`, `[scheme]` and `kernel.width`; their ranges are checked by
+/// [`SolverOptions::validate`] when the simulation is built.
+pub(crate) fn solver_options(c: &RunConfig) -> SolverOptions {
+    let s = &c.scheme;
+    let (tolerance, max_iterations) = (s.correction_tolerance, s.correction_max_iterations);
+    SolverOptions {
+        cfl: c.time.cfl,
+        integrator: c.time.integrator,
+        renormalize: s.renormalize,
+        renormalization: RenormalizationOptions {
+            min_rcond: s.min_rcond,
+            policy: match s.singular {
+                SingularChoice::Error => SingularPolicy::Error,
+                SingularChoice::Identity => SingularPolicy::Identity,
+                SingularChoice::Regularize => SingularPolicy::Regularize { lambda: s.lambda },
+            },
+        },
+        skin: s.skin,
+        max_dt: c.time.max_dt.unwrap_or(f64::INFINITY),
+        reconstruction: match s.reconstruction {
+            ReconstructionChoice::None => Reconstruction::Constant,
+            ReconstructionChoice::Muscl => Reconstruction::Muscl {
+                limiter: s.limiter,
+                bounded: s.bounded,
+            },
+        },
+        pair_correction: match s.pair_correction {
+            PairCorrectionChoice::None => PairCorrection::Paper,
+            PairCorrectionChoice::Consistent => PairCorrection::Consistent(CorrectionOptions {
+                solver: match s.correction_solver {
+                    CorrectionSolverChoice::Cholesky => CorrectionSolver::Cholesky,
+                    CorrectionSolverChoice::TwoLevel => CorrectionSolver::TwoLevel {
+                        tolerance,
+                        max_iterations,
+                    },
+                    CorrectionSolverChoice::Cg => CorrectionSolver::ConjugateGradient {
+                        tolerance,
+                        max_iterations,
+                    },
+                },
+                warm_start: true,
+            }),
+        },
+        kernel_width: c.kernel.width,
+    }
+}
+
+/// The configuration key of a field of [`SolverOptions`] (as [`SolverError::BadOption`] names
+/// it).
+fn solver_key(option: &str) -> &'static str {
+    match option {
+        "cfl" => "time.cfl",
+        "integrator" => "time.integrator",
+        "max_dt" => "time.max_dt",
+        "skin" => "scheme.skin",
+        "reconstruction" => "scheme.reconstruction",
+        "pair_correction" => "scheme.pair_correction",
+        "kernel_width" => "kernel.width",
+        _ => "scheme",
+    }
+}
+
+/// A solver error with the configuration key of the option at fault, when it is about one.
+pub(crate) fn with_key(e: SolverError) -> anyhow::Error {
+    let key = match &e {
+        SolverError::BadOption { option, .. } => Some(solver_key(option).to_owned()),
+        SolverError::Operator(rsph_operators::OperatorError::BadOption { option, .. }) => {
+            Some(format!("scheme.{option}"))
+        }
+        _ => None,
+    };
+    match key {
+        Some(key) => anyhow::Error::new(e).context(format!("key `{key}`")),
+        None => anyhow::Error::new(e),
+    }
+}

@@ -1,0 +1,165 @@
+//! What a run reports: [`RunSummary`] (`summary.json`) and the description `rsph check` prints.
+
+use rsph_solver::{CorrectionReport, DynSimulation};
+use serde::Serialize;
+
+/// What a finished run reports (`summary.json`).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct RunSummary {
+    /// Model name.
+    pub model: String,
+    /// Space dimension.
+    pub dimension: usize,
+    /// Number of particles.
+    pub particles: usize,
+    /// Steps taken (in this run and before a restart).
+    pub steps: usize,
+    /// Final time reached.
+    pub final_time: f64,
+    /// Wall time of the time loop in this process, seconds.
+    pub wall_seconds: f64,
+    /// `particles × steps / wall_seconds` (steps of this process).
+    pub particle_steps_per_second: f64,
+    /// `max_c |Σ_i w_i u_ic(T) − Σ_i w_i u_ic(0)| / Σ_i w_i Σ_c |u_ic(0)|`.
+    pub mass_relative_drift: f64,
+    /// `E(T) / E(0)` with `E = Σ_i w_i |u_i|²`.
+    pub energy_ratio: f64,
+    /// Discrete L2 error at the final time over all components (null without exact solution).
+    pub l2_error: Option<f64>,
+    /// Space–time L2 error over the run (null without exact solution).
+    pub spacetime_l2_error: Option<f64>,
+    /// Discrete L1 error `Σ_i w_i Σ_k |u_ik − u_k(x_i, T)|` at the final time.
+    pub l1_error: Option<f64>,
+    /// Mean number of neighbours per particle.
+    pub neighbors_per_particle: f64,
+    /// Particles whose `E_i` needed the singular policy.
+    pub renormalization_corrected: usize,
+    /// Smallest reciprocal condition number of the `E_i`.
+    pub renormalization_min_rcond: f64,
+    /// With `scheme.pair_correction = "consistent"`: the last build of the consistent pair
+    /// vectors (iterations, constraint residuals, size of the correction).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub correction: Option<CorrectionSummary>,
+    /// The first time step.
+    pub first_dt: f64,
+    /// The characteristic spacing h.
+    pub h: f64,
+    /// Heap memory of the simulation per particle, bytes.
+    pub bytes_per_particle: f64,
+    /// Threads of the rayon pool.
+    pub threads: usize,
+}
+
+/// The last build of the consistent pair vectors (`docs/theory.md` §11).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct CorrectionSummary {
+    /// Conjugate-gradient iterations (refinement steps for Cholesky).
+    pub iterations: usize,
+    /// `max_i |Σ_j C̃_ij|_∞ / Σ_j |C_ij|`.
+    pub zero_order_residual: f64,
+    /// `max_i |Σ_j C̃_ij ⊗ (x_j − x_i) − w_i I|_∞ / w_i`.
+    pub first_order_residual: f64,
+    /// The larger of both measures before the correction.
+    pub initial_residual: f64,
+    /// `max |δ_ij| / max |C_ij|`.
+    pub max_relative_correction: f64,
+}
+
+impl From<&CorrectionReport> for CorrectionSummary {
+    fn from(r: &CorrectionReport) -> Self {
+        Self {
+            iterations: r.iterations,
+            zero_order_residual: r.zero_order_residual,
+            first_order_residual: r.first_order_residual,
+            initial_residual: r.initial_residual,
+            max_relative_correction: r.max_relative_correction,
+        }
+    }
+}
+
+/// What the time loop of this process measured, beside the simulation itself.
+pub(crate) struct Timing {
+    /// Wall time of the time loop, seconds.
+    pub wall: f64,
+    /// Steps taken in this process.
+    pub steps: usize,
+    /// The first time step of this process.
+    pub first_dt: f64,
+}
+
+/// The summary of `sim` after its run; `h` is the spacing of the set and `abs_mass` the scale
+/// `Σ_i w_i Σ_c |u_ic(0)|` of the mass drift.
+pub(crate) fn summarize(
+    sim: &dyn DynSimulation,
+    h: f64,
+    abs_mass: f64,
+    timing: &Timing,
+) -> RunSummary {
+    let (first, last) = (sim.initial_diagnostics(), sim.diagnostics());
+    let mass_drift = first
+        .mass
+        .iter()
+        .zip(last.mass)
+        .map(|(a, b)| (b - a).abs())
+        .fold(0.0, f64::max)
+        / if abs_mass > 0.0 { abs_mass } else { 1.0 };
+    let report = sim.renormalization_report();
+    RunSummary {
+        model: sim.model_name().to_owned(),
+        dimension: sim.dimension(),
+        particles: sim.len(),
+        steps: sim.steps(),
+        final_time: sim.time(),
+        wall_seconds: timing.wall,
+        particle_steps_per_second: if timing.wall > 0.0 {
+            (sim.len() * timing.steps) as f64 / timing.wall
+        } else {
+            0.0
+        },
+        mass_relative_drift: mass_drift,
+        energy_ratio: if first.energy > 0.0 {
+            last.energy / first.energy
+        } else {
+            1.0
+        },
+        l2_error: last.l2_error,
+        spacetime_l2_error: sim.spacetime_l2_error(),
+        l1_error: sim.l1_error(),
+        neighbors_per_particle: sim.neighbors().num_pairs() as f64 / sim.len() as f64,
+        renormalization_corrected: report.corrected,
+        renormalization_min_rcond: report.min_rcond,
+        correction: sim.correction_report().map(CorrectionSummary::from),
+        first_dt: timing.first_dt,
+        h,
+        bytes_per_particle: sim.memory_bytes() as f64 / sim.len() as f64,
+        threads: rayon::current_num_threads(),
+    }
+}
+
+/// What `rsph check` says of a built simulation.
+pub(crate) fn describe(sim: &dyn DynSimulation, h: f64) -> String {
+    let r = sim.renormalization_report();
+    let msg = format!(
+        "{} in {}D: {} particles, h = {h:.4e}, {:.1} neighbours per particle, rcond(E_i) ≥ {:.3e} \
+         ({} treated by the singular policy), first Δt = {:.4e}",
+        sim.model_name(),
+        sim.dimension(),
+        sim.len(),
+        sim.neighbors().num_pairs() as f64 / sim.len() as f64,
+        r.min_rcond,
+        r.corrected,
+        sim.stable_time_step()
+    );
+    match sim.correction_report() {
+        Some(c) => format!(
+            "{msg}; consistent pairs after {} iteration(s): constraint residuals {:.1e} / {:.1e} \
+             (from {:.1e}), max |δ|/|C| = {:.2}",
+            c.iterations,
+            c.zero_order_residual,
+            c.first_order_residual,
+            c.initial_residual,
+            c.max_relative_correction
+        ),
+        None => msg,
+    }
+}
