@@ -30,9 +30,14 @@
 //! the label is a built-in distribution), the distribution's `set`, its `per_level` values of
 //! level `n`, the variant's `set`, and `particles.per_side = n`. `--quick` runs the (variant, distribution) pairs that have a band.
 
-use anyhow::{Context, Result, anyhow, bail};
+mod format;
+
+use anyhow::{Context, Result, bail};
+use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+
+pub use format::parse;
 
 /// Built-in particle generators of the run configuration (`particles.distribution`).
 const BUILT_IN: [&str; 5] = ["lattice", "jittered", "random", "hexagonal", "mapped"];
@@ -62,14 +67,17 @@ pub struct Study {
     pub check: ErrorKind,
 }
 
-/// Which error a band constrains.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// Which error a band constrains; study files name it by its [`label`](Self::label).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
 pub enum ErrorKind {
     /// The discrete L2 error at the final time.
+    #[serde(rename = "l2")]
     Final,
     /// The space–time L2 error.
+    #[serde(rename = "spacetime")]
     SpaceTime,
     /// The discrete L1 error at the final time.
+    #[serde(rename = "l1")]
     L1,
 }
 
@@ -202,455 +210,6 @@ pub fn load(path: &Path) -> Result<Study> {
         );
     }
     Ok(study)
-}
-
-/// Messages name the file and the key.
-struct Reader<'a> {
-    origin: &'a str,
-}
-
-impl Reader<'_> {
-    fn err(&self, key: &str, message: impl std::fmt::Display) -> anyhow::Error {
-        anyhow!("{}: key `{key}`: {message}", self.origin)
-    }
-
-    fn known(&self, t: &toml::Table, prefix: &str, allowed: &[&str]) -> Result<()> {
-        for k in t.keys() {
-            if !allowed.contains(&k.as_str()) {
-                let key = if prefix.is_empty() {
-                    k.clone()
-                } else {
-                    format!("{prefix}.{k}")
-                };
-                return Err(self.err(&key, format!("unknown key (known: {})", allowed.join(", "))));
-            }
-        }
-        Ok(())
-    }
-
-    fn string(&self, v: Option<&toml::Value>, key: &str) -> Result<String> {
-        match v {
-            Some(toml::Value::String(s)) => Ok(s.clone()),
-            Some(other) => Err(self.err(
-                key,
-                format!("expected a string, found {}", other.type_str()),
-            )),
-            None => Err(self.err(key, "is required")),
-        }
-    }
-
-    fn table<'t>(&self, v: Option<&'t toml::Value>, key: &str) -> Result<Option<&'t toml::Table>> {
-        match v {
-            Some(toml::Value::Table(t)) => Ok(Some(t)),
-            Some(other) => {
-                Err(self.err(key, format!("expected a table, found {}", other.type_str())))
-            }
-            None => Ok(None),
-        }
-    }
-
-    fn levels(&self, v: Option<&toml::Value>, key: &str) -> Result<Vec<usize>> {
-        let a = match v {
-            Some(toml::Value::Array(a)) => a,
-            Some(other) => {
-                return Err(self.err(
-                    key,
-                    format!("expected an array of integers, found {}", other.type_str()),
-                ));
-            }
-            None => return Err(self.err(key, "is required")),
-        };
-        let mut out = Vec::with_capacity(a.len());
-        for (k, v) in a.iter().enumerate() {
-            match v.as_integer() {
-                Some(n) if n >= 1 => out.push(n as usize),
-                _ => {
-                    return Err(self.err(
-                        &format!("{key}[{k}]"),
-                        format!("{v} is not a positive integer"),
-                    ));
-                }
-            }
-        }
-        if out.len() < 2 {
-            return Err(self.err(key, "needs at least two levels"));
-        }
-        if out.windows(2).any(|w| w[0] >= w[1]) {
-            return Err(self.err(key, "levels must be strictly increasing"));
-        }
-        Ok(out)
-    }
-
-    fn labels(&self, v: &toml::Value, key: &str) -> Result<Vec<String>> {
-        let a = v.as_array().ok_or_else(|| {
-            self.err(
-                key,
-                format!("expected an array of strings, found {}", v.type_str()),
-            )
-        })?;
-        let mut out = Vec::new();
-        for (k, v) in a.iter().enumerate() {
-            let s = self.string(Some(v), &format!("{key}[{k}]"))?;
-            if s.is_empty() {
-                return Err(self.err(&format!("{key}[{k}]"), "is empty"));
-            }
-            if out.contains(&s) {
-                return Err(self.err(&format!("{key}[{k}]"), format!("'{s}' is listed twice")));
-            }
-            out.push(s);
-        }
-        if out.is_empty() {
-            return Err(self.err(key, "is empty"));
-        }
-        Ok(out)
-    }
-
-    /// A table of overrides: dotted keys (`"scheme.renormalize" = false`) or nested tables
-    /// (`scheme.renormalize = false`), flattened to dotted keys in file order.
-    fn overrides(&self, t: &toml::Table, key: &str) -> Result<Vec<(String, toml::Value)>> {
-        fn walk(prefix: &str, t: &toml::Table, out: &mut Vec<(String, toml::Value)>) {
-            for (k, v) in t {
-                let path = if prefix.is_empty() {
-                    k.clone()
-                } else {
-                    format!("{prefix}.{k}")
-                };
-                match v {
-                    toml::Value::Table(inner) => walk(&path, inner, out),
-                    other => out.push((path, other.clone())),
-                }
-            }
-        }
-        let mut out = Vec::new();
-        walk("", t, &mut out);
-        if let Some((k, _)) = out.iter().find(|(k, _)| k.split('.').any(str::is_empty)) {
-            return Err(self.err(key, format!("override key '{k}' has an empty part")));
-        }
-        if let Some((k, _)) = out.iter().find(|(k, _)| k == "particles.per_side") {
-            return Err(self.err(
-                key,
-                format!("'{k}' is set by the study's resolutions and cannot be overridden"),
-            ));
-        }
-        Ok(out)
-    }
-
-    /// Per-level overrides: each key has one value per level of `resolutions`, and the
-    /// `--quick` levels must be among them.
-    fn per_level(
-        &self,
-        t: &toml::Table,
-        key: &str,
-        resolutions: &[usize],
-        quick: &[usize],
-    ) -> Result<Vec<(String, Vec<toml::Value>)>> {
-        let mut out = Vec::new();
-        for (k, v) in self.overrides(t, key)? {
-            let values = match v {
-                toml::Value::Array(a) => a,
-                other => {
-                    return Err(self.err(
-                        &format!("{key}.{k}"),
-                        format!(
-                            "expected an array with one value per level, found {}",
-                            other.type_str()
-                        ),
-                    ));
-                }
-            };
-            if values.len() != resolutions.len() {
-                return Err(self.err(
-                    &format!("{key}.{k}"),
-                    format!(
-                        "{} values for the {} levels of `resolutions`",
-                        values.len(),
-                        resolutions.len()
-                    ),
-                ));
-            }
-            out.push((k, values));
-        }
-        if let Some(n) = quick.iter().find(|n| !resolutions.contains(n)) {
-            return Err(self.err(
-                key,
-                format!(
-                    "the quick level {n} is not among `resolutions`, so it has no per-level value"
-                ),
-            ));
-        }
-        Ok(out)
-    }
-
-    fn float(&self, v: Option<&toml::Value>, key: &str) -> Result<f64> {
-        match v {
-            Some(toml::Value::Float(x)) => Ok(*x),
-            Some(toml::Value::Integer(n)) => Ok(*n as f64),
-            Some(other) => Err(self.err(
-                key,
-                format!("expected a number, found {}", other.type_str()),
-            )),
-            None => Err(self.err(key, "is required")),
-        }
-    }
-
-    fn generator(&self, t: &toml::Table, key: &str) -> Result<Generator> {
-        self.known(t, key, &["kind", "jitter", "seed"])?;
-        let kind = self.string(t.get("kind"), &format!("{key}.kind"))?;
-        match kind.as_str() {
-            "jittered-voronoi" => {
-                let jitter = self.float(t.get("jitter"), &format!("{key}.jitter"))?;
-                if !(0.0..0.5).contains(&jitter) {
-                    return Err(self.err(
-                        &format!("{key}.jitter"),
-                        format!("{jitter} is outside [0, 0.5)"),
-                    ));
-                }
-                let seed = match t.get("seed") {
-                    None => 1,
-                    Some(v) => v.as_integer().filter(|s| *s >= 0).ok_or_else(|| {
-                        self.err(&format!("{key}.seed"), format!("{v} is not an integer ≥ 0"))
-                    })? as u64,
-                };
-                Ok(Generator::JitteredVoronoi { jitter, seed })
-            }
-            other => Err(self.err(
-                &format!("{key}.kind"),
-                format!("unknown generator '{other}' (known: jittered-voronoi)"),
-            )),
-        }
-    }
-
-    fn band(&self, v: &toml::Value, key: &str) -> Result<Band> {
-        let a = v
-            .as_array()
-            .filter(|a| a.len() == 2)
-            .ok_or_else(|| self.err(key, format!("expected [low, high], found {v}")))?;
-        let lo = self.float(a.first(), &format!("{key}[0]"))?;
-        let hi = self.float(a.get(1), &format!("{key}[1]"))?;
-        if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-            return Err(self.err(
-                key,
-                format!("[{lo}, {hi}] is not a finite interval with low < high"),
-            ));
-        }
-        Ok(Band { lo, hi })
-    }
-}
-
-/// Parses a study from TOML text; `origin` names it in messages.
-pub fn parse(text: &str, origin: &str) -> Result<Study> {
-    let r = Reader { origin };
-    let top: toml::Table = text
-        .parse()
-        .map_err(|e: toml::de::Error| anyhow!("{origin}: not valid TOML: {e}"))?;
-    r.known(
-        &top,
-        "",
-        &[
-            "name",
-            "description",
-            "resolutions",
-            "distributions",
-            "check",
-            "quick",
-            "distribution",
-            "variant",
-            "run",
-        ],
-    )?;
-    let name = r.string(top.get("name"), "name")?;
-    if name.is_empty()
-        || !name
-            .chars()
-            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
-    {
-        return Err(r.err(
-            "name",
-            format!("'{name}' must be non-empty ASCII letters, digits, '-' or '_'"),
-        ));
-    }
-    let description = r.string(top.get("description"), "description")?;
-    let resolutions = r.levels(top.get("resolutions"), "resolutions")?;
-    let quick = r
-        .table(top.get("quick"), "quick")?
-        .ok_or_else(|| r.err("quick", "is required (a table with `resolutions`)"))?;
-    r.known(quick, "quick", &["resolutions"])?;
-    let quick_resolutions = r.levels(quick.get("resolutions"), "quick.resolutions")?;
-    let check = match top.get("check") {
-        None => ErrorKind::Final,
-        v => match r.string(v, "check")?.as_str() {
-            "l2" => ErrorKind::Final,
-            "spacetime" => ErrorKind::SpaceTime,
-            "l1" => ErrorKind::L1,
-            other => {
-                return Err(r.err(
-                    "check",
-                    format!("unknown error '{other}' (known: l2, spacetime, l1)"),
-                ));
-            }
-        },
-    };
-    let run = r
-        .table(top.get("run"), "run")?
-        .ok_or_else(|| r.err("run", "is required (a complete run configuration)"))?
-        .clone();
-
-    let labels = r.labels(
-        top.get("distributions")
-            .ok_or_else(|| r.err("distributions", "is required"))?,
-        "distributions",
-    )?;
-    let dist_tables = r
-        .table(top.get("distribution"), "distribution")?
-        .cloned()
-        .unwrap_or_default();
-    for k in dist_tables.keys() {
-        if !labels.contains(k) {
-            return Err(r.err(
-                &format!("distribution.{k}"),
-                format!("'{k}' is not listed in `distributions`"),
-            ));
-        }
-    }
-    let mut distributions = Vec::new();
-    for label in &labels {
-        let key = format!("distribution.{label}");
-        let t = r.table(dist_tables.get(label), &key)?;
-        let (set, per_level, generate) = match t {
-            None => (Vec::new(), Vec::new(), None),
-            Some(t) => {
-                r.known(t, &key, &["set", "per_level", "generate"])?;
-                let set = match r.table(t.get("set"), &format!("{key}.set"))? {
-                    Some(s) => r.overrides(s, &format!("{key}.set"))?,
-                    None => Vec::new(),
-                };
-                let per_level = match r.table(t.get("per_level"), &format!("{key}.per_level"))? {
-                    Some(p) => r.per_level(
-                        p,
-                        &format!("{key}.per_level"),
-                        &resolutions,
-                        &quick_resolutions,
-                    )?,
-                    None => Vec::new(),
-                };
-                let generate = match r.table(t.get("generate"), &format!("{key}.generate"))? {
-                    Some(g) => Some(r.generator(g, &format!("{key}.generate"))?),
-                    None => None,
-                };
-                (set, per_level, generate)
-            }
-        };
-        let sets_generator = set.iter().any(|(k, _)| k == "particles.distribution");
-        if generate.is_none() && !sets_generator && !BUILT_IN.contains(&label.as_str()) {
-            return Err(r.err(
-                "distributions",
-                format!(
-                    "'{label}' is not a built-in distribution ({}): give it a table \
-                     [distribution.{label}] with set = {{ \"particles.distribution\" = … }} or a generate table",
-                    BUILT_IN.join(", ")
-                ),
-            ));
-        }
-        distributions.push(DistributionSpec {
-            label: label.clone(),
-            set,
-            per_level,
-            generate,
-        });
-    }
-
-    let variant_values = match top.get("variant") {
-        None => return Err(r.err("variant", "at least one [[variant]] is required")),
-        Some(toml::Value::Array(a)) if !a.is_empty() => a.clone(),
-        Some(other) => {
-            return Err(r.err(
-                "variant",
-                format!(
-                    "expected an array of tables [[variant]], found {}",
-                    other.type_str()
-                ),
-            ));
-        }
-    };
-    let mut variants: Vec<Variant> = Vec::new();
-    for (k, v) in variant_values.iter().enumerate() {
-        let key = format!("variant[{k}]");
-        let t = r
-            .table(Some(v), &key)?
-            .ok_or_else(|| r.err(&key, "is empty"))?;
-        r.known(
-            t,
-            &key,
-            &["name", "description", "set", "distributions", "bands"],
-        )?;
-        let vname = r.string(t.get("name"), &format!("{key}.name"))?;
-        if vname.is_empty() || vname.contains(['/', ',', '|']) {
-            return Err(r.err(
-                &format!("{key}.name"),
-                format!("'{vname}' must be non-empty without '/', ',' or '|'"),
-            ));
-        }
-        if variants.iter().any(|o| o.name == vname) {
-            return Err(r.err(
-                &format!("{key}.name"),
-                format!("variant '{vname}' is defined twice"),
-            ));
-        }
-        if let Some(d) = t.get("description") {
-            r.string(Some(d), &format!("{key}.description"))?;
-        }
-        let set = match r.table(t.get("set"), &format!("{key}.set"))? {
-            Some(s) => r.overrides(s, &format!("{key}.set"))?,
-            None => Vec::new(),
-        };
-        let dists = match t.get("distributions") {
-            None => labels.clone(),
-            Some(v) => {
-                let d = r.labels(v, &format!("{key}.distributions"))?;
-                if let Some(bad) = d.iter().find(|l| !labels.contains(l)) {
-                    return Err(r.err(
-                        &format!("{key}.distributions"),
-                        format!(
-                            "'{bad}' is not listed in `distributions` ({})",
-                            labels.join(", ")
-                        ),
-                    ));
-                }
-                d
-            }
-        };
-        let mut bands = BTreeMap::new();
-        if let Some(b) = r.table(t.get("bands"), &format!("{key}.bands"))? {
-            for (label, v) in b {
-                let bkey = format!("{key}.bands.{label}");
-                if !dists.contains(label) {
-                    return Err(r.err(
-                        &bkey,
-                        format!("variant '{vname}' does not run on distribution '{label}'"),
-                    ));
-                }
-                bands.insert(label.clone(), r.band(v, &bkey)?);
-            }
-        }
-        variants.push(Variant {
-            name: vname,
-            set,
-            distributions: dists,
-            bands,
-        });
-    }
-    Ok(Study {
-        name,
-        description,
-        origin: origin.to_owned(),
-        text: text.to_owned(),
-        run,
-        resolutions,
-        quick_resolutions,
-        distributions,
-        variants,
-        check,
-    })
 }
 
 impl Study {
@@ -836,7 +395,7 @@ time = { final = 0.25 }
         assert!(vor.particle_file.is_some());
     }
 
-    fn err(text: &str) -> String {
+    pub(crate) fn err(text: &str) -> String {
         format!("{:#}", parse(text, "bad.toml").unwrap_err())
     }
 
@@ -902,9 +461,12 @@ time = { final = 0.25 }
         let e = err(&TINY.replace("name = \"plain\"", "name = \"rk3\""));
         assert!(e.contains("variant[2].name") && e.contains("twice"), "{e}");
         let e = err(&TINY.replace("[quick]", "colour = 1\n[quick]"));
-        assert!(e.contains("`colour`") && e.contains("unknown key"), "{e}");
+        assert!(e.contains("key `colour`: unknown field `colour`"), "{e}");
         let e = err(&TINY.replace("kind = \"jittered-voronoi\"", "kind = \"sobol\""));
-        assert!(e.contains("distribution.voronoi.generate.kind"), "{e}");
+        assert!(
+            e.contains("distribution.voronoi.generate.kind") && e.contains("jittered-voronoi"),
+            "{e}"
+        );
         let e = err(&TINY.replace("[run]", "[nothing]"));
         assert!(e.contains("`nothing`"), "{e}");
         let e = err(&TINY.replace("time.integrator", "particles.per_side"));
