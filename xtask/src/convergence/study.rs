@@ -383,7 +383,7 @@ time = { final = 0.25 }
             .find(|r| r.distribution == "jittered" && r.variant == "rk3" && r.per_side == 40)
             .unwrap();
         assert_eq!(jit.config.particles.jitter, Some(0.25));
-        assert_eq!(jit.config.time.integrator, "ssp-rk3");
+        assert_eq!(jit.config.time.integrator, rsph::config::Integrator::SspRk3);
         assert_eq!(jit.config.particles.per_side, Some(40));
         let plain = runs.iter().find(|r| r.variant == "plain").unwrap();
         assert!(!plain.config.scheme.renormalize);
