@@ -1,8 +1,10 @@
 //! The renormalized particle operators of Lanson & Vila (2005): the correction matrices
-//! `E_i`, `B_i = E_i^{-1}` and `B_ij = (B_i + B_j)/2`, the antisymmetric pair vectors `A_ij`, the
-//! plain SPH derivative `D^{h,ε}`, the renormalized derivative `D_h` and its adjoint `D*_h`
-//! (`docs/theory.md` §3–4), and consistent pair coefficients corrected to be exact for constants
-//! and linear functions ([`ConsistentPairs`], `docs/theory.md` §11).
+//! `E_i`, `B_i = E_i^{-1}` and `B_ij = (B_i + B_j)/2`, the antisymmetric pair vectors `A_ij`
+//! ([`PairGeometry`]), the plain SPH derivative `D^{h,ε}`, the renormalized derivative `D_h` and
+//! its adjoint `D*_h` (`docs/theory.md` §3–4), and the particle volumes and per-particle kernel
+//! widths computed from the positions (kernel sums, Voronoi cells; `docs/theory.md` §2–3).
+//! The consistent pair coefficients, corrected to be exact for constants and linear functions
+//! (`docs/theory.md` §11), are the crate `rsph-correction`, built on this one.
 //!
 //! Everything is dimension-generic (d = 1, 2, 3 through [`rsph_geometry::Vector`]), works on
 //! scalar and p-component fields ([`Field`]), runs in parallel in gather form (bitwise identical
@@ -31,16 +33,12 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-mod correction;
 mod derivative;
 mod field;
 mod pair;
 mod renormalization;
 mod volumes;
 
-pub use correction::{
-    ConsistentPairs, CorrectionOptions, CorrectionReport, CorrectionSolver, corrected_derivative,
-};
 pub use derivative::{
     Renormalized, adjoint, derivative, pair_derivative, sph_derivative, zero_order_defect,
 };
@@ -198,60 +196,6 @@ pub enum OperatorError {
     /// An out-of-range option.
     #[error("invalid operator option: {0}")]
     InvalidOption(String),
-    /// Consistent pair coefficients need a periodic box (`docs/theory.md` §11).
-    #[error(
-        "consistent pair coefficients need every axis periodic, but axis {axis} is not: in a closed \
-         box exactness for constants and for linear functions contradict each other (docs/theory.md §11)"
-    )]
-    NonPeriodicAxis {
-        /// The first non-periodic axis.
-        axis: usize,
-    },
-    /// A particle whose weighted neighbours do not span R^d affinely: its correction
-    /// constraints cannot be met.
-    #[error(
-        "particle {particle} at {position} ({neighbors} neighbours) has too few neighbours in the kernel \
-         support for consistent pair coefficients: its constraints cannot be met (use a larger eta)"
-    )]
-    DegenerateNeighbourhood {
-        /// The first particle at fault.
-        particle: usize,
-        /// Its position.
-        position: String,
-        /// Its neighbour count.
-        neighbors: usize,
-    },
-    /// The pairs with a non-zero coefficient split the particles into several groups: within a
-    /// group that does not wrap around the periodic box the two constraints contradict each
-    /// other, as in a closed box.
-    #[error(
-        "consistent pair coefficients: the kernel supports split the particles into {components} \
-         disconnected groups (particle {particle} at {position} is not connected to particle 0): \
-         the constraints cannot be met on a group that does not wrap around the box \
-         (docs/theory.md §11); use a larger eta or volumes from the positions"
-    )]
-    DisconnectedPairs {
-        /// The number of groups.
-        components: usize,
-        /// A particle outside the group of particle 0.
-        particle: usize,
-        /// Its position.
-        position: String,
-    },
-    /// The multiplier solve did not reach the tolerance.
-    #[error(
-        "consistent pair coefficients: the solver stopped after {iterations} iteration(s) with relative \
-         constraint residual {residual:e} above the tolerance {tolerance:e} (raise max_iterations, \
-         loosen the tolerance, or warm-start from the previous multipliers)"
-    )]
-    CorrectionNotConverged {
-        /// Iterations done.
-        iterations: usize,
-        /// The relative constraint residual reached.
-        residual: f64,
-        /// The tolerance asked for.
-        tolerance: f64,
-    },
     /// Two particles share a position: their Voronoi cells are not defined.
     #[error("particles {first} and {second} share a position: no Voronoi cells")]
     CoincidentParticles {
@@ -277,7 +221,4 @@ pub enum OperatorError {
         /// The search radius used.
         radius: f64,
     },
-    /// The sparse Cholesky factorisation failed.
-    #[error("consistent pair coefficients: sparse Cholesky failed: {0}")]
-    CholeskyFailed(String),
 }

@@ -41,9 +41,8 @@ mod scheme;
 mod simulation;
 
 pub use diagnostics::{Diagnostics, ExactFn};
-pub use rsph_operators::{
-    CorrectionOptions, CorrectionReport, CorrectionSolver, RenormalizationOptions, SingularPolicy,
-};
+pub use rsph_correction::{CorrectionOptions, CorrectionReport, CorrectionSolver};
+pub use rsph_operators::{RenormalizationOptions, SingularPolicy};
 pub use simulation::{ExactSolutionFn, Simulation, Snapshot};
 
 use std::fmt;
@@ -391,4 +390,7 @@ pub enum SolverError {
     /// Renormalization.
     #[error(transparent)]
     Operator(#[from] rsph_operators::OperatorError),
+    /// The consistent pair coefficients.
+    #[error(transparent)]
+    Correction(#[from] rsph_correction::CorrectionError),
 }

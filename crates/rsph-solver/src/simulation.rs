@@ -4,13 +4,11 @@ use crate::diagnostics::{self, Diagnostics};
 use crate::scheme::{self, Frame, MIN_LEN};
 use crate::{Integrator, KernelWidth, PairCorrection, Reconstruction, SolverError, SolverOptions};
 use rayon::prelude::*;
+use rsph_correction::{ConsistentPairs, CorrectionReport};
 use rsph_geometry::{CellGrid, Domain, NeighborList, ParticleSet, Vector};
 use rsph_kernels::Kernel;
 use rsph_models::{Model, State};
-use rsph_operators::{
-    ConsistentPairs, CorrectionReport, Particles, Renormalization, retain_widened_pairs,
-    voronoi_widths,
-};
+use rsph_operators::{Particles, Renormalization, retain_widened_pairs, voronoi_widths};
 
 /// An exact solution `u(x, t)` owned by a simulation (for error norms).
 pub type ExactSolutionFn<V, const P: usize> = Box<dyn Fn(V, f64) -> State<P> + Send + Sync>;

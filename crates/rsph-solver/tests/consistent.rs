@@ -205,7 +205,7 @@ fn a_closed_box_is_refused_with_the_axis_named() {
     )
     .err()
     .expect("a closed axis must be refused");
-    assert!(matches!(err, SolverError::Operator(_)), "{err}");
+    assert!(matches!(err, SolverError::Correction(_)), "{err}");
     assert!(err.to_string().contains("axis 1"), "{err}");
 }
 

@@ -3,9 +3,9 @@
 //! peak memory of the process belongs to it:
 //!
 //! ```text
-//! cargo bench -p rsph-operators --bench correction -- <cg|cholesky|two-level> <n per axis> [max iterations] [tolerance]
-//! cargo bench -p rsph-operators --features sparse-cholesky --bench correction -- cholesky 100
-//! cargo bench -p rsph-operators --features sparse-cholesky --bench correction -- two-level 1000
+//! cargo bench -p rsph-correction --bench correction -- <cg|cholesky|two-level> <n per axis> [max iterations] [tolerance]
+//! cargo bench -p rsph-correction --features sparse-cholesky --bench correction -- cholesky 100
+//! cargo bench -p rsph-correction --features sparse-cholesky --bench correction -- two-level 1000
 //! ```
 //!
 //! The last is the target of 10⁶ particles in under 30 s (`docs/performance.md`; the generator's
@@ -14,11 +14,10 @@
 //! Prints the set-up and build times, the iterations, the constraint residuals and the memory
 //! (the solver's own accounting and the process's peak resident set).
 
+use rsph_correction::{ConsistentPairs, CorrectionError, CorrectionOptions, CorrectionSolver};
 use rsph_geometry::{DVec2, Distribution, Domain, NeighborList};
 use rsph_kernels::{Kernel, KernelKind};
-use rsph_operators::{
-    ConsistentPairs, CorrectionOptions, CorrectionSolver, OperatorError, Particles, Renormalization,
-};
+use rsph_operators::{Particles, Renormalization};
 use std::time::Instant;
 
 /// Peak resident set of this process in bytes (Linux; 0 elsewhere).
@@ -99,7 +98,7 @@ fn main() {
             r.workspace_bytes as f64 / p.len() as f64,
             1e3 * build / r.iterations.max(1) as f64
         ),
-        Err(OperatorError::CorrectionNotConverged {
+        Err(CorrectionError::CorrectionNotConverged {
             iterations,
             residual,
             ..

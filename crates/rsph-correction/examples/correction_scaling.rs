@@ -1,14 +1,12 @@
 //! Cost and accuracy of the consistent pair coefficients (`docs/theory.md` §11) against the
-//! number of particles: `cargo run --release -p rsph-operators --example correction_scaling
+//! number of particles: `cargo run --release -p rsph-correction --example correction_scaling
 //! [--features sparse-cholesky] -- DIM SET SOLVER N... [--volumes V]` with SET `jittered` or
 //! `random`, SOLVER `cg`, `cholesky` or `two-level`, and V `given` (the generator's, default), `kernel-sum`
 //! or `voronoi`.
+use rsph_correction::{ConsistentPairs, CorrectionOptions, CorrectionSolver};
 use rsph_geometry::{DVec2, DVec3, Distribution, Domain, NeighborList, Vector};
 use rsph_kernels::{Kernel, KernelKind};
-use rsph_operators::{
-    ConsistentPairs, CorrectionOptions, CorrectionSolver, Particles, Renormalization,
-    kernel_sum_volumes, voronoi_volumes,
-};
+use rsph_operators::{Particles, Renormalization, kernel_sum_volumes, voronoi_volumes};
 use std::time::Instant;
 
 fn run<V: Vector>(set: &str, solver: &str, volumes: &str, n: usize) {

@@ -1,10 +1,10 @@
 //! The coarse levels as banded matrices on periodic node grids (`docs/theory.md` §11, "The
-//! coarse hierarchy"): the Galerkin coarsening of a level by the two-scale relation of the
-//! cubic B-splines, the transfers between levels, and the damped Jacobi smoother.
+//! coarse hierarchy"): the banded product, the Galerkin coarsening of a level by the two-scale
+//! relation of the cubic B-splines, the transfers between levels, the diagonal and eigenvalue
+//! estimates behind the damping of the Jacobi smoother, and the factor of the coarsest level.
 
-use super::super::{Factor, dissect, factorize};
-use super::digits;
-use crate::OperatorError;
+use crate::CorrectionError;
+use crate::cholesky::{Factor, dissect, factorize};
 use rayon::prelude::*;
 
 /// The two-scale mask of the uniform cubic B-spline, `B(t/2) = Σ_b MASK[b + 2] B(t − b)` for
@@ -15,16 +15,27 @@ const MASK: [f64; 5] = [0.125, 0.5, 0.75, 0.5, 0.125];
 /// Coarse rows per parallel task.
 const ROWS: usize = 64;
 
+/// The mixed-radix digits of `index` (first axis fastest), `d` of them.
+#[inline]
+pub(crate) fn digits(mut index: usize, radix: [usize; 3], d: usize) -> [usize; 3] {
+    let mut out = [0usize; 3];
+    for a in 0..d {
+        out[a] = index % radix[a];
+        index /= radix[a];
+    }
+    out
+}
+
 /// A periodic grid of nodes, first axis fastest.
 #[derive(Clone, Copy)]
-pub(super) struct Nodes {
-    pub(super) d: usize,
-    pub(super) cells: [usize; 3],
+pub(crate) struct Nodes {
+    pub(crate) d: usize,
+    pub(crate) cells: [usize; 3],
 }
 
 impl Nodes {
     /// Number of nodes.
-    pub(super) fn count(&self) -> usize {
+    pub(crate) fn count(&self) -> usize {
         self.cells[..self.d].iter().product()
     }
 
@@ -40,7 +51,7 @@ impl Nodes {
     }
 
     /// `y = Sᵀ r` onto the grid `coarse` of [`Grid::coarsen`] (`self` the finer), `cols` columns.
-    pub(super) fn restrict(&self, coarse: &Nodes, r: &[f64], y: &mut [f64], cols: usize) {
+    pub(crate) fn restrict(&self, coarse: &Nodes, r: &[f64], y: &mut [f64], cols: usize) {
         let d = self.d;
         let masks = 5usize.pow(d as u32);
         y.par_chunks_mut(cols)
@@ -71,7 +82,7 @@ impl Nodes {
 
     /// `x += S e` from the grid `coarse` of [`Grid::coarsen`] (`self` the finer), `cols` columns: fine node `k`
     /// gathers from the coarse nodes `K` with `|k − 2K| ≤ 2` per axis.
-    pub(super) fn prolong_add(&self, coarse: &Nodes, e: &[f64], x: &mut [f64], cols: usize) {
+    pub(crate) fn prolong_add(&self, coarse: &Nodes, e: &[f64], x: &mut [f64], cols: usize) {
         let d = self.d;
         x.par_chunks_mut(cols)
             .enumerate()
@@ -118,22 +129,22 @@ impl Nodes {
 /// row `K` holds `A[K, K + e]` for every `e ∈ [−reach, reach]^d`, offsets first axis fastest.
 /// On an axis of at most `2 reach` nodes several offsets land on one node; the matrix is the
 /// sum of their entries.
-pub(super) struct Grid {
-    pub(super) d: usize,
+pub(crate) struct Grid {
+    pub(crate) d: usize,
     /// Nodes per axis.
-    pub(super) cells: [usize; 3],
-    pub(super) nodes: usize,
+    pub(crate) cells: [usize; 3],
+    pub(crate) nodes: usize,
     /// Half-width of the band per axis.
-    pub(super) reach: [usize; 3],
+    pub(crate) reach: [usize; 3],
     /// Node spacing per axis.
-    pub(super) h: [f64; 3],
+    pub(crate) h: [f64; 3],
     /// `nodes × band` entries.
-    pub(super) values: Vec<f64>,
+    pub(crate) values: Vec<f64>,
 }
 
 impl Grid {
     /// Offsets per row, `Π (2 reach + 1)`.
-    pub(super) fn band(&self) -> usize {
+    pub(crate) fn band(&self) -> usize {
         (0..self.d).map(|a| 2 * self.reach[a] + 1).product()
     }
 
@@ -142,7 +153,7 @@ impl Grid {
     }
 
     /// The node grid.
-    pub(super) fn grid(&self) -> Nodes {
+    pub(crate) fn grid(&self) -> Nodes {
         Nodes {
             d: self.d,
             cells: self.cells,
@@ -155,12 +166,12 @@ impl Grid {
     }
 
     /// Heap bytes.
-    pub(super) fn bytes(&self) -> usize {
+    pub(crate) fn bytes(&self) -> usize {
         self.values.capacity() * 8
     }
 
     /// `y = A x` for `cols ≤ 3` columns stored node by node.
-    pub(super) fn apply(&self, x: &[f64], y: &mut [f64], cols: usize) {
+    pub(crate) fn apply(&self, x: &[f64], y: &mut [f64], cols: usize) {
         match cols {
             1 => self.apply_columns::<1>(x, y),
             2 => self.apply_columns::<2>(x, y),
@@ -225,7 +236,7 @@ impl Grid {
 
     /// The generalised Rayleigh quotient `vᵀ A v / vᵀ D v ≤ λ_max(D⁻¹ A)` of the power iterate
     /// `v = (D⁻¹ A)^steps v₀` from a fixed rough start `v₀`: a lower estimate of `λ_max`.
-    pub(super) fn largest_eigenvalue(&self, diag: &[f64], steps: usize) -> f64 {
+    pub(crate) fn largest_eigenvalue(&self, diag: &[f64], steps: usize) -> f64 {
         let mut v: Vec<f64> = (0..self.nodes)
             .map(|k| ((k * 7919 % 1009) as f64 - 504.0) / 291.0)
             .collect();
@@ -253,7 +264,7 @@ impl Grid {
     /// The diagonal `A[K, K]` (the offsets that land on `K`) and the Gershgorin bound
     /// `max_K Σ_L |A[K, L]| / A[K, K] ≥ λ_max(D⁻¹ A)`; `None` if a diagonal entry is not
     /// positive.
-    pub(super) fn diagonal(&self) -> Option<(Vec<f64>, f64)> {
+    pub(crate) fn diagonal(&self) -> Option<(Vec<f64>, f64)> {
         let d = self.d;
         let band = self.band();
         let width = self.width();
@@ -298,7 +309,7 @@ impl Grid {
     /// The Galerkin matrix `Sᵀ A S` on the grid of half as many nodes per axis, `S` the
     /// subdivision by [`MASK`]; `None` when an axis has an odd number of nodes or fewer than 8.
     /// Each coarse row is summed in a fixed order (bitwise the same for any thread count).
-    pub(super) fn coarsen(&self) -> Option<Grid> {
+    pub(crate) fn coarsen(&self) -> Option<Grid> {
         let d = self.d;
         if (0..d).any(|a| self.cells[a] % 2 != 0 || self.cells[a] < 8) {
             return None;
@@ -413,7 +424,7 @@ impl Grid {
     /// The lower triangle in compressed columns with node 0 pinned (the constants are the null
     /// space): column `K` from row `K`, the entries of nodes `L ≥ K`, offsets that land on one
     /// node summed in band order.
-    pub(super) fn lower_triangle(&self) -> (Vec<usize>, Vec<usize>, Vec<f64>) {
+    pub(crate) fn lower_triangle(&self) -> (Vec<usize>, Vec<usize>, Vec<f64>) {
         let d = self.d;
         let band = self.band();
         let width = self.width();
@@ -473,7 +484,7 @@ impl Grid {
 
     /// Sparse Cholesky of the pinned matrix ([`Grid::lower_triangle`]) in nested-dissection
     /// order on the node grid.
-    pub(super) fn factor(&self) -> Result<Factor, OperatorError> {
+    pub(crate) fn factor(&self) -> Result<Factor, CorrectionError> {
         let d = self.d;
         let (col_ptr, row_idx, values) = self.lower_triangle();
         let u: Vec<[f64; 3]> = (0..self.nodes)
@@ -495,5 +506,40 @@ impl Grid {
         let mut order = Vec::with_capacity(self.nodes);
         dissect(&u, d, r, &mut idx, [0.0; 3], hi, wraps, &mut order);
         factorize(self.nodes, col_ptr, row_idx, values, order)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testing::{dot, pseudo_random};
+
+    #[test]
+    fn grid_transfers_are_transposes() {
+        // ⟨S e, r⟩ = ⟨e, Sᵀ r⟩ on a 2D grid of 12 × 8 nodes and a 3D one, 2 columns.
+        for (d, cells) in [(2, [12, 8, 1]), (3, [8, 4, 6])] {
+            let fine = Nodes { d, cells };
+            let coarse = Nodes {
+                d,
+                cells: std::array::from_fn(|a| if a < d { cells[a] / 2 } else { 1 }),
+            };
+            let e = pseudo_random(coarse.count() * 2, 1);
+            let r = pseudo_random(fine.count() * 2, 2);
+            let mut se = vec![0.0; fine.count() * 2];
+            fine.prolong_add(&coarse, &e, &mut se, 2);
+            let mut str = vec![0.0; coarse.count() * 2];
+            fine.restrict(&coarse, &r, &mut str, 2);
+            let (lhs, rhs) = (dot(&se, &r), dot(&e, &str));
+            assert!(
+                (lhs - rhs).abs() < 1e-12 * lhs.abs().max(1.0),
+                "{lhs} vs {rhs}"
+            );
+            // The mask weights of each fine node sum to 1 (1 + 6 + 1 or 4 + 4 eighths): S
+            // keeps the constants, the null space of every level.
+            let ones = vec![1.0; coarse.count() * 2];
+            let mut s1 = vec![0.0; fine.count() * 2];
+            fine.prolong_add(&coarse, &ones, &mut s1, 2);
+            assert!(s1.iter().all(|v| (v - 1.0).abs() < 1e-15));
+        }
     }
 }

@@ -3,12 +3,13 @@
 //! assembled here from the uncorrected `PairGeometry`, and with a dense brute-force solution of
 //! the weighted least-norm problem.
 
+use rsph_correction::{
+    ConsistentPairs, CorrectionError, CorrectionOptions, CorrectionReport, CorrectionSolver,
+    corrected_derivative,
+};
 use rsph_geometry::{DVec2, DVec3, Distribution, Domain, NeighborList, ParticleSet, Vector};
 use rsph_kernels::{Kernel, KernelKind};
-use rsph_operators::{
-    ConsistentPairs, CorrectionOptions, CorrectionReport, CorrectionSolver, OperatorError,
-    PairGeometry, Particles, Renormalization, corrected_derivative,
-};
+use rsph_operators::{PairGeometry, Particles, Renormalization};
 
 struct Fixture<V: Vector> {
     domain: Domain<V>,
@@ -701,7 +702,7 @@ fn cholesky_without_the_feature_is_a_clear_error() {
     let p = fx.particles();
     let b = Renormalization::compute(&p, Default::default()).unwrap();
     let err = ConsistentPairs::build(&p, &b, &cholesky()).unwrap_err();
-    assert!(matches!(err, OperatorError::InvalidOption(_)));
+    assert!(matches!(err, CorrectionError::InvalidOption(_)));
     assert!(err.to_string().contains("sparse-cholesky"));
 }
 
@@ -796,7 +797,7 @@ fn warm_start_from_the_previous_multipliers() {
     let (diff, max_a) = difference(&pairs, &cold_pairs);
     assert!(diff <= 1e-8 * max_a, "{diff:e}");
     let wrong = ConsistentPairs::build_from(&p, &b, &cg(1e-12), &[0.0; 3]).unwrap_err();
-    assert!(matches!(wrong, OperatorError::InvalidOption(_)));
+    assert!(matches!(wrong, CorrectionError::InvalidOption(_)));
 }
 
 #[test]
@@ -841,7 +842,7 @@ fn bad_input_is_reported() {
     let p = fx.particles();
     let b = Renormalization::compute(&p, Default::default()).unwrap();
     let err = ConsistentPairs::build(&p, &b, &Default::default()).unwrap_err();
-    assert_eq!(err, OperatorError::NonPeriodicAxis { axis: 1 });
+    assert_eq!(err, CorrectionError::NonPeriodicAxis { axis: 1 });
     assert!(err.to_string().contains("axis 1"), "{err}");
 
     // Two clusters of 1D particles separated by gaps wider than the support: the groups do
@@ -858,7 +859,7 @@ fn bad_input_is_reported() {
     let p = Particles::new(&domain, set.positions(), set.volumes(), &neighbors, &kernel);
     let b = Renormalization::compute(&p, Default::default()).unwrap();
     match ConsistentPairs::build(&p, &b, &Default::default()).unwrap_err() {
-        e @ OperatorError::DisconnectedPairs {
+        e @ CorrectionError::DisconnectedPairs {
             components,
             particle,
             ..
@@ -890,7 +891,7 @@ fn bad_input_is_reported() {
         ..Default::default()
     };
     match ConsistentPairs::build(&p, &b, &options).unwrap_err() {
-        e @ OperatorError::CorrectionNotConverged {
+        e @ CorrectionError::CorrectionNotConverged {
             iterations,
             residual,
             tolerance,
@@ -915,7 +916,7 @@ fn bad_input_is_reported() {
     };
     assert!(matches!(
         ConsistentPairs::build(&p, &b, &bad),
-        Err(OperatorError::InvalidOption(_))
+        Err(CorrectionError::InvalidOption(_))
     ));
 }
 
@@ -928,10 +929,13 @@ fn voronoi_widths_connect_sets_with_gaps() {
     // exact for constants and linear functions (1e-10, the bound).
     fn check<V: Vector>(fx: Fixture<V>) {
         let p = fx.particles();
-        let fixed = Renormalization::compute(&p, Default::default())
-            .and_then(|b| ConsistentPairs::build(&p, &b, &cholesky()));
+        // Either E_i (an operator error) or the correction fails.
+        let fixed_fails = match Renormalization::compute(&p, Default::default()) {
+            Ok(b) => ConsistentPairs::build(&p, &b, &cholesky()).is_err(),
+            Err(_) => true,
+        };
         assert!(
-            fixed.is_err(),
+            fixed_fails,
             "{}D: the fixed kernel should fail here",
             V::DIM
         );
