@@ -353,6 +353,20 @@ fn a_bad_configuration_names_the_key() {
         (&["initial.amplitude=nan"], "initial.amplitude"),
         (&["output.interval=1e-300"], "output.interval"),
         (&["initial.solution=manufactured"], "initial.solution"),
+        (
+            &[
+                "scheme.pair_correction=consistent",
+                "scheme.correction_tolerance=0",
+            ],
+            "scheme.correction_tolerance",
+        ),
+        (
+            &[
+                "scheme.pair_correction=consistent",
+                "scheme.correction_max_iterations=0",
+            ],
+            "scheme.correction_max_iterations",
+        ),
     ] {
         let e = checked(set);
         assert!(e.contains(&format!("key `{key}`")), "{set:?}: {e}");

@@ -197,6 +197,9 @@ pub(crate) fn with_key(e: SolverError) -> anyhow::Error {
         SolverError::Operator(rsph_operators::OperatorError::BadOption { option, .. }) => {
             Some(format!("scheme.{option}"))
         }
+        SolverError::Correction(rsph_correction::CorrectionError::BadOption { option, .. }) => {
+            Some(format!("scheme.correction_{option}"))
+        }
         _ => None,
     };
     match key {

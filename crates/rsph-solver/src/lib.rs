@@ -43,9 +43,8 @@ mod simulation;
 
 pub use diagnostics::{Diagnostics, ExactFn};
 pub use dynamic::{DiagnosticsView, DynSimulation, FlatSnapshot};
-pub use rsph_operators::{
-    CorrectionOptions, CorrectionReport, CorrectionSolver, RenormalizationOptions, SingularPolicy,
-};
+pub use rsph_correction::{CorrectionOptions, CorrectionReport, CorrectionSolver};
+pub use rsph_operators::{RenormalizationOptions, SingularPolicy};
 pub use simulation::{ExactSolutionFn, Simulation, Snapshot};
 
 use std::fmt;
@@ -349,6 +348,9 @@ impl SolverOptions {
         let bad =
             |option: &'static str, message: String| Err(SolverError::BadOption { option, message });
         self.renormalization.validate()?;
+        if let PairCorrection::Consistent(c) = &self.pair_correction {
+            c.validate()?;
+        }
         if !(self.cfl.is_finite() && self.cfl > 0.0 && self.cfl <= 1.0) {
             return bad("cfl", format!("{} is outside (0, 1]", self.cfl));
         }
@@ -424,4 +426,7 @@ pub enum SolverError {
     /// Renormalization.
     #[error(transparent)]
     Operator(#[from] rsph_operators::OperatorError),
+    /// The consistent pair coefficients.
+    #[error(transparent)]
+    Correction(#[from] rsph_correction::CorrectionError),
 }
