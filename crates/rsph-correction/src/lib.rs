@@ -18,8 +18,10 @@
 //! where the multipliers `(λ^α_i, μ^α_i) ∈ R^{1+d}` solve `G Ω Gᵀ (λ, μ)^α = r^α`, a positive
 //! semi-definite system with the block sparsity of the neighbour graph whose null space is the
 //! constant `λ` (§11). The stored pair vectors are `Ã_ij = A_ij + δ_ij / (w_i w_j)`
-//! ([`ConsistentPairs`]) and the corrected derivative is
-//! `D̃ f(x_i) = (1/w_i) Σ_j C̃_ij (f(x_j) − f(x_i))` ([`corrected_derivative`]).
+//! ([`ConsistentPairs`]); as the pair vectors of `rsph_operators::Pairs`
+//! ([`ConsistentPairs::pairs`]) they give the operators of `rsph-operators`, among them the
+//! corrected derivative `D̃ f(x_i) = (1/w_i) Σ_j C̃_ij (f(x_j) − f(x_i))`
+//! (`rsph_operators::pair_derivative`).
 //!
 //! The system is solved ([`CorrectionSolver`], §11 "Solvers") by a matrix-free block-Jacobi
 //! preconditioned conjugate gradient (the default; gather form, bitwise identical for any thread
@@ -30,10 +32,10 @@
 //! (§11, "Refinement on the corrected vectors").
 //!
 //! ```
-//! use rsph_correction::{ConsistentPairs, corrected_derivative};
+//! use rsph_correction::ConsistentPairs;
 //! use rsph_geometry::{DVec2, Distribution, Domain, NeighborList, Vector};
 //! use rsph_kernels::{Kernel, KernelKind};
-//! use rsph_operators::{Particles, Renormalization};
+//! use rsph_operators::{Particles, Renormalization, pair_derivative};
 //!
 //! let domain = Domain::<DVec2>::unit_periodic();
 //! let set = Distribution::Jittered { amplitude: 0.3, seed: 1 }.generate(&domain, &[16, 16])?;
@@ -47,12 +49,12 @@
 //! // D̃ is exact for constants at every particle, seam included.
 //! let f = vec![2.5; set.len()];
 //! let mut grad = vec![DVec2::ZERO; set.len()];
-//! corrected_derivative(&p, &pairs, &f, &mut grad);
+//! pair_derivative(&pairs.pairs(p), &f, &mut grad);
 //! assert!(grad.iter().all(|g| g.norm() < 1e-12));
 //!
 //! // And for linear functions away from the seam, where f(x, y) = 3x − 2y jumps.
 //! let f: Vec<f64> = set.positions().iter().map(|x| 3.0 * x.x - 2.0 * x.y).collect();
-//! corrected_derivative(&p, &pairs, &f, &mut grad);
+//! pair_derivative(&pairs.pairs(p), &f, &mut grad);
 //! let centre = set.positions().iter().position(|x| (x.x - 0.5).abs() < 0.05 && (x.y - 0.5).abs() < 0.05).unwrap();
 //! assert!((grad[centre] - DVec2::new(3.0, -2.0)).norm() < 1e-9);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
@@ -71,9 +73,8 @@ mod testing;
 
 pub use error::CorrectionError;
 
-use rayon::prelude::*;
 use rsph_geometry::Vector;
-use rsph_operators::{Field, Particles, Renormalization};
+use rsph_operators::{Pairs, Particles, Renormalization};
 use solve::{Kept, Prepared};
 use system::System;
 
@@ -206,7 +207,7 @@ pub struct CorrectionReport {
 /// The corrected pair vectors `Ã_ij = C̃_ij / (w_i w_j) = A_ij + δ_ij / (w_i w_j)`, one per
 /// directed pair, laid out like the neighbour list's CSR indices (pair `k` of
 /// `neighbors.range(i)` is `(i, neighbors.indices()[k])`), antisymmetric bitwise
-/// (`Ã_ji = −Ã_ij`), with `A_ij = B_ij ∇ζ^ε(x_i − x_j)` as in [`rsph_operators::PairGeometry`]
+/// (`Ã_ji = −Ã_ij`), with `A_ij = B_ij ∇ζ^ε(x_i − x_j)` as in [`rsph_operators::Pairs`]
 /// (`docs/theory.md` §11).
 ///
 /// Memory: `8 d` bytes per directed pair plus `8 d (1 + d)` per particle for the multipliers
@@ -310,6 +311,14 @@ impl<V: Vector> ConsistentPairs<V> {
     /// All `Ã_ij`, in CSR order.
     pub fn as_slice(&self) -> &[V] {
         &self.a
+    }
+    /// The corrected vectors as the pair vectors of the operators on `p`, the set they were
+    /// built for.
+    ///
+    /// # Panics
+    /// If `p` has another neighbour list.
+    pub fn pairs<'a>(&'a self, p: Particles<'a, V>) -> Pairs<'a, V> {
+        Pairs::stored(p, &self.a)
     }
     /// The multipliers: for particle `i` and direction α, `λ^α_i` at `(i d + α)(1 + d)` followed
     /// by the d components of `μ^α_i`. Defined up to a constant in every `λ^α`.
@@ -444,44 +453,4 @@ impl<V: Vector> ConsistentPairs<V> {
         }
         Ok(report)
     }
-}
-
-/// The corrected derivative `D̃_α f(x_i) = Σ_j w_j (f(x_j) − f(x_i)) Ã_ij^α
-/// = (1/w_i) Σ_j C̃^α_ij (f(x_j) − f(x_i))`, exact for constants and linear functions at every
-/// particle of a periodic set (`docs/theory.md` §11). Gather form, parallel, bitwise identical
-/// for any thread count.
-///
-/// # Panics
-/// If the lengths do not match the particle set or `pairs` was built for another neighbour list.
-pub fn corrected_derivative<V: Vector, F: Field>(
-    p: &Particles<'_, V>,
-    pairs: &ConsistentPairs<V>,
-    f: &[F],
-    out: &mut [F::Grad<V>],
-) {
-    assert!(
-        f.len() == p.len() && out.len() == p.len(),
-        "field has {} values and output {} slots for {} particles",
-        f.len(),
-        out.len(),
-        p.len()
-    );
-    assert_eq!(
-        pairs.a.len(),
-        p.neighbors.num_pairs(),
-        "consistent pairs built for another neighbour list"
-    );
-    out.par_iter_mut()
-        .with_min_len(512)
-        .enumerate()
-        .for_each(|(i, o)| {
-            let fi = f[i];
-            let mut acc = F::zero_grad::<V>();
-            for (k, &j) in p.neighbors.range(i).zip(p.neighbors.neighbors(i)) {
-                let j = j as usize;
-                f[j].minus(fi)
-                    .accumulate(p.volumes[j], pairs.a[k], &mut acc);
-            }
-            *o = acc;
-        });
 }

@@ -6,7 +6,7 @@
 use crate::CorrectionError;
 use rayon::prelude::*;
 use rsph_geometry::{Matrix, Vector};
-use rsph_operators::{Particles, Renormalization};
+use rsph_operators::{Pairs, Particles, Renormalization, split_by_particle};
 
 /// Particles per parallel task (fixed, so that partial sums do not depend on the thread count).
 pub(crate) const CHUNK: usize = 1024;
@@ -38,41 +38,23 @@ impl<'a, 'p, V: Vector> System<'a, 'p, V> {
         let bs = 1 + d;
         let m = d * bs;
         let n = p.len();
-        let pairs = p.neighbors.num_pairs();
-        a.clear();
-        a.resize(pairs, V::ZERO);
-        let mut omega = vec![0.0; pairs];
+        // A_ij from the pair loop of the operators, then ω_ij = w_i w_j |A_ij|.
+        *a = Pairs::new(*p, b).vectors();
+        let mut omega = vec![0.0; a.len()];
         let offsets = p.neighbors.offsets();
-        // Pair loop: A_ij and ω_ij, in chunks of particles.
-        {
-            let mut chunks = Vec::with_capacity(n.div_ceil(CHUNK));
-            let (mut ra, mut ro) = (&mut a[..], &mut omega[..]);
-            let mut first = 0;
-            while first < n {
-                let last = (first + CHUNK).min(n);
-                let len = offsets[last] - offsets[first];
-                let (a0, a1) = ra.split_at_mut(len);
-                let (o0, o1) = ro.split_at_mut(len);
-                chunks.push((first, last, a0, o0));
-                (ra, ro) = (a1, o1);
-                first = last;
-            }
-            chunks.into_par_iter().for_each(|(first, last, a, o)| {
+        split_by_particle(p.neighbors, &mut omega)
+            .into_par_iter()
+            .for_each(|(range, o)| {
+                let a = &a[offsets[range.start]..];
                 let mut k = 0;
-                for i in first..last {
-                    let xi = p.positions[i];
+                for i in range {
                     let wi = p.volumes[i];
                     for &j in p.neighbors.neighbors(i) {
-                        let j = j as usize;
-                        let r = p.domain.displacement(xi, p.positions[j]);
-                        let v = b.pair_matrix(i, j).mul_vec(p.kernel_gradient(i, j, r));
-                        a[k] = v;
-                        o[k] = (wi * p.volumes[j]) * v.norm();
+                        o[k] = (wi * p.volumes[j as usize]) * a[k].norm();
                         k += 1;
                     }
                 }
             });
-        }
         connected(p, &omega)?;
         // Per particle: scales, preconditioner.
         let mut scale0 = vec![0.0; n];
@@ -375,25 +357,13 @@ impl<'a, 'p, V: Vector> System<'a, 'p, V> {
         let bs = 1 + d;
         let m = d * bs;
         let p = self.p;
-        let n = p.len();
-        let offsets = p.neighbors.offsets();
-        let mut chunks = Vec::with_capacity(n.div_ceil(CHUNK));
-        let mut ra = a;
-        let mut first = 0;
-        while first < n {
-            let last = (first + CHUNK).min(n);
-            let (a0, a1) = ra.split_at_mut(offsets[last] - offsets[first]);
-            chunks.push((first, last, a0));
-            ra = a1;
-            first = last;
-        }
-        chunks
+        split_by_particle(p.neighbors, a)
             .into_par_iter()
-            .map(|(first, last, a)| {
+            .map(|(range, a)| {
                 let mut max_c = 0.0f64;
                 let mut max_delta = 0.0f64;
                 let mut k = 0;
-                for i in first..last {
+                for i in range {
                     let xi = p.positions[i];
                     let wi = p.volumes[i];
                     let ui = &lambda[i * m..(i + 1) * m];

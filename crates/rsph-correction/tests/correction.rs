@@ -1,15 +1,34 @@
 //! Consistent pair coefficients (docs/theory.md §11), each property checked against an
 //! independent expectation: the corrected pairs computed by the library are compared with sums
-//! assembled here from the uncorrected `PairGeometry`, and with a dense brute-force solution of
+//! assembled here from the uncorrected pair vectors, and with a dense brute-force solution of
 //! the weighted least-norm problem.
 
 use rsph_correction::{
     ConsistentPairs, CorrectionError, CorrectionOptions, CorrectionReport, CorrectionSolver,
-    corrected_derivative,
 };
 use rsph_geometry::{DVec2, DVec3, Distribution, Domain, NeighborList, ParticleSet, Vector};
 use rsph_kernels::{Kernel, KernelKind};
-use rsph_operators::{PairGeometry, Particles, Renormalization};
+use rsph_operators::{Pairs, Particles, Renormalization, pair_derivative};
+
+/// The uncorrected pair vectors `A_ij` and their norms, from the pair loop of the operators.
+struct Plain<V: Vector> {
+    a: Vec<V>,
+    norms: Vec<f64>,
+}
+
+impl<V: Vector> Plain<V> {
+    fn of(p: &Particles<'_, V>, b: &Renormalization<V>) -> Self {
+        let a = Pairs::new(*p, b).vectors();
+        let norms = a.iter().map(|v| v.norm()).collect();
+        Self { a, norms }
+    }
+    fn pair_vectors(&self) -> &[V] {
+        &self.a
+    }
+    fn norms(&self) -> &[f64] {
+        &self.norms
+    }
+}
 
 struct Fixture<V: Vector> {
     domain: Domain<V>,
@@ -70,10 +89,10 @@ impl<V: Vector> Fixture<V> {
         ConsistentPairs::build(&p, &b, options).unwrap()
     }
     /// The uncorrected `A_ij`, from the existing operator layer.
-    fn plain(&self) -> PairGeometry<V> {
+    fn plain(&self) -> Plain<V> {
         let p = self.particles();
         let b = Renormalization::compute(&p, Default::default()).unwrap();
-        PairGeometry::compute(&p, &b)
+        Plain::of(&p, &b)
     }
     /// `x_j − x_i` for pair `k = (i, j)`.
     fn s(&self, i: usize, j: usize) -> V {
@@ -242,13 +261,13 @@ fn corrected_pairs_are_antisymmetric_and_exact_for_constants_and_linear_function
             );
             // Before the correction both fail at O(1e-2 … 1).
             assert!(report.initial_residual > 1e-3, "{}D {dist:?}", V::DIM);
-            // corrected_derivative agrees with the sum above for f = g·x near the centre (the
+            // The corrected derivative agrees with the sum above for f = g·x near the centre (the
             // linear function jumps at the seam): exact to round-off.
             let p = fx.particles();
             let g = V::from_fn(|a| [3.0, -2.0, 0.5][a]);
             let f: Vec<f64> = fx.set.positions().iter().map(|&x| g.dot(x)).collect();
             let mut grad = vec![V::ZERO; p.len()];
-            corrected_derivative(&p, &pairs, &f, &mut grad);
+            pair_derivative(&pairs.pairs(p), &f, &mut grad);
             let reach = fx.neighbors.radius();
             for (x, gr) in fx.set.positions().iter().zip(&grad) {
                 if (0..V::DIM).all(|a| (x.get(a) - 0.5).abs() < 0.5 - reach) {
@@ -282,7 +301,7 @@ fn corrected_pairs_are_antisymmetric_and_exact_for_constants_and_linear_function
 }
 
 #[test]
-fn corrected_derivative_of_a_state_matches_the_scalar_one() {
+fn the_corrected_derivative_of_a_state_matches_the_scalar_one() {
     // Component k of the state derivative is the scalar derivative of component k: same sums in
     // the same order, so bitwise equal.
     let fx = Fixture::<DVec2>::new(
@@ -303,11 +322,11 @@ fn corrected_derivative_of_a_state_matches_the_scalar_one() {
         .map(|x| [(6.0 * x.x).sin(), x.y.cos()])
         .collect();
     let mut out = vec![[DVec2::ZERO; 2]; p.len()];
-    corrected_derivative(&p, &pairs, &f, &mut out);
+    pair_derivative(&pairs.pairs(p), &f, &mut out);
     for k in 0..2 {
         let fk: Vec<f64> = f.iter().map(|v| v[k]).collect();
         let mut gk = vec![DVec2::ZERO; p.len()];
-        corrected_derivative(&p, &pairs, &fk, &mut gk);
+        pair_derivative(&pairs.pairs(p), &fk, &mut gk);
         assert!(out.iter().zip(&gk).all(|(a, b)| a[k] == *b));
     }
 }
@@ -916,7 +935,10 @@ fn bad_input_is_reported() {
     };
     assert!(matches!(
         ConsistentPairs::build(&p, &b, &bad),
-        Err(CorrectionError::InvalidOption(_))
+        Err(CorrectionError::BadOption {
+            option: "tolerance",
+            ..
+        })
     ));
 }
 
@@ -991,9 +1013,9 @@ fn unit_widths_change_nothing_and_wider_pairs_follow_the_wider_kernel() {
     let ones = vec![1.0; fx.set.len()];
     let p = fx.particles();
     let b = Renormalization::compute(&p, Default::default()).unwrap();
-    let plain = PairGeometry::compute(&p, &b);
+    let plain = Plain::of(&p, &b);
     let p1 = p.with_widths(Some(&ones));
-    let unit = PairGeometry::compute(
+    let unit = Plain::of(
         &p1,
         &Renormalization::compute(&p1, Default::default()).unwrap(),
     );
@@ -1010,7 +1032,7 @@ fn unit_widths_change_nothing_and_wider_pairs_follow_the_wider_kernel() {
         3.0,
     );
     let pw = wide.particles();
-    let expected = PairGeometry::compute(
+    let expected = Plain::of(
         &pw,
         &Renormalization::compute(&pw, Default::default()).unwrap(),
     );
@@ -1021,7 +1043,7 @@ fn unit_widths_change_nothing_and_wider_pairs_follow_the_wider_kernel() {
         ..pw
     }
     .with_widths(Some(&twos));
-    let got = PairGeometry::compute(
+    let got = Plain::of(
         &p2,
         &Renormalization::compute(&p2, Default::default()).unwrap(),
     );

@@ -1,13 +1,11 @@
-//! Building E_i, B_i and the pair geometry, and applying D_h to a 3-component field, on a 2D
+//! Building E_i, B_i and the pair vectors, and applying D_h to a 3-component field, on a 2D
 //! jittered lattice of 1e6 particles (Wendland C2, ε = 1.5h).
 //! `cargo bench -p rsph-operators --bench operators`.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use rsph_geometry::{DVec2, Distribution, Domain, NeighborList};
 use rsph_kernels::{Kernel, KernelKind};
-use rsph_operators::{
-    PairGeometry, Particles, Renormalization, Renormalized, derivative, pair_derivative,
-};
+use rsph_operators::{Pairs, Particles, Renormalization, derivative, pair_derivative};
 use std::hint::black_box;
 
 fn operators(c: &mut Criterion) {
@@ -22,12 +20,14 @@ fn operators(c: &mut Criterion) {
     let neighbors = NeighborList::build(&domain, set.positions(), kernel.support_radius()).unwrap();
     let p = Particles::new(&domain, set.positions(), set.volumes(), &neighbors, &kernel);
     let b = Renormalization::compute(&p, Default::default()).unwrap();
-    let mut g = PairGeometry::compute(&p, &b);
+    let computed = Pairs::new(p, &b);
+    let a = computed.vectors();
+    let stored = Pairs::stored(p, &a);
     eprintln!(
-        "{} particles, {} pairs; pair geometry {:.0} B/particle, neighbour lists {:.0} B/particle",
+        "{} particles, {} pairs; stored pair vectors {:.0} B/particle, neighbour lists {:.0} B/particle",
         p.len(),
         neighbors.num_pairs(),
-        g.memory_bytes() as f64 / p.len() as f64,
+        std::mem::size_of_val(a.as_slice()) as f64 / p.len() as f64,
         neighbors.memory_bytes() as f64 / p.len() as f64
     );
     let f: Vec<[f64; 3]> = set
@@ -43,14 +43,17 @@ fn operators(c: &mut Criterion) {
     group.bench_function("renormalization_E_B", |bench| {
         bench.iter(|| bm.recompute(black_box(&p), Default::default()).unwrap())
     });
-    group.bench_function("pair_geometry", |bench| {
-        bench.iter(|| g.recompute(black_box(&p), &b))
+    group.bench_function("pair_vectors", |bench| {
+        bench.iter(|| black_box(&computed).vectors())
     });
     group.bench_function("D_h_3_components_on_the_fly", |bench| {
-        bench.iter(|| derivative(black_box(&p), &b, Renormalized::Pair, &f, &mut out))
+        bench.iter(|| pair_derivative(black_box(&computed), &f, &mut out))
     });
     group.bench_function("D_h_3_components_stored_pairs", |bench| {
-        bench.iter(|| pair_derivative(black_box(&p), &g, &f, &mut out))
+        bench.iter(|| pair_derivative(black_box(&stored), &f, &mut out))
+    });
+    group.bench_function("gradient_B_i_3_components", |bench| {
+        bench.iter(|| derivative(black_box(&computed), &f, &mut out))
     });
     group.finish();
 }

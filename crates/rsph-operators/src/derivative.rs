@@ -1,27 +1,15 @@
-//! The particle derivatives: the plain SPH derivative `D^{h,ε}`, the renormalized derivative
-//! `D_h` (with `B_i` or with `B_ij`) and its adjoint `D*_h` (Lanson & Vila 2005, eqs. (2)–(4);
-//! `docs/theory.md` §3–4).
+//! The particle derivatives (Lanson & Vila 2005, eqs. (2)–(4); `docs/theory.md` §3–4), written
+//! on the pair loop of [`crate::Pairs`]: the plain SPH derivative `D^{h,ε}`, the renormalized
+//! derivative `D_h` with `B_i` (exact for linear functions), the same sum with the scheme's
+//! antisymmetric pair vectors, and the adjoint `D*_h`.
 //!
 //! All are gather-form loops, parallel over particles: particle `i` sums over its own neighbour
 //! list in a fixed order, so the result is bitwise the same for any number of threads. They write
 //! into a caller-provided output slice and allocate nothing.
 
-use crate::{Field, PairGeometry, Particles, Renormalization};
+use crate::{Field, MIN_LEN, PairBlock, Pairs, Particles};
 use rayon::prelude::*;
-use rsph_geometry::{Matrix, Vector};
-
-/// Particles per rayon task.
-const MIN_LEN: usize = 512;
-
-/// Which matrix renormalizes the kernel gradient in [`derivative`].
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Renormalized {
-    /// `A_ij = B_i ∇ζ(x_i − x_j)`: exact for linear functions on any set with invertible `E_i`
-    /// (Lanson & Vila 2005, eq. (2)–(3)).
-    PerParticle,
-    /// `A_ij = B_ij ∇ζ(x_i − x_j)`, `B_ij = (B_i + B_j)/2`: antisymmetric, the form the scheme uses.
-    Pair,
-}
+use rsph_geometry::Vector;
 
 /// The plain SPH derivative `D^{h,ε}_α f(x_i) = Σ_j w_j f(x_j) ∂α ζ^ε(x_i − x_j)`
 /// (Lanson & Vila 2005, §2). Not exact even for constants on a disordered set.
@@ -33,85 +21,54 @@ pub fn sph_derivative<V: Vector, F: Field>(p: &Particles<'_, V>, f: &[F], out: &
     out.par_iter_mut()
         .with_min_len(MIN_LEN)
         .enumerate()
-        .for_each(|(i, o)| {
-            let xi = p.positions[i];
+        .for_each_init(PairBlock::default, |g, (i, o)| {
             let mut acc = F::zero_grad::<V>();
-            for &j in p.neighbors.neighbors(i) {
-                let j = j as usize;
-                let r = p.domain.displacement(xi, p.positions[j]);
-                f[j].accumulate(p.volumes[j], p.kernel_gradient(i, j, r), &mut acc);
-            }
+            p.for_each_kernel_block(i, g, |r, s, js| {
+                for ((&rk, &sk), &j) in r.iter().zip(s).zip(js) {
+                    let j = j as usize;
+                    f[j].accumulate(p.volumes[j], rk * sk, &mut acc);
+                }
+            });
             *o = acc;
         });
 }
 
-/// The renormalized derivative `D_{h,α} f(x_i) = Σ_j w_j (f(x_j) − f(x_i)) A_ij^α`
-/// (Lanson & Vila 2005, eq. (2)), with `A_ij` from `B_i` or `B_ij` (see [`Renormalized`]),
-/// computed from the kernel on the fly.
+/// The renormalized derivative `D_{h,α} f(x_i) = B_i Σ_j w_j (f(x_j) − f(x_i)) ∇ζ^ε(x_i − x_j)`
+/// (Lanson & Vila 2005, eq. (2)): exact for linear functions on any set with invertible `E_i`.
+/// With stored consistent vectors, `Σ_j w_j (f(x_j) − f(x_i)) Ã_ij`, exact for linear functions
+/// by construction (`docs/theory.md` §11). See [`Pairs::gradient_at`].
 ///
 /// # Panics
-/// If `f` or `out` do not have one entry per particle, or `b` was computed for another set.
-pub fn derivative<V: Vector, F: Field>(
-    p: &Particles<'_, V>,
-    b: &Renormalization<V>,
-    mode: Renormalized,
-    f: &[F],
-    out: &mut [F::Grad<V>],
-) {
-    check_len(p, f.len(), out.len());
-    assert_eq!(
-        b.matrices().len(),
-        p.len(),
-        "renormalization computed for another particle set"
-    );
+/// If `f` or `out` do not have one entry per particle.
+pub fn derivative<V: Vector, F: Field>(pairs: &Pairs<'_, V>, f: &[F], out: &mut [F::Grad<V>]) {
+    check_len(&pairs.particles, f.len(), out.len());
     out.par_iter_mut()
         .with_min_len(MIN_LEN)
         .enumerate()
-        .for_each(|(i, o)| {
-            let xi = p.positions[i];
-            let fi = f[i];
-            let mut acc = F::zero_grad::<V>();
-            for &j in p.neighbors.neighbors(i) {
-                let j = j as usize;
-                let r = p.domain.displacement(xi, p.positions[j]);
-                let bij = match mode {
-                    Renormalized::PerParticle => b.matrix(i),
-                    Renormalized::Pair => b.pair_matrix(i, j),
-                };
-                let a = bij.mul_vec(p.kernel_gradient(i, j, r));
-                f[j].minus(fi).accumulate(p.volumes[j], a, &mut acc);
-            }
-            *o = acc;
+        .for_each_init(PairBlock::default, |g, (i, o)| {
+            *o = pairs.gradient_at(i, f, g, |_| {});
         });
 }
 
-/// `D_{h,α} f(x_i) = Σ_j w_j (f(x_j) − f(x_i)) A_ij^α` with the stored symmetrised `A_ij` of a
-/// [`PairGeometry`] (the same numbers as [`derivative`] with [`Renormalized::Pair`]).
+/// `Σ_j w_j (f(x_j) − f(x_i)) A_ij` with the scheme's antisymmetric pair vectors
+/// `A_ij = B_ij ∇ζ^ε(x_i − x_j)`, `B_ij = (B_i + B_j)/2` (or the stored `Ã_ij`): the centred
+/// part of the scheme's flux difference (`docs/theory.md` §4).
 ///
 /// # Panics
-/// If the lengths do not match the particle set.
-pub fn pair_derivative<V: Vector, F: Field>(
-    p: &Particles<'_, V>,
-    g: &PairGeometry<V>,
-    f: &[F],
-    out: &mut [F::Grad<V>],
-) {
-    pair_sum(p, g, f, out, F::minus);
+/// If `f` or `out` do not have one entry per particle.
+pub fn pair_derivative<V: Vector, F: Field>(pairs: &Pairs<'_, V>, f: &[F], out: &mut [F::Grad<V>]) {
+    pair_sum(pairs, f, out, F::minus);
 }
 
 /// The adjoint (transposed) operator `D*_{h,α} f(x_i) = Σ_j w_j (f(x_j) + f(x_i)) A_ij^α`
 /// (Lanson & Vila 2005, eq. (4)). With `(φ, ψ)_h = Σ_i w_i φ_i ψ_i`:
-/// `(D_h φ, ψ)_h = −(φ, D*_h ψ)_h` and `Σ_i w_i D*_h f(x_i) = 0`.
+/// `(D_h φ, ψ)_h = −(φ, D*_h ψ)_h` for the [`pair_derivative`] `D_h`, and
+/// `Σ_i w_i D*_h f(x_i) = 0`.
 ///
 /// # Panics
-/// If the lengths do not match the particle set.
-pub fn adjoint<V: Vector, F: Field>(
-    p: &Particles<'_, V>,
-    g: &PairGeometry<V>,
-    f: &[F],
-    out: &mut [F::Grad<V>],
-) {
-    pair_sum(p, g, f, out, F::plus);
+/// If `f` or `out` do not have one entry per particle.
+pub fn adjoint<V: Vector, F: Field>(pairs: &Pairs<'_, V>, f: &[F], out: &mut [F::Grad<V>]) {
+    pair_sum(pairs, f, out, F::plus);
 }
 
 /// `Σ_j w_j A_ij` for every particle: zero on a lattice, `O(1)` on a jittered set with volumes
@@ -119,51 +76,43 @@ pub fn adjoint<V: Vector, F: Field>(
 ///
 /// # Panics
 /// If `out` does not have one entry per particle.
-pub fn zero_order_defect<V: Vector>(p: &Particles<'_, V>, g: &PairGeometry<V>, out: &mut [V]) {
+pub fn zero_order_defect<V: Vector>(pairs: &Pairs<'_, V>, out: &mut [V]) {
+    let p = &pairs.particles;
     check_len(p, out.len(), out.len());
-    assert_eq!(
-        g.pair_vectors().len(),
-        p.neighbors.num_pairs(),
-        "pair geometry computed for another neighbour list"
-    );
-    let a = g.pair_vectors();
     out.par_iter_mut()
         .with_min_len(MIN_LEN)
         .enumerate()
-        .for_each(|(i, o)| {
+        .for_each_init(PairBlock::default, |g, (i, o)| {
             let mut acc = V::ZERO;
-            for (k, &j) in p.neighbors.range(i).zip(p.neighbors.neighbors(i)) {
-                acc += a[k] * p.volumes[j as usize];
-            }
+            pairs.for_each_block(i, g, |blk, js| {
+                for (&a, &j) in blk.a.iter().zip(js) {
+                    acc += a * p.volumes[j as usize];
+                }
+            });
             *o = acc;
         });
 }
 
 fn pair_sum<V: Vector, F: Field>(
-    p: &Particles<'_, V>,
-    g: &PairGeometry<V>,
+    pairs: &Pairs<'_, V>,
     f: &[F],
     out: &mut [F::Grad<V>],
     combine: fn(F, F) -> F,
 ) {
+    let p = &pairs.particles;
     check_len(p, f.len(), out.len());
-    assert_eq!(
-        g.pair_vectors().len(),
-        p.neighbors.num_pairs(),
-        "pair geometry computed for another neighbour list"
-    );
-    let a = g.pair_vectors();
     out.par_iter_mut()
         .with_min_len(MIN_LEN)
         .enumerate()
-        .for_each(|(i, o)| {
+        .for_each_init(PairBlock::default, |g, (i, o)| {
             let fi = f[i];
             let mut acc = F::zero_grad::<V>();
-            let range = p.neighbors.range(i);
-            for (k, &j) in range.clone().zip(p.neighbors.neighbors(i)) {
-                let j = j as usize;
-                combine(f[j], fi).accumulate(p.volumes[j], a[k], &mut acc);
-            }
+            pairs.for_each_block(i, g, |blk, js| {
+                for (&a, &j) in blk.a.iter().zip(js) {
+                    let j = j as usize;
+                    combine(f[j], fi).accumulate(p.volumes[j], a, &mut acc);
+                }
+            });
             *o = acc;
         });
 }

@@ -15,6 +15,10 @@ pub trait Field: Copy + Send + Sync + 'static {
     fn plus(self, other: Self) -> Self;
     /// `acc += a ⊗ (s · self)`: adds `s self_k a` to component k of the gradient.
     fn accumulate<V: Vector>(self, s: f64, a: V, acc: &mut Self::Grad<V>);
+    /// `acc += v ⊗ self`: adds `v self_k` to component k of the gradient.
+    fn add_outer<V: Vector>(self, v: V, acc: &mut Self::Grad<V>);
+    /// `m` applied to the vector of every component.
+    fn map_grad<V: Vector>(g: Self::Grad<V>, m: impl Fn(V) -> V) -> Self::Grad<V>;
 }
 
 impl Field for f64 {
@@ -34,6 +38,14 @@ impl Field for f64 {
     #[inline]
     fn accumulate<V: Vector>(self, s: f64, a: V, acc: &mut V) {
         *acc += a * (s * self);
+    }
+    #[inline(always)]
+    fn add_outer<V: Vector>(self, v: V, acc: &mut V) {
+        *acc += v * self;
+    }
+    #[inline(always)]
+    fn map_grad<V: Vector>(g: V, m: impl Fn(V) -> V) -> V {
+        m(g)
     }
 }
 
@@ -56,5 +68,15 @@ impl<const P: usize> Field for [f64; P] {
         for k in 0..P {
             acc[k] += a * (s * self[k]);
         }
+    }
+    #[inline(always)]
+    fn add_outer<V: Vector>(self, v: V, acc: &mut [V; P]) {
+        for k in 0..P {
+            acc[k] += v * self[k];
+        }
+    }
+    #[inline(always)]
+    fn map_grad<V: Vector>(g: [V; P], m: impl Fn(V) -> V) -> [V; P] {
+        g.map(m)
     }
 }

@@ -1,7 +1,8 @@
 //! The renormalized particle operators of Lanson & Vila (2005): the correction matrices
-//! `E_i`, `B_i = E_i^{-1}` and `B_ij = (B_i + B_j)/2`, the antisymmetric pair vectors `A_ij`
-//! ([`PairGeometry`]), the plain SPH derivative `D^{h,ε}`, the renormalized derivative `D_h` and
-//! its adjoint `D*_h` (`docs/theory.md` §3–4), and the particle volumes and per-particle kernel
+//! `E_i`, `B_i = E_i^{-1}` and `B_ij = (B_i + B_j)/2`, the antisymmetric pair vectors `A_ij` and
+//! the one pair loop every operator is written on ([`Pairs`]), the plain SPH derivative
+//! `D^{h,ε}`, the renormalized derivative `D_h` and its adjoint `D*_h` (`docs/theory.md` §3–4),
+//! and the particle volumes and per-particle kernel
 //! widths computed from the positions (kernel sums, Voronoi cells; `docs/theory.md` §2–3).
 //! The consistent pair coefficients, corrected to be exact for constants and linear functions
 //! (`docs/theory.md` §11), are the crate `rsph-correction`, built on this one.
@@ -13,7 +14,7 @@
 //! ```
 //! use rsph_geometry::{DVec2, Distribution, Domain, NeighborList};
 //! use rsph_kernels::{Kernel, KernelKind};
-//! use rsph_operators::{Particles, Renormalization, Renormalized, derivative};
+//! use rsph_operators::{Pairs, Particles, Renormalization, derivative};
 //!
 //! // A jittered 24 × 24 set on the periodic unit square, ε = 1.5 h, Wendland C2.
 //! let domain = Domain::<DVec2>::unit_periodic();
@@ -27,7 +28,7 @@
 //! // (away from the periodic seam where the linear function jumps).
 //! let f: Vec<f64> = set.positions().iter().map(|x| 3.0 * x.x - 2.0 * x.y).collect();
 //! let mut grad = vec![DVec2::ZERO; set.len()];
-//! derivative(&p, &b, Renormalized::PerParticle, &f, &mut grad);
+//! derivative(&Pairs::new(p, &b), &f, &mut grad);
 //! let centre = set.positions().iter().position(|x| (x.x - 0.5).abs() < 0.05 && (x.y - 0.5).abs() < 0.05).unwrap();
 //! assert!((grad[centre] - DVec2::new(3.0, -2.0)).length() < 1e-12);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
@@ -39,11 +40,9 @@ mod pair;
 mod renormalization;
 mod volumes;
 
-pub use derivative::{
-    Renormalized, adjoint, derivative, pair_derivative, sph_derivative, zero_order_defect,
-};
+pub use derivative::{adjoint, derivative, pair_derivative, sph_derivative, zero_order_defect};
 pub use field::Field;
-pub use pair::PairGeometry;
+pub use pair::{BLOCK, MIN_LEN, PairBlock, Pairs, split_by_particle};
 pub use renormalization::{
     Renormalization, RenormalizationOptions, RenormalizationReport, SingularPolicy,
     correction_matrix,

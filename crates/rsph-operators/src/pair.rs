@@ -1,133 +1,341 @@
-//! The pair geometry of a particle set: for every directed neighbour pair `(i, j)` the
-//! renormalized pair vector `A_ij`, `|A_ij|`, `n_ij = A_ij/|A_ij|` and the midpoint `x_ij`
-//! (Lanson & Vila 2005, §2 and eq. (6); `docs/theory.md` §4 and §6).
+//! The pair loop: every operator of the scheme is a sum over the neighbours `j` of a particle
+//! `i`, and this module is the one place that walks them and computes their geometry —
+//! `r_ij = x_i − x_j` (minimum image), the kernel factor `F_ij` of `∇ζ^ε(r_ij) = F_ij r_ij`,
+//! the pair vector `A_ij = B_ij ∇ζ^ε(r_ij)` with `B_ij = (B_i + B_j)/2` (Lanson & Vila 2005,
+//! eq. (4); `docs/theory.md` §4) or a stored replacement such as the consistent `Ã_ij`
+//! (`docs/theory.md` §11), `|A_ij|`, `1/|A_ij|` and the midpoint `x_ij` (eq. (6)).
+//!
+//! The neighbours are visited in blocks of [`BLOCK`]: the geometry of a block is computed
+//! quantity by quantity (displacements, distances, kernel factors, vectors, norms), loops of
+//! independent iterations that the core overlaps and, for the square roots and the kernel,
+//! vectorises; then the caller sums the block's terms in neighbour order. Every loop over
+//! particles is gather form, so results are bitwise the same for any thread count.
 
-use crate::{Particles, Renormalization};
+use crate::{Field, Particles, Renormalization};
 use rayon::prelude::*;
-use rsph_geometry::{Matrix, Vector};
+use rsph_geometry::{Matrix, NeighborList, Vector};
+use std::ops::Range;
 
-/// Per directed pair, laid out like the neighbour list's CSR indices (pair `k` of
-/// `neighbors.range(i)` is `(i, neighbors.indices()[k])`):
-///
-/// - `A_ij = B_ij ∇ζ^ε(x_i − x_j)` with `B_ij = (B_i + B_j)/2`, so `A_ji = −A_ij` bitwise;
-/// - `|A_ij|` and `n_ij = A_ij/|A_ij|` (`n_ij = 0` when `A_ij = 0`, e.g. a pair at the edge of the
-///   support);
-/// - the midpoint `x_ij = x_j + (x_i − x_j)/2` along the minimum image, wrapped into the box.
-///
-/// Memory: `(3d + 1) · 8` bytes per directed pair (56 B in 2D, 80 B in 3D), i.e. about 1.5 kB per
-/// particle in 2D with the default support (27 neighbours).
-#[derive(Clone, Debug)]
-pub struct PairGeometry<V: Vector> {
-    a: Vec<V>,
-    norm: Vec<f64>,
-    normal: Vec<V>,
-    midpoint: Vec<V>,
+/// Neighbours per block of the pair loop.
+pub const BLOCK: usize = 8;
+// The distances of a block are taken two by two.
+const _: () = assert!(BLOCK % 2 == 0);
+
+/// Particles per rayon task in the loops over particles (scheduling only: the results do not
+/// depend on it).
+pub const MIN_LEN: usize = 256;
+
+/// The geometry of one block of pairs `(i, j)` of a particle, entry `k` for the `k`-th
+/// neighbour of the block: `A_ij`, `r_ij = x_i − x_j`, `|A_ij|` and `1/|A_ij|` (infinite where
+/// `A_ij = 0`). Entries past the block's length hold stale values that the loops process and
+/// callers never read: loops over the whole fixed-size block vectorise, loops cut to its length
+/// do not. A reusable scratch: every entry is written before it is read.
+#[derive(Clone, Copy, Debug)]
+pub struct PairBlock<V: Vector> {
+    /// `A_ij`.
+    pub a: [V; BLOCK],
+    /// `x_i − x_j`.
+    pub r: [V; BLOCK],
+    /// `|A_ij|`.
+    pub len: [f64; BLOCK],
+    /// `1/|A_ij|`; the kernel factors `F_ij` in the kernel-only visits.
+    pub inv: [f64; BLOCK],
 }
 
-impl<V: Vector> PairGeometry<V> {
-    /// Computes the pair geometry (parallel over particles).
-    pub fn compute(particles: &Particles<'_, V>, renorm: &Renormalization<V>) -> Self {
-        let mut g = Self {
-            a: Vec::new(),
-            norm: Vec::new(),
-            normal: Vec::new(),
-            midpoint: Vec::new(),
-        };
-        g.recompute(particles, renorm);
-        g
+impl<V: Vector> Default for PairBlock<V> {
+    #[inline(always)]
+    fn default() -> Self {
+        Self {
+            a: [V::ZERO; BLOCK],
+            r: [V::ZERO; BLOCK],
+            len: [0.0; BLOCK],
+            inv: [0.0; BLOCK],
+        }
+    }
+}
+
+impl<V: Vector> Particles<'_, V> {
+    /// `r[k] = x_i − x_j` (minimum image) for the neighbours `j = block[k]` of a particle at
+    /// `xi`. Away from the periodic seams the plain difference is the minimum image for every
+    /// listed pair (no pair is longer than the search radius).
+    #[inline(always)]
+    fn displacements(&self, xi: V, block: &[u32], r: &mut [V; BLOCK]) {
+        // Local copies: the loops keep them in registers.
+        let (domain, positions) = (*self.domain, self.positions);
+        if domain.is_far_from_seams(xi, self.neighbors.radius()) {
+            for (rk, &j) in r.iter_mut().zip(block) {
+                *rk = xi - positions[j as usize];
+            }
+        } else {
+            for (rk, &j) in r.iter_mut().zip(block) {
+                *rk = domain.displacement(xi, positions[j as usize]);
+            }
+        }
     }
 
-    /// Recomputes in place, reusing the buffers (moving particles).
-    pub fn recompute(&mut self, particles: &Particles<'_, V>, renorm: &Renormalization<V>) {
-        let pairs = particles.neighbors.num_pairs();
-        for v in [&mut self.a, &mut self.normal, &mut self.midpoint] {
-            v.resize(pairs, V::ZERO);
+    /// For the neighbours `j = block[k]` of particle `i`: `r[k] = x_i − x_j` and `f[k] = F_ij`,
+    /// the kernel factor of `∇ζ^{ε_ij}(r) = F_ij r` (`ε_ij = ε max(s_i, s_j)` with per-particle
+    /// widths, `docs/theory.md` §3). Bitwise [`Particles::kernel_gradient`]` = F_ij r`.
+    #[inline(always)]
+    fn kernel_block(&self, i: usize, block: &[u32], r: &mut [V; BLOCK], f: &mut [f64; BLOCK]) {
+        let mut dist = [0.0; BLOCK];
+        self.displacements(self.positions[i], block, r);
+        // Two distances at a time, in registers: the square roots then run two per instruction
+        // without reading back values just stored one by one.
+        for (d, r) in dist.chunks_exact_mut(2).zip(r.chunks_exact(2)) {
+            let sq = [r[0].norm_squared(), r[1].norm_squared()];
+            d[0] = sq[0].sqrt();
+            d[1] = sq[1].sqrt();
         }
-        self.norm.resize(pairs, 0.0);
-        let offsets = particles.neighbors.offsets();
-        let chunks = split_by_particle(
-            offsets,
-            &mut self.a,
-            &mut self.norm,
-            &mut self.normal,
-            &mut self.midpoint,
+        let m = block.len();
+        match self.widths {
+            None => self.kernel.gradient_factors(&dist[..m], &mut f[..m]),
+            Some(_) => {
+                for ((fk, &d), &j) in f.iter_mut().zip(&dist).zip(block) {
+                    *fk = self
+                        .kernel
+                        .gradient_factor_widened(d, self.pair_width(i, j as usize));
+                }
+            }
+        }
+    }
+
+    /// Visits the neighbours of particle `i` block by block: `visit(r, f, js)` with
+    /// `r[k] = x_i − x_j`, `f[k] = F_ij` (`∇ζ^{ε_ij}(r_ij) = F_ij r_ij`) for `j = js[k]`.
+    #[inline(always)]
+    pub fn for_each_kernel_block(
+        &self,
+        i: usize,
+        scratch: &mut PairBlock<V>,
+        mut visit: impl FnMut(&[V; BLOCK], &[f64; BLOCK], &[u32]),
+    ) {
+        let PairBlock { r, inv: f, .. } = scratch;
+        for block in self.neighbors.neighbors(i).chunks(BLOCK) {
+            self.kernel_block(i, block, r, f);
+            visit(r, f, block);
+        }
+    }
+}
+
+/// Where the pair vectors come from.
+#[derive(Clone, Copy, Debug)]
+enum Source<'a, V: Vector> {
+    /// `A_ij = B_ij ∇ζ^ε(x_i − x_j)` from the renormalization.
+    Paper(&'a Renormalization<V>),
+    /// Stored vectors, one per directed pair in CSR order.
+    Stored(&'a [V]),
+}
+
+/// The pair vectors of a particle set — the paper's `A_ij = B_ij ∇ζ^ε(x_i − x_j)`, computed on
+/// the fly from `B_i`, `B_j` and the kernel, or stored ones (the consistent `Ã_ij`), one per
+/// directed pair in the neighbour list's CSR order — and the loops over them.
+#[derive(Clone, Copy, Debug)]
+pub struct Pairs<'a, V: Vector> {
+    /// The particle set.
+    pub particles: Particles<'a, V>,
+    source: Source<'a, V>,
+}
+
+impl<'a, V: Vector> Pairs<'a, V> {
+    /// The paper's pair vectors `A_ij = B_ij ∇ζ^ε(x_i − x_j)` (`B = I` for the plain SPH
+    /// gradient: [`Renormalization::identity`]).
+    ///
+    /// # Panics
+    /// If `renorm` was computed for another particle count.
+    pub fn new(particles: Particles<'a, V>, renorm: &'a Renormalization<V>) -> Self {
+        assert_eq!(
+            renorm.matrices().len(),
+            particles.len(),
+            "renormalization computed for another particle set"
         );
-        chunks
+        Self {
+            particles,
+            source: Source::Paper(renorm),
+        }
+    }
+
+    /// Stored pair vectors, one per directed pair of the neighbour list in CSR order (pair `k`
+    /// of `neighbors.range(i)` is `(i, neighbors.indices()[k])`), e.g. the consistent `Ã_ij`.
+    ///
+    /// # Panics
+    /// If `vectors` does not have one entry per directed pair.
+    pub fn stored(particles: Particles<'a, V>, vectors: &'a [V]) -> Self {
+        assert_eq!(
+            vectors.len(),
+            particles.neighbors.num_pairs(),
+            "pair vectors stored for another neighbour list"
+        );
+        Self {
+            particles,
+            source: Source::Stored(vectors),
+        }
+    }
+
+    /// [`Pairs::stored`] when `vectors` is given, else [`Pairs::new`].
+    pub fn with(
+        particles: Particles<'a, V>,
+        renorm: &'a Renormalization<V>,
+        vectors: Option<&'a [V]>,
+    ) -> Self {
+        match vectors {
+            Some(v) => Self::stored(particles, v),
+            None => Self::new(particles, renorm),
+        }
+    }
+
+    /// For the neighbours `j = block[k]` of particle `i`, whose first pair has CSR index
+    /// `first`: the block's [`PairBlock`].
+    #[inline(always)]
+    fn block(&self, i: usize, first: usize, block: &[u32], out: &mut PairBlock<V>) {
+        let p = &self.particles;
+        let PairBlock { a, r, len, inv } = out;
+        match self.source {
+            Source::Stored(c) => {
+                p.displacements(p.positions[i], block, r);
+                for (ak, &ck) in a.iter_mut().zip(&c[first..first + block.len()]) {
+                    *ak = ck;
+                }
+            }
+            Source::Paper(renorm) => {
+                // `inv` holds the kernel factors until the last loop.
+                p.kernel_block(i, block, r, inv);
+                let bi = renorm.matrix(i);
+                // One slice length for the positions and the matrices: one index check per
+                // neighbour.
+                let matrices = &renorm.matrices()[..p.positions.len()];
+                for (((ak, &rk), &f), &j) in a.iter_mut().zip(r.iter()).zip(inv.iter()).zip(block) {
+                    // (B_i + B_j)(½ F r): halving is exact, so these are the bits of
+                    // ½(B_i + B_j) F r.
+                    *ak = (bi + matrices[j as usize]).mul_vec(rk * (0.5 * f));
+                }
+            }
+        }
+        for (l, ak) in len.iter_mut().zip(a.iter()) {
+            *l = ak.norm_squared();
+        }
+        for (l, v) in len.iter_mut().zip(inv.iter_mut()) {
+            *l = l.sqrt();
+            *v = 1.0 / *l;
+        }
+    }
+
+    /// Visits the pairs of particle `i` block by block: `visit(block, js)` with the geometry of
+    /// pair `(i, js[k])` in entry `k` of `block` (the pair vector is 0 outside the support, for
+    /// pairs kept by a Verlet skin).
+    #[inline(always)]
+    pub fn for_each_block(
+        &self,
+        i: usize,
+        scratch: &mut PairBlock<V>,
+        mut visit: impl FnMut(&PairBlock<V>, &[u32]),
+    ) {
+        let first = self.particles.neighbors.range(i).start;
+        for (b, block) in self
+            .particles
+            .neighbors
+            .neighbors(i)
+            .chunks(BLOCK)
+            .enumerate()
+        {
+            self.block(i, first + b * BLOCK, block, scratch);
+            visit(scratch, block);
+        }
+    }
+
+    /// The renormalized gradient of `f` at particle `i`, exact for linear functions:
+    /// `B_i Σ_j w_j (f_j − f_i) ∇ζ^ε(x_i − x_j)` with the paper's vectors (Lanson & Vila 2005,
+    /// eq. (2), `B_i` applied to the sum), `Σ_j w_j (f_j − f_i) Ã_ij` with stored consistent
+    /// ones (`docs/theory.md` §11). `each(j)` is called for every neighbour, in order, for work
+    /// the caller does in the same pass.
+    #[inline(always)]
+    pub fn gradient_at<F: Field>(
+        &self,
+        i: usize,
+        f: &[F],
+        scratch: &mut PairBlock<V>,
+        mut each: impl FnMut(usize),
+    ) -> F::Grad<V> {
+        let p = &self.particles;
+        let volumes = &p.volumes[..f.len()];
+        let fi = f[i];
+        let mut acc = F::zero_grad::<V>();
+        // Neighbour j with the vector `v s` (without `w_j`), added as `v (s w_j) (f_j − f_i)`.
+        let mut add = |v: V, s: f64, j: u32| {
+            let j = j as usize;
+            f[j].minus(fi).add_outer(v * (s * volumes[j]), &mut acc);
+            each(j);
+        };
+        match self.source {
+            Source::Stored(c) => {
+                let range = p.neighbors.range(i);
+                for (&ck, &j) in c[range].iter().zip(p.neighbors.neighbors(i)) {
+                    add(ck, 1.0, j);
+                }
+                acc
+            }
+            Source::Paper(renorm) => {
+                p.for_each_kernel_block(i, scratch, |r, s, js| {
+                    for ((&rk, &sk), &j) in r.iter().zip(s).zip(js) {
+                        add(rk, sk, j);
+                    }
+                });
+                let b = renorm.matrix(i);
+                F::map_grad(acc, |g| b.mul_vec(g))
+            }
+        }
+    }
+
+    /// The pair midpoint `x_ij = x_j + (x_i − x_j)/2`, wrapped into the box, for the
+    /// displacement `r = x_i − x_j`.
+    #[inline(always)]
+    pub fn midpoint(&self, j: usize, r: V) -> V {
+        let p = &self.particles;
+        p.domain.wrap(p.positions[j] + r * 0.5)
+    }
+
+    /// Every pair vector, in CSR order (parallel over particles).
+    pub fn vectors(&self) -> Vec<V> {
+        let neighbors = self.particles.neighbors;
+        let mut a = vec![V::ZERO; neighbors.num_pairs()];
+        split_by_particle(neighbors, &mut a)
             .into_par_iter()
-            .for_each(|(first, a, norm, normal, mid)| {
+            .for_each_init(PairBlock::default, |g, (range, a)| {
                 let mut k = 0;
-                for i in first..first + CHUNK {
-                    if i + 1 >= offsets.len() {
-                        break;
-                    }
-                    let xi = particles.positions[i];
-                    for &j in particles.neighbors.neighbors(i) {
-                        let j = j as usize;
-                        let xj = particles.positions[j];
-                        let r = particles.domain.displacement(xi, xj);
-                        let v = renorm
-                            .pair_matrix(i, j)
-                            .mul_vec(particles.kernel_gradient(i, j, r));
-                        let len = v.norm();
-                        a[k] = v;
-                        norm[k] = len;
-                        normal[k] = if len > 0.0 { v * (1.0 / len) } else { V::ZERO };
-                        mid[k] = particles.domain.wrap(xj + r * 0.5);
-                        k += 1;
-                    }
+                for i in range {
+                    self.for_each_block(i, g, |blk, js| {
+                        a[k..k + js.len()].copy_from_slice(&blk.a[..js.len()]);
+                        k += js.len();
+                    });
                 }
             });
-    }
-
-    /// `A_ij` for every directed pair.
-    pub fn pair_vectors(&self) -> &[V] {
-        &self.a
-    }
-    /// `|A_ij|`.
-    pub fn norms(&self) -> &[f64] {
-        &self.norm
-    }
-    /// `n_ij`.
-    pub fn normals(&self) -> &[V] {
-        &self.normal
-    }
-    /// `x_ij`.
-    pub fn midpoints(&self) -> &[V] {
-        &self.midpoint
-    }
-    /// Heap memory in bytes.
-    pub fn memory_bytes(&self) -> usize {
-        let v = std::mem::size_of::<V>();
-        (self.a.capacity() + self.normal.capacity() + self.midpoint.capacity()) * v
-            + self.norm.capacity() * 8
+        a
     }
 }
 
-/// Particles per parallel chunk.
+/// Particles per chunk of [`split_by_particle`].
 const CHUNK: usize = 1024;
 
-type Chunk<'a, V> = (usize, &'a mut [V], &'a mut [f64], &'a mut [V], &'a mut [V]);
-
-/// Splits the per-pair arrays into disjoint chunks of [`CHUNK`] particles each.
-fn split_by_particle<'a, V>(
-    offsets: &[usize],
-    mut a: &'a mut [V],
-    mut norm: &'a mut [f64],
-    mut normal: &'a mut [V],
-    mut mid: &'a mut [V],
-) -> Vec<Chunk<'a, V>> {
-    let n = offsets.len().saturating_sub(1);
+/// Splits an array with one entry per directed pair (CSR order of `neighbors`) into disjoint
+/// chunks of whole particles, `(particles of the chunk, their pairs' entries)`, for loops that
+/// write per-pair results in parallel.
+pub fn split_by_particle<'t, T>(
+    neighbors: &NeighborList,
+    mut data: &'t mut [T],
+) -> Vec<(Range<usize>, &'t mut [T])> {
+    assert_eq!(
+        data.len(),
+        neighbors.num_pairs(),
+        "one entry per directed pair"
+    );
+    let offsets = neighbors.offsets();
+    let n = neighbors.len();
     let mut out = Vec::with_capacity(n.div_ceil(CHUNK));
     let mut first = 0;
     while first < n {
         let last = (first + CHUNK).min(n);
-        let len = offsets[last] - offsets[first];
-        let (a0, a1) = a.split_at_mut(len);
-        let (n0, n1) = norm.split_at_mut(len);
-        let (m0, m1) = normal.split_at_mut(len);
-        let (p0, p1) = mid.split_at_mut(len);
-        out.push((first, a0, n0, m0, p0));
-        (a, norm, normal, mid) = (a1, n1, m1, p1);
+        let (head, tail) = data.split_at_mut(offsets[last] - offsets[first]);
+        out.push((first..last, head));
+        data = tail;
         first = last;
     }
     out

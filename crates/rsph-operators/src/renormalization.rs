@@ -1,7 +1,7 @@
 //! The renormalization matrices `E_i` and `B_i = E_i^{-1}` (Lanson & Vila 2005, eq. (2);
 //! `docs/theory.md` §4), with a documented policy for singular or ill-conditioned `E_i`.
 
-use crate::{OperatorError, Particles};
+use crate::{OperatorError, PairBlock, Particles};
 use rayon::prelude::*;
 use rsph_geometry::{Matrix, Vector};
 
@@ -210,14 +210,12 @@ impl<V: Vector> Renormalization<V> {
 /// `E_i` (Lanson & Vila 2005, eq. (2)): `Σ_j w_j ∇ζ(x_i − x_j) ⊗ (x_j − x_i)` (with the pair
 /// lengths `ε_ij` of `docs/theory.md` §3 under per-particle widths).
 pub fn correction_matrix<V: Vector>(p: &Particles<'_, V>, i: usize) -> V::Matrix {
-    let xi = p.positions[i];
     let mut e = V::Matrix::ZERO;
-    for &j in p.neighbors.neighbors(i) {
-        let j = j as usize;
-        let r = p.domain.displacement(xi, p.positions[j]);
-        let g = p.kernel_gradient(i, j, r);
-        e += g.outer(-r) * p.volumes[j];
-    }
+    p.for_each_kernel_block(i, &mut PairBlock::default(), |r, f, js| {
+        for ((&r, &f), &j) in r.iter().zip(f).zip(js) {
+            e += (r * f).outer(-r) * p.volumes[j as usize];
+        }
+    });
     e
 }
 

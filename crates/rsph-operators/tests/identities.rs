@@ -3,10 +3,12 @@
 //! conservation, antisymmetry, and measured convergence orders.
 
 use proptest::prelude::*;
-use rsph_geometry::{DVec2, DVec3, Distribution, Domain, NeighborList, ParticleSet, Vector};
+use rsph_geometry::{
+    DVec2, DVec3, Distribution, Domain, Matrix, NeighborList, ParticleSet, Vector,
+};
 use rsph_kernels::{Kernel, KernelKind};
 use rsph_operators::{
-    OperatorError, PairGeometry, Particles, Renormalization, RenormalizationOptions, Renormalized,
+    OperatorError, PairBlock, Pairs, Particles, Renormalization, RenormalizationOptions,
     SingularPolicy, adjoint, derivative, pair_derivative, sph_derivative, zero_order_defect,
 };
 
@@ -48,6 +50,15 @@ fn closed<V: Vector>() -> Domain<V> {
     Domain::new(V::ZERO, V::splat(1.0), [false; 3]).unwrap()
 }
 
+/// Which matrix renormalizes the kernel gradient.
+#[derive(Clone, Copy)]
+enum Renormalized {
+    /// `B_i`: [`derivative`].
+    PerParticle,
+    /// `B_ij`: [`pair_derivative`].
+    Pair,
+}
+
 /// Max over particles of |D_h f − c| / |c| for f = c·x.
 fn linear_error<V: Vector>(
     fx: &Fixture<V>,
@@ -59,7 +70,11 @@ fn linear_error<V: Vector>(
     let p = fx.particles();
     let f: Vec<f64> = fx.set.positions().iter().map(|&x| c.dot(x)).collect();
     let mut g = vec![V::ZERO; p.len()];
-    derivative(&p, b, mode, &f, &mut g);
+    let pairs = Pairs::new(p, b);
+    match mode {
+        Renormalized::PerParticle => derivative(&pairs, &f, &mut g),
+        Renormalized::Pair => pair_derivative(&pairs, &f, &mut g),
+    }
     fx.set
         .positions()
         .iter()
@@ -189,8 +204,8 @@ fn check_identities<V: Vector>(fx: &Fixture<V>, tol: f64) {
         },
     )
     .unwrap();
-    let g = PairGeometry::compute(&p, &b);
-    let a = g.pair_vectors();
+    let g = Pairs::new(p, &b);
+    let a = g.vectors();
     for (k, &kr) in reverse_pairs(&fx.neighbors).iter().enumerate() {
         assert_eq!(a[k], -a[kr], "A_ji = −A_ij must hold bitwise (pair {k})");
     }
@@ -210,8 +225,8 @@ fn check_identities<V: Vector>(fx: &Fixture<V>, tol: f64) {
     let w = fx.set.volumes();
     let mut dphi = vec![V::ZERO; p.len()];
     let mut dstar = vec![V::ZERO; p.len()];
-    pair_derivative(&p, &g, &phi, &mut dphi);
-    adjoint(&p, &g, &psi, &mut dstar);
+    pair_derivative(&g, &phi, &mut dphi);
+    adjoint(&g, &psi, &mut dstar);
     for axis in 0..V::DIM {
         // Σ_i w_i D*_h ψ(x_i) = 0: every pair cancels with its reverse.
         // The scale is the sum of the magnitudes of all pair terms w_i w_j |ψ_i + ψ_j| |A_ij^α|.
@@ -278,15 +293,15 @@ fn zero_order_defect_vanishes_on_a_lattice_only() {
     let max_defect = |fx: &Fixture<DVec2>| {
         let p = fx.particles();
         let b = Renormalization::compute(&p, Default::default()).unwrap();
-        let g = PairGeometry::compute(&p, &b);
+        let g = Pairs::new(p, &b);
         let mut s = vec![DVec2::ZERO; p.len()];
-        zero_order_defect(&p, &g, &mut s);
+        zero_order_defect(&g, &mut s);
         // Scale: Σ_j w_j |A_ij| ~ 1/h.
         let scale = g
-            .norms()
+            .vectors()
             .iter()
             .zip(fx.neighbors.indices())
-            .map(|(a, &j)| a * fx.set.volumes()[j as usize])
+            .map(|(a, &j)| a.norm() * fx.set.volumes()[j as usize])
             .sum::<f64>()
             / p.len() as f64;
         s.iter().map(|v| v.length()).fold(0.0, f64::max) / scale
@@ -329,7 +344,7 @@ fn mapped_pair_error(n: usize) -> f64 {
         .map(|x| (tau * x.x).sin() * (tau * x.y).sin())
         .collect();
     let mut g = vec![DVec2::ZERO; p.len()];
-    derivative(&p, &b, Renormalized::Pair, &f, &mut g);
+    pair_derivative(&Pairs::new(p, &b), &f, &mut g);
     fx.set
         .positions()
         .iter()
@@ -419,7 +434,7 @@ fn singular_matrices_are_detected_and_handled_by_policy() {
     assert_eq!(reg.report().corrected, 20);
     let f: Vec<f64> = line.iter().map(|x| 2.0 * x.x + 5.0 * x.y).collect();
     let mut g = vec![DVec2::ZERO; 20];
-    derivative(&p, &reg, Renormalized::PerParticle, &f, &mut g);
+    derivative(&Pairs::new(p, &reg), &f, &mut g);
     for gi in &g {
         assert!((gi.x - 2.0).abs() < 1e-6 && gi.y.abs() < 1e-12, "{gi:?}");
     }
@@ -445,6 +460,134 @@ fn singular_matrices_are_detected_and_handled_by_policy() {
     );
 }
 
+/// The pair loop against an independent O(N²) evaluation: for every particle it visits exactly
+/// the neighbours within the kernel support (and those the list keeps beyond it with a zero
+/// vector), in list order, with `r_ij`, `A_ij = ½(B_i + B_j) ∇ζ(r_ij)` from the kernel's own
+/// gradient, `|A_ij|`, `1/|A_ij|` and the midpoint; the gradient at a particle is
+/// `B_i Σ_j w_j (f_j − f_i) ∇ζ(r_ij)` summed here pair by pair.
+fn pair_loop_matches_brute_force<V: Vector>(fx: &Fixture<V>) {
+    let p = fx.particles();
+    let b = Renormalization::compute(&p, Default::default()).unwrap();
+    let pairs = Pairs::new(p, &b);
+    let x = fx.set.positions();
+    let w = fx.set.volumes();
+    let support = fx.kernel.support_radius();
+    let f: Vec<f64> = x
+        .iter()
+        .map(|&y| (3.0 * y.get(0)).sin() + y.norm_squared())
+        .collect();
+    let mut g = PairBlock::default();
+    for i in 0..x.len() {
+        let mut visited = Vec::new();
+        pairs.for_each_block(i, &mut g, |blk, js| {
+            for (k, &j) in js.iter().enumerate() {
+                visited.push((j as usize, blk.a[k], blk.r[k], blk.len[k], blk.inv[k]));
+            }
+        });
+        let inside: Vec<usize> = (0..x.len())
+            .filter(|&j| j != i && fx.domain.displacement(x[i], x[j]).norm() < support)
+            .collect();
+        let mut listed: Vec<usize> = visited.iter().map(|v| v.0).collect();
+        assert_eq!(
+            listed,
+            fx.neighbors
+                .neighbors(i)
+                .iter()
+                .map(|&j| j as usize)
+                .collect::<Vec<_>>(),
+            "particle {i}: list order"
+        );
+        listed.sort_unstable();
+        listed.retain(|j| inside.contains(j));
+        assert_eq!(listed, inside, "particle {i}: the pairs inside the support");
+        let mut grad = V::ZERO;
+        for &(j, a, r, len, inv) in &visited {
+            let want_r = fx.domain.displacement(x[i], x[j]);
+            let want_a = b
+                .pair_matrix(i, j)
+                .mul_vec(fx.kernel.gradient(want_r, want_r.norm()));
+            let scale = want_a.norm().max(1e-300);
+            assert!((r - want_r).norm() <= 1e-15, "r of ({i}, {j})");
+            assert!((a - want_a).norm() <= 1e-14 * scale, "A of ({i}, {j})");
+            assert!((len - want_a.norm()).abs() <= 1e-14 * scale);
+            if len > 0.0 {
+                assert!((inv * len - 1.0).abs() <= 1e-15);
+            }
+            let mid = fx.domain.wrap(x[j] + want_r * 0.5);
+            assert!(
+                (pairs.midpoint(j, r) - mid).norm() <= 1e-15,
+                "midpoint of ({i}, {j})"
+            );
+            grad += fx.kernel.gradient(want_r, want_r.norm()) * (w[j] * (f[j] - f[i]));
+        }
+        let want = b.matrix(i).mul_vec(grad);
+        let got = pairs.gradient_at(i, &f, &mut g, |_| {});
+        assert!(
+            (got - want).norm() <= 1e-12 * want.norm().max(1.0),
+            "gradient at {i}: {got:?} vs {want:?}"
+        );
+    }
+}
+
+#[test]
+fn the_pair_loop_visits_the_pairs_of_the_support_with_their_geometry() {
+    // Tolerances: A_ij is the same product in another association (1e-14 relative), r and the
+    // midpoint are exact differences up to the minimum image (1e-15 on a unit box), and the
+    // gradient sums the same terms in another order (1e-12 relative to its size).
+    let jittered = Distribution::Jittered {
+        amplitude: 0.3,
+        seed: 4,
+    };
+    pair_loop_matches_brute_force(&Fixture::new(
+        Domain::<f64>::unit_periodic(),
+        jittered,
+        40,
+        1.5,
+    ));
+    pair_loop_matches_brute_force(&Fixture::new(
+        Domain::<DVec2>::unit_periodic(),
+        jittered,
+        14,
+        1.5,
+    ));
+    pair_loop_matches_brute_force(&Fixture::new(closed::<DVec2>(), jittered, 12, 2.0));
+    pair_loop_matches_brute_force(&Fixture::new(
+        Domain::<DVec3>::unit_periodic(),
+        jittered,
+        7,
+        1.5,
+    ));
+}
+
+/// Stored vectors replace the paper's in every operator: with `A_ij` collected and stored, the
+/// results are bitwise those of the computed ones.
+#[test]
+fn stored_pair_vectors_give_the_same_operators() {
+    let fx = Fixture::new(
+        Domain::<DVec2>::unit_periodic(),
+        Distribution::Jittered {
+            amplitude: 0.2,
+            seed: 9,
+        },
+        16,
+        1.5,
+    );
+    let p = fx.particles();
+    let b = Renormalization::compute(&p, Default::default()).unwrap();
+    let computed = Pairs::new(p, &b);
+    let a = computed.vectors();
+    let stored = Pairs::stored(p, &a);
+    assert_eq!(stored.vectors(), a);
+    let f: Vec<f64> = fx.set.positions().iter().map(|x| x.x.sin() * x.y).collect();
+    let (mut d1, mut d2) = (vec![DVec2::ZERO; p.len()], vec![DVec2::ZERO; p.len()]);
+    adjoint(&computed, &f, &mut d1);
+    adjoint(&stored, &f, &mut d2);
+    assert_eq!(d1, d2);
+    pair_derivative(&computed, &f, &mut d1);
+    pair_derivative(&stored, &f, &mut d2);
+    assert_eq!(d1, d2);
+}
+
 #[test]
 fn results_are_bitwise_identical_for_one_and_two_threads() {
     let fx = Fixture::new(
@@ -461,7 +604,7 @@ fn results_are_bitwise_identical_for_one_and_two_threads() {
         pool.install(|| {
             let p = fx.particles();
             let b = Renormalization::compute(&p, Default::default()).unwrap();
-            let g = PairGeometry::compute(&p, &b);
+            let g = Pairs::new(p, &b);
             let f: Vec<[f64; 3]> = fx
                 .set
                 .positions()
@@ -469,8 +612,10 @@ fn results_are_bitwise_identical_for_one_and_two_threads() {
                 .map(|x| [x.x.sin(), x.y.cos(), x.x * x.y])
                 .collect();
             let mut out = vec![[DVec2::ZERO; 3]; p.len()];
-            adjoint(&p, &g, &f, &mut out);
-            (g.pair_vectors().to_vec(), out)
+            adjoint(&g, &f, &mut out);
+            let mut grad = vec![[DVec2::ZERO; 3]; p.len()];
+            derivative(&g, &f, &mut grad);
+            (g.vectors(), out, grad)
         })
     };
     assert_eq!(run(1), run(2));

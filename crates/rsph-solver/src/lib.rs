@@ -38,11 +38,13 @@
 
 mod diagnostics;
 mod dynamic;
+mod muscl;
 mod scheme;
 mod simulation;
 
 pub use diagnostics::{Diagnostics, ExactFn};
 pub use dynamic::{DiagnosticsView, DynSimulation, FlatSnapshot};
+pub use muscl::Limiter;
 pub use rsph_correction::{CorrectionOptions, CorrectionReport, CorrectionSolver};
 pub use rsph_operators::{RenormalizationOptions, SingularPolicy};
 pub use simulation::{ExactSolutionFn, Simulation, Snapshot};
@@ -95,125 +97,6 @@ impl FromStr for Integrator {
                     "unknown integrator '{s}' (known: euler, ssp-rk2, ssp-rk3)"
                 ))
             })
-    }
-}
-
-/// The slope limiter of the MUSCL reconstruction (`docs/theory.md` §10). For the pair `(i, j)`
-/// it combines the increment predicted by the gradient, `a = (x_j − x_i)·∇u_i`, with the jump
-/// `b = u_j − u_i`, component by component; every choice returns `a` when `a = b` (linear data are
-/// reconstructed exactly).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-#[cfg_attr(
-    feature = "serde",
-    derive(serde::Serialize, serde::Deserialize),
-    serde(rename_all = "kebab-case")
-)]
-pub enum Limiter {
-    /// `φ = a`: no limiting. Second order on smooth data, oscillates at discontinuities.
-    Unlimited,
-    /// `φ = minmod(a, b)`: the most diffusive.
-    Minmod,
-    /// `φ = 2ab/(a + b)` when `ab > 0`, else 0 (van Leer's harmonic mean).
-    #[default]
-    VanLeer,
-    /// `φ = minmod(2a, 2b, (a + b)/2)` (monotonised central).
-    Mc,
-}
-
-impl Limiter {
-    /// The configuration name: `unlimited`, `minmod`, `van-leer`, `mc`.
-    pub fn name(self) -> &'static str {
-        match self {
-            Limiter::Unlimited => "unlimited",
-            Limiter::Minmod => "minmod",
-            Limiter::VanLeer => "van-leer",
-            Limiter::Mc => "mc",
-        }
-    }
-
-    /// `φ(a, b)` of the limiter (`docs/theory.md` §10).
-    #[inline(always)]
-    pub fn apply(self, a: f64, b: f64) -> f64 {
-        // Doubling is exact: these are the bits of the formulas written with φ.
-        2.0 * match self {
-            Limiter::Unlimited => 0.5 * a,
-            Limiter::Minmod => half_minmod(a, b),
-            Limiter::VanLeer => half_van_leer(a, b),
-            Limiter::Mc => half_mc(a, b),
-        }
-    }
-}
-
-/// `minmod(a, b) = median(a, b, 0)`: the argument of smaller magnitude when `a` and `b` have
-/// the same sign, else 0 — four compare-and-selects.
-#[inline(always)]
-fn minmod(a: f64, b: f64) -> f64 {
-    greater(lesser(a, b), lesser(greater(a, b), 0.0))
-}
-
-/// `min(a, b)` as one compare-and-select (`f64::min` also orders NaN, which costs extra
-/// instructions in the limiters; a NaN state still reaches the flux through the states
-/// themselves, where the step's finiteness check catches it).
-#[inline(always)]
-pub(crate) fn lesser(a: f64, b: f64) -> f64 {
-    if a < b { a } else { b }
-}
-
-/// `max(a, b)` as one compare-and-select (see [`lesser`]).
-#[inline(always)]
-pub(crate) fn greater(a: f64, b: f64) -> f64 {
-    if a > b { a } else { b }
-}
-
-/// `½ minmod(a, b)`, branch-free. The limiters are written halved, as the reconstruction uses
-/// them (`u_i→ij = u_i + ½ φ`): scaling by a power of two is exact (above the subnormal
-/// range), so these are the bits of `½ φ` and they save the operations the factors cost.
-#[inline(always)]
-pub(crate) fn half_minmod(a: f64, b: f64) -> f64 {
-    0.5 * minmod(a, b)
-}
-
-/// `½` van Leer: `ab/(a + b)` for `ab > 0`, else 0; branch-free (the denominator is replaced
-/// by 1 where the numerator vanishes, so `a = −b` gives 0, not NaN).
-#[inline(always)]
-pub(crate) fn half_van_leer(a: f64, b: f64) -> f64 {
-    let ab = a * b;
-    let den = if ab > 0.0 { a + b } else { 1.0 };
-    greater(ab, 0.0) / den
-}
-
-/// `½ minmod(2a, 2b, (a + b)/2) = minmod(a, b, (a + b)/4)`, branch-free in eight
-/// compare-and-selects and arithmetic operations: with `lo, hi = min, max(a, b)`, the value
-/// `(a + b)/4` is clipped to `[min(hi, 0), max(lo, 0)]`, which is `[0, lo]` when both are positive,
-/// `[hi, 0]` when both are negative and `{0}` otherwise.
-#[inline(always)]
-pub(crate) fn half_mc(a: f64, b: f64) -> f64 {
-    let (lo, hi) = (lesser(a, b), greater(a, b));
-    greater(lesser(0.25 * (a + b), greater(lo, 0.0)), lesser(hi, 0.0))
-}
-
-impl fmt::Display for Limiter {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl FromStr for Limiter {
-    type Err = SolverError;
-    fn from_str(s: &str) -> Result<Self, SolverError> {
-        [
-            Limiter::Unlimited,
-            Limiter::Minmod,
-            Limiter::VanLeer,
-            Limiter::Mc,
-        ]
-        .into_iter()
-        .find(|l| l.name() == s)
-        .ok_or_else(|| {
-            SolverError::InvalidOption(format!(
-                "unknown limiter '{s}' (known: unlimited, minmod, van-leer, mc)"
-            ))
-        })
     }
 }
 

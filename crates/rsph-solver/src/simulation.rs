@@ -1,14 +1,17 @@
 //! The particle state and its time evolution (`docs/theory.md` §2, §5–7).
 
 use crate::diagnostics::{self, Diagnostics};
-use crate::scheme::{self, Frame, MIN_LEN};
+use crate::muscl::Slopes;
+use crate::scheme;
 use crate::{Integrator, KernelWidth, PairCorrection, Reconstruction, SolverError, SolverOptions};
 use rayon::prelude::*;
 use rsph_correction::{ConsistentPairs, CorrectionReport};
 use rsph_geometry::{CellGrid, Domain, NeighborList, ParticleSet, Vector};
 use rsph_kernels::Kernel;
 use rsph_models::{Model, State};
-use rsph_operators::{Particles, Renormalization, retain_widened_pairs, voronoi_widths};
+use rsph_operators::{
+    MIN_LEN, Pairs, Particles, Renormalization, retain_widened_pairs, voronoi_widths,
+};
 
 /// An exact solution `u(x, t)` owned by a simulation (for error norms).
 pub type ExactSolutionFn<V, const P: usize> = Box<dyn Fn(V, f64) -> State<P> + Send + Sync>;
@@ -85,7 +88,7 @@ pub struct Simulation<V: Vector, M: Model<V, P>, const P: usize> {
     /// coefficients).
     pair_cache: Option<scheme::PairCache<P>>,
     /// Gradients and local bounds of the MUSCL reconstruction (`docs/theory.md` §10).
-    slopes: Option<scheme::Slopes<V, P>>,
+    slopes: Option<Slopes<V, P>>,
     rhs: Vec<State<P>>,
     stages: [Stage<V, P>; 2],
     exact: Option<ExactSolutionFn<V, P>>,
@@ -214,7 +217,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             slopes: match options.reconstruction {
                 Reconstruction::Constant => None,
                 Reconstruction::Muscl { limiter, bounded } => {
-                    Some(scheme::Slopes::new(n, limiter, bounded))
+                    Some(Slopes::new(n, limiter, bounded))
                 }
             },
             exact: None,
@@ -240,8 +243,11 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         if self.model.constant_flux() {
             self.cached_cfl = Some(self.cfl_quantities());
             if !self.model.closed_form() {
-                let fr = frame(&self.domain, &self.kernel, &self.state, &self.geometry);
-                self.pair_cache = Some(scheme::PairCache::build(&fr, &self.model, 0.0));
+                let p = self
+                    .geometry
+                    .particles(&self.domain, &self.kernel, &self.state);
+                let pairs = self.geometry.pairs(p);
+                self.pair_cache = Some(scheme::PairCache::build(&pairs, &self.model, 0.0));
             }
         }
     }
@@ -468,8 +474,10 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
 
     /// `(min_i Δx_i, max_ij ρ(M_ij))` of Lanson & Vila 2005, eq. (9), at the current state.
     fn cfl_quantities(&self) -> (f64, f64) {
-        let frame = frame(&self.domain, &self.kernel, &self.state, &self.geometry);
-        scheme::cfl_quantities(&frame, &self.model, self.time)
+        let p = self
+            .geometry
+            .particles(&self.domain, &self.kernel, &self.state);
+        scheme::cfl_quantities(&self.geometry.pairs(p), &self.model, self.time)
     }
 
     /// The CFL time step `Δt_cfl = CFL · min_i Δx_i / max_ij ρ(M_ij)` (Lanson & Vila 2005,
@@ -607,7 +615,8 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
                 &self.options,
             )?;
         }
-        let fr = frame(&self.domain, &self.kernel, from, &self.geometry);
+        let p = self.geometry.particles(&self.domain, &self.kernel, from);
+        let fr = self.geometry.pairs(p);
         let (model, out) = (&self.model, &mut self.rhs);
         if let Some(slopes) = &mut self.slopes {
             slopes.compute(&fr, &from.u);
@@ -758,24 +767,28 @@ fn convex<V: Vector, const P: usize>(
         });
 }
 
-fn frame<'a, V: Vector, const P: usize>(
-    domain: &'a Domain<V>,
-    kernel: &'a Kernel,
-    s: &'a Stage<V, P>,
-    g: &'a Geometry<V>,
-) -> Frame<'a, V> {
-    Frame {
-        domain,
-        kernel,
-        positions: &s.x,
-        volumes: &s.w,
-        neighbors: &g.neighbors,
-        renorm: &g.renorm,
-        corrected: g.pairs.as_ref().map(|(p, _)| p.as_slice()),
-    }
-}
-
 impl<V: Vector> Geometry<V> {
+    /// The particle set of stage `s` with these neighbour lists (and widths).
+    fn particles<'a, const P: usize>(
+        &'a self,
+        domain: &'a Domain<V>,
+        kernel: &'a Kernel,
+        s: &'a Stage<V, P>,
+    ) -> Particles<'a, V> {
+        Particles::new(domain, &s.x, &s.w, &self.neighbors, kernel)
+            .with_widths(self.widths.as_deref())
+    }
+
+    /// The pair vectors of the scheme on `p`: the consistent `Ã_ij` when they are built, else
+    /// the paper's `A_ij`.
+    fn pairs<'a>(&'a self, p: Particles<'a, V>) -> Pairs<'a, V> {
+        Pairs::with(
+            p,
+            &self.renorm,
+            self.pairs.as_ref().map(|(c, _)| c.as_slice()),
+        )
+    }
+
     /// Lists the neighbours within the search radius; with per-particle widths, keeps the pairs
     /// inside their support `κ ε max(s_i, s_j)`.
     fn list(&mut self, domain: &Domain<V>, kernel: &Kernel, x: &[V]) -> Result<(), SolverError> {

@@ -1,0 +1,411 @@
+//! The MUSCL reconstruction (`docs/theory.md` §10): per particle the renormalized gradient of
+//! every component and the local range of the values, then for each pair the states
+//! `u_i + ½ φ((x_j − x_i)·∇u_i, u_j − u_i)` limited pairwise by [`Limiter`] and, when bounded,
+//! clipped to the local range.
+
+use crate::SolverError;
+use crate::scheme::PairStates;
+use rayon::prelude::*;
+use rsph_geometry::Vector;
+use rsph_models::State;
+use rsph_operators::{MIN_LEN, PairBlock, Pairs};
+use std::fmt;
+use std::str::FromStr;
+
+/// The slope limiter of the MUSCL reconstruction (`docs/theory.md` §10). For the pair `(i, j)`
+/// it combines the increment predicted by the gradient, `a = (x_j − x_i)·∇u_i`, with the jump
+/// `b = u_j − u_i`, component by component; every choice returns `a` when `a = b` (linear data are
+/// reconstructed exactly).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "kebab-case")
+)]
+pub enum Limiter {
+    /// `φ = a`: no limiting. Second order on smooth data, oscillates at discontinuities.
+    Unlimited,
+    /// `φ = minmod(a, b)`: the most diffusive.
+    Minmod,
+    /// `φ = 2ab/(a + b)` when `ab > 0`, else 0 (van Leer's harmonic mean).
+    #[default]
+    VanLeer,
+    /// `φ = minmod(2a, 2b, (a + b)/2)` (monotonised central).
+    Mc,
+}
+
+impl Limiter {
+    /// The configuration name: `unlimited`, `minmod`, `van-leer`, `mc`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Limiter::Unlimited => "unlimited",
+            Limiter::Minmod => "minmod",
+            Limiter::VanLeer => "van-leer",
+            Limiter::Mc => "mc",
+        }
+    }
+
+    /// `φ(a, b)` of the limiter (`docs/theory.md` §10).
+    #[inline(always)]
+    pub fn apply(self, a: f64, b: f64) -> f64 {
+        // Doubling is exact: these are the bits of the formulas written with φ.
+        2.0 * match self {
+            Limiter::Unlimited => 0.5 * a,
+            Limiter::Minmod => half_minmod(a, b),
+            Limiter::VanLeer => half_van_leer(a, b),
+            Limiter::Mc => half_mc(a, b),
+        }
+    }
+}
+
+/// `minmod(a, b) = median(a, b, 0)`: the argument of smaller magnitude when `a` and `b` have
+/// the same sign, else 0 — four compare-and-selects.
+#[inline(always)]
+fn minmod(a: f64, b: f64) -> f64 {
+    greater(lesser(a, b), lesser(greater(a, b), 0.0))
+}
+
+/// `min(a, b)` as one compare-and-select (`f64::min` also orders NaN, which costs extra
+/// instructions in the limiters; a NaN state still reaches the flux through the states
+/// themselves, where the step's finiteness check catches it).
+#[inline(always)]
+fn lesser(a: f64, b: f64) -> f64 {
+    if a < b { a } else { b }
+}
+
+/// `max(a, b)` as one compare-and-select (see [`lesser`]).
+#[inline(always)]
+fn greater(a: f64, b: f64) -> f64 {
+    if a > b { a } else { b }
+}
+
+/// `½ minmod(a, b)`, branch-free. The limiters are written halved, as the reconstruction uses
+/// them (`u_i→ij = u_i + ½ φ`): scaling by a power of two is exact (above the subnormal
+/// range), so these are the bits of `½ φ` and they save the operations the factors cost.
+#[inline(always)]
+fn half_minmod(a: f64, b: f64) -> f64 {
+    0.5 * minmod(a, b)
+}
+
+/// `½` van Leer: `ab/(a + b)` for `ab > 0`, else 0; branch-free (the denominator is replaced
+/// by 1 where the numerator vanishes, so `a = −b` gives 0, not NaN).
+#[inline(always)]
+fn half_van_leer(a: f64, b: f64) -> f64 {
+    let ab = a * b;
+    let den = if ab > 0.0 { a + b } else { 1.0 };
+    greater(ab, 0.0) / den
+}
+
+/// `½ minmod(2a, 2b, (a + b)/2) = minmod(a, b, (a + b)/4)`, branch-free in eight
+/// compare-and-selects and arithmetic operations: with `lo, hi = min, max(a, b)`, the value
+/// `(a + b)/4` is clipped to `[min(hi, 0), max(lo, 0)]`, which is `[0, lo]` when both are positive,
+/// `[hi, 0]` when both are negative and `{0}` otherwise.
+#[inline(always)]
+fn half_mc(a: f64, b: f64) -> f64 {
+    let (lo, hi) = (lesser(a, b), greater(a, b));
+    greater(lesser(0.25 * (a + b), greater(lo, 0.0)), lesser(hi, 0.0))
+}
+
+impl fmt::Display for Limiter {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Limiter {
+    type Err = SolverError;
+    fn from_str(s: &str) -> Result<Self, SolverError> {
+        [
+            Limiter::Unlimited,
+            Limiter::Minmod,
+            Limiter::VanLeer,
+            Limiter::Mc,
+        ]
+        .into_iter()
+        .find(|l| l.name() == s)
+        .ok_or_else(|| {
+            SolverError::InvalidOption(format!(
+                "unknown limiter '{s}' (known: unlimited, minmod, van-leer, mc)"
+            ))
+        })
+    }
+}
+
+/// The MUSCL reconstruction of `docs/theory.md` §10: per particle the renormalized gradient
+/// `∇u_i` of every component (`rsph_operators::Pairs::gradient_at`: Lanson & Vila 2005,
+/// eq. (2), exact for linear data) and the room `[u_i − M_i, u_i − m_i]` of the increments,
+/// from the smallest and largest value `m_i`, `M_i` among `i` and its neighbours.
+pub(crate) struct Slopes<V: Vector, const P: usize> {
+    limiter: Limiter,
+    bounded: bool,
+    /// Per particle, together (one neighbour's data in consecutive bytes).
+    slopes: Vec<Slope<V, P>>,
+}
+
+/// The reconstruction data of one particle: `∇u_i` per component and the room
+/// `[u_i − M_i, u_i − m_i]`, the interval an increment `δ` may take for its reflection
+/// `u_i − δ` to stay within `[m_i, M_i]`.
+#[derive(Clone, Copy)]
+struct Slope<V: Vector, const P: usize> {
+    grad: [V; P],
+    room: [[f64; 2]; P],
+}
+
+impl<V: Vector, const P: usize> Slopes<V, P> {
+    pub(crate) fn new(n: usize, limiter: Limiter, bounded: bool) -> Self {
+        Self {
+            limiter,
+            bounded,
+            slopes: vec![
+                Slope {
+                    grad: [V::ZERO; P],
+                    room: [[0.0; 2]; P],
+                };
+                n
+            ],
+        }
+    }
+
+    pub(crate) fn memory_bytes(&self) -> usize {
+        self.slopes.capacity() * std::mem::size_of::<Slope<V, P>>()
+    }
+
+    /// Gradients and rooms of the states `u` on the pairs of `pairs`.
+    pub(crate) fn compute(&mut self, pairs: &Pairs<'_, V>, u: &[State<P>]) {
+        self.slopes
+            .par_iter_mut()
+            .with_min_len(MIN_LEN)
+            .enumerate()
+            // One scratch block per task: every entry is written before it is read.
+            .for_each_init(PairBlock::default, |g, (i, s)| {
+                let ui = u[i];
+                let (mut lo, mut hi) = (ui, ui);
+                s.grad = pairs.gradient_at(i, u, g, |j| {
+                    let uj = u[j];
+                    for k in 0..P {
+                        lo[k] = lesser(lo[k], uj[k]);
+                        hi[k] = greater(hi[k], uj[k]);
+                    }
+                });
+                for k in 0..P {
+                    s.room[k] = [ui[k] - hi[k], ui[k] - lo[k]];
+                }
+            });
+    }
+}
+
+impl<V: Vector, const P: usize> PairStates<V, P> for Slopes<V, P> {
+    const LINEAR: bool = true;
+    /// `u_i→ij = u_i + ½ φ((x_j − x_i)·∇u_i, u_j − u_i)` and `u_j→ij` likewise; when bounded,
+    /// each increment `δ` is then clipped so that its reflection `u_i − δ` stays within
+    /// `[m_i, M_i]` (`docs/theory.md` §10).
+    #[inline(always)]
+    fn states(
+        &self,
+        i: usize,
+        j: usize,
+        r: V,
+        ui: &State<P>,
+        uj: &State<P>,
+    ) -> (State<P>, State<P>) {
+        // One predictable branch per pair; the component loop is specialised per limiter.
+        match self.limiter {
+            Limiter::Unlimited => self.limited(|a, _| 0.5 * a, i, j, r, ui, uj),
+            Limiter::Minmod => self.limited(half_minmod, i, j, r, ui, uj),
+            Limiter::VanLeer => self.limited(half_van_leer, i, j, r, ui, uj),
+            Limiter::Mc => self.limited(half_mc, i, j, r, ui, uj),
+        }
+    }
+}
+
+impl<V: Vector, const P: usize> Slopes<V, P> {
+    #[inline(always)]
+    fn limited(
+        &self,
+        half_phi: impl Fn(f64, f64) -> f64,
+        i: usize,
+        j: usize,
+        r: V,
+        ui: &State<P>,
+        uj: &State<P>,
+    ) -> (State<P>, State<P>) {
+        let (si, sj) = (&self.slopes[i], &self.slopes[j]);
+        let (gi, gj) = (&si.grad, &sj.grad);
+        // Side 0 is `i`, side 1 is `j`: φ(slope, jump) for both sides and every component in
+        // one flat loop of 2P, which the compiler vectorises (two limiters per instruction).
+        let mut slope = [[0.0; P]; 2];
+        let mut jump = [[0.0; P]; 2];
+        for k in 0..P {
+            let d = uj[k] - ui[k];
+            slope[0][k] = -gi[k].dot(r);
+            slope[1][k] = gj[k].dot(r);
+            jump[0][k] = d;
+            jump[1][k] = -d;
+        }
+        let mut delta = [[0.0; P]; 2];
+        for ((d, &a), &b) in delta
+            .as_flattened_mut()
+            .iter_mut()
+            .zip(slope.as_flattened())
+            .zip(jump.as_flattened())
+        {
+            *d = half_phi(a, b);
+        }
+        if self.bounded {
+            for (side, room) in [&si.room, &sj.room].into_iter().enumerate() {
+                for (d, room) in delta[side].iter_mut().zip(room) {
+                    *d = lesser(greater(*d, room[0]), room[1]);
+                }
+            }
+        }
+        (
+            std::array::from_fn(|k| ui[k] + delta[0][k]),
+            std::array::from_fn(|k| uj[k] + delta[1][k]),
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rsph_geometry::{DVec2, Distribution, Domain, NeighborList};
+    use rsph_kernels::{Kernel, KernelKind};
+    use rsph_operators::{Particles, Renormalization};
+
+    #[test]
+    fn linear_data_are_reconstructed_exactly_by_every_limiter() {
+        // ∇u_i is exact for linear u (D_h with B_i), so a = (x_j − x_i)·∇u_i equals the jump
+        // b = u_j − u_i, every limiter returns a, and both sides reach u(x_ij): the jump the
+        // viscosity sees is zero. Closed box, jittered set; pairs of interior particles only
+        // (their neighbourhoods surround them, so the local bound is inactive too). Tolerance 1e-12 on
+        // values of order 1.
+        let domain = Domain::new(DVec2::ZERO, DVec2::ONE, [false, false, false]).unwrap();
+        let set = Distribution::Jittered {
+            amplitude: 0.3,
+            seed: 11,
+        }
+        .generate(&domain, &[20, 20])
+        .unwrap();
+        let kernel = Kernel::new(KernelKind::WendlandC2, 2, 1.5 * set.spacing()).unwrap();
+        let neighbors =
+            NeighborList::build(&domain, set.positions(), kernel.support_radius()).unwrap();
+        let p = Particles::new(&domain, set.positions(), set.volumes(), &neighbors, &kernel);
+        let renorm = Renormalization::compute(&p, Default::default()).unwrap();
+        let pairs = Pairs::new(p, &renorm);
+        let f = |x: DVec2| [0.3 + 2.0 * x.x - 1.5 * x.y, -x.x + 0.25 * x.y];
+        let u: Vec<State<2>> = set.positions().iter().map(|&x| f(x)).collect();
+        let margin = kernel.support_radius();
+        let inside = |x: DVec2| x.min_element() > margin && x.max_element() < 1.0 - margin;
+        for limiter in [
+            Limiter::Unlimited,
+            Limiter::Minmod,
+            Limiter::VanLeer,
+            Limiter::Mc,
+        ] {
+            for bounded in [false, true] {
+                let mut slopes = Slopes::<DVec2, 2>::new(set.len(), limiter, bounded);
+                slopes.compute(&pairs, &u);
+                let mut pairs = 0;
+                for i in (0..set.len()).filter(|&i| inside(set.positions()[i])) {
+                    let xi = set.positions()[i];
+                    for &j in neighbors.neighbors(i) {
+                        let j = j as usize;
+                        if !inside(set.positions()[j]) {
+                            continue;
+                        }
+                        let r = domain.displacement(xi, set.positions()[j]);
+                        let (ul, ur) = slopes.states(i, j, r, &u[i], &u[j]);
+                        let mid = f(set.positions()[j] + r * 0.5);
+                        for k in 0..2 {
+                            assert!(
+                                (ul[k] - mid[k]).abs() < 1e-12 && (ur[k] - mid[k]).abs() < 1e-12,
+                                "{limiter}, bounded {bounded}: pair ({i}, {j}) component {k}: \
+                                 {} / {} against {}",
+                                ul[k],
+                                ur[k],
+                                mid[k]
+                            );
+                        }
+                        pairs += 1;
+                    }
+                }
+                assert!(pairs > 1000, "{pairs} interior pairs checked");
+            }
+        }
+    }
+
+    #[test]
+    fn halved_limiters_are_bitwise_half_the_textbook_formulas() {
+        // The hot loops use ½φ directly; compare with φ written as in the literature, on
+        // values of both signs and of mixed magnitude, including zeros and a = −b.
+        let textbook = |l: Limiter, a: f64, b: f64| -> f64 {
+            let minmod = |x: f64, y: f64| {
+                if x * y > 0.0 {
+                    x.signum() * x.abs().min(y.abs())
+                } else {
+                    0.0
+                }
+            };
+            match l {
+                Limiter::Unlimited => a,
+                Limiter::Minmod => minmod(a, b),
+                Limiter::VanLeer => {
+                    if a * b > 0.0 {
+                        2.0 * a * b / (a + b)
+                    } else {
+                        0.0
+                    }
+                }
+                Limiter::Mc => minmod(minmod(2.0 * a, 2.0 * b), 0.5 * (a + b)),
+            }
+        };
+        let values = [0.0, 1e-9, 0.3, 1.0 / 3.0, 1.0, 2.5, 7.1e3];
+        let signed: Vec<f64> = values.iter().flat_map(|&v| [v, -v]).collect();
+        for l in [
+            Limiter::Unlimited,
+            Limiter::Minmod,
+            Limiter::VanLeer,
+            Limiter::Mc,
+        ] {
+            let half = |a, b| match l {
+                Limiter::Unlimited => 0.5 * a,
+                Limiter::Minmod => half_minmod(a, b),
+                Limiter::VanLeer => half_van_leer(a, b),
+                Limiter::Mc => half_mc(a, b),
+            };
+            for &a in &signed {
+                for &b in &signed {
+                    let want = 0.5 * textbook(l, a, b);
+                    assert!(
+                        half(a, b) == want,
+                        "{l}: ({a}, {b}): {} against {want}",
+                        half(a, b)
+                    );
+                    assert!(l.apply(a, b) == 2.0 * want, "{l}: ({a}, {b})");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn limiters_match_their_formulas() {
+        // Hand values: a = 1, b = 3 (same sign) and a = 1, b = −2 (opposite signs).
+        assert_eq!(Limiter::Unlimited.apply(1.0, 3.0), 1.0);
+        assert_eq!(Limiter::Minmod.apply(1.0, 3.0), 1.0);
+        assert_eq!(Limiter::Minmod.apply(-3.0, -1.0), -1.0);
+        assert_eq!(Limiter::VanLeer.apply(1.0, 3.0), 1.5);
+        assert_eq!(Limiter::Mc.apply(1.0, 3.0), 2.0);
+        assert_eq!(Limiter::Mc.apply(1.0, 1.2), 1.1);
+        for l in [Limiter::Minmod, Limiter::VanLeer, Limiter::Mc] {
+            assert_eq!(l.apply(1.0, -2.0), 0.0, "{l}");
+            assert_eq!(l.apply(0.0, 2.0), 0.0, "{l}");
+            // ½ φ never exceeds the jump: the reconstructed state stays between u_i and u_j.
+            for (a, b) in [(5.0, 1.0), (0.1, 1.0), (-4.0, -0.5)] {
+                assert!(
+                    0.5 * l.apply(a, b).abs() <= b.abs() + 1e-15,
+                    "{l}: ({a}, {b})"
+                );
+            }
+        }
+    }
+}
