@@ -8,7 +8,8 @@
 //! |---|---|---|
 //! | `rsph-geometry` | [`geometry`] | vectors over d = 1, 2, 3, boxes, particle sets, neighbour search |
 //! | `rsph-kernels` | [`kernels`] | smoothing kernels |
-//! | `rsph-operators` | [`operators`] | `E_i`, `B_i`, `A_ij`, `D_h`, `D*_h` |
+//! | `rsph-operators` | [`operators`] | `E_i`, `B_i`, the pair loop over `A_ij`, `D_h`, `D*_h` |
+//! | `rsph-correction` | [`correction`] | consistent pair coefficients `Ã_ij` |
 //! | `rsph-models` | [`models`] | Friedrichs systems and exact solutions |
 //! | `rsph-solver` | [`solver`] | the stabilised scheme and its time integration |
 //! | `rsph-io` | [`io`] | VTK, CSV, particle files, checkpoints |
@@ -16,6 +17,7 @@
 pub mod config;
 pub mod run;
 
+pub use rsph_correction as correction;
 pub use rsph_geometry as geometry;
 pub use rsph_io as io;
 pub use rsph_kernels as kernels;

@@ -57,10 +57,9 @@ pub trait Model<V: Vector, const P: usize>: Send + Sync {
     }
 
     /// Whether [`Model::normal_flux_abs`] is a cheap closed form (false when it needs a numerical
-    /// eigendecomposition; the solver then caches `|M_ij|` per pair where it can).
-    fn closed_form(&self) -> bool {
-        true
-    }
+    /// eigendecomposition; the solver then caches `|M_ij|` per pair where it can). A constant of
+    /// the type, so that a solver compiles its cache only for the models that use it.
+    const CLOSED_FORM: bool = true;
 
     /// The transport field `a(x, t)` and its divergence `div a(x, t)`; `None` for the Eulerian
     /// case `a = 0`.

@@ -242,13 +242,15 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         }
         if self.model.constant_flux() {
             self.cached_cfl = Some(self.cfl_quantities());
-            if !self.model.closed_form() {
-                let p = self
-                    .geometry
-                    .particles(&self.domain, &self.kernel, &self.state);
-                let pairs = self.geometry.pairs(p);
-                self.pair_cache = Some(scheme::PairCache::build(&pairs, &self.model, 0.0));
+            // A constant condition: the cache is compiled only for the models that need it.
+            if M::CLOSED_FORM {
+                return;
             }
+            let p = self
+                .geometry
+                .particles(&self.domain, &self.kernel, &self.state);
+            let pairs = self.geometry.pairs(p);
+            self.pair_cache = Some(scheme::PairCache::build(&pairs, &self.model, 0.0));
         }
     }
 
@@ -621,11 +623,20 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         if let Some(slopes) = &mut self.slopes {
             slopes.compute(&fr, &from.u);
         }
-        match (&self.pair_cache, &self.slopes) {
-            (Some(cache), None) => cache.rhs(&fr, model, &scheme::Constant, t, &from.u, out),
-            (None, None) => scheme::rhs(&fr, model, &scheme::Constant, t, &from.u, out),
-            (Some(cache), Some(slopes)) => cache.rhs(&fr, model, slopes, t, &from.u, out),
-            (None, Some(slopes)) => scheme::rhs(&fr, model, slopes, t, &from.u, out),
+        // The pair cache exists only for models without a closed form; the condition is a
+        // constant, so the cache's loops are compiled for those models only.
+        if M::CLOSED_FORM {
+            match &self.slopes {
+                None => scheme::rhs(&fr, model, &scheme::Constant, t, &from.u, out),
+                Some(slopes) => scheme::rhs(&fr, model, slopes, t, &from.u, out),
+            }
+        } else {
+            match (&self.pair_cache, &self.slopes) {
+                (Some(cache), None) => cache.rhs(&fr, model, &scheme::Constant, t, &from.u, out),
+                (None, None) => scheme::rhs(&fr, model, &scheme::Constant, t, &from.u, out),
+                (Some(cache), Some(slopes)) => cache.rhs(&fr, model, slopes, t, &from.u, out),
+                (None, Some(slopes)) => scheme::rhs(&fr, model, slopes, t, &from.u, out),
+            }
         }
         let (from, out) = match src {
             Src::State => (&self.state, &mut self.stages[0]),

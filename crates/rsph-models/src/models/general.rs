@@ -240,9 +240,7 @@ impl<V: Vector, const P: usize> Model<V, P> for General<V, P> {
     }
 
     /// `|M(n)|` needs a numerical eigendecomposition.
-    fn closed_form(&self) -> bool {
-        false
-    }
+    const CLOSED_FORM: bool = false;
 
     /// `M(n) u = Σα n^α F̃^α u`.
     #[inline]

@@ -1,6 +1,9 @@
-//! The built-in Friedrichs systems, one file each with the same method set: a checked `new`, the
-//! model's parameters, `convergence_solution` (an exact solution for convergence studies) and the
-//! [`crate::Model`] implementation(s) with closed-form `M(n) u`, `|M(n)| u` and `ρ(M(n))`.
+//! The built-in Friedrichs systems, one file each with the same set of items: a checked `new`,
+//! the model's parameters, `convergence_solution` (an exact solution for convergence studies),
+//! the [`crate::Model`] implementation(s) with closed-form `M(n) u`, `|M(n)| u` and `ρ(M(n))`,
+//! and the model's entry in the registry: its description `INFO` (a
+//! [`crate::catalogue::ModelInfo`]) and `build`, its constructor from [`crate::Parameters`]
+//! for the dimension a [`crate::registry::Builder`] asks for.
 
 pub mod acoustics;
 pub mod advection;

@@ -67,9 +67,7 @@ impl<V: Vector, const P: usize, M: Model<V, P>> Model<V, P> for Transported<M, V
         self.model.constant_flux()
     }
 
-    fn closed_form(&self) -> bool {
-        self.model.closed_form()
-    }
+    const CLOSED_FORM: bool = M::CLOSED_FORM;
 
     /// `a` (uniform), `div a = 0`.
     fn transport(&self, _x: V, _t: f64) -> Option<(V, f64)> {

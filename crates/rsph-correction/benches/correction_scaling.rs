@@ -1,5 +1,5 @@
 //! Cost and accuracy of the consistent pair coefficients (`docs/theory.md` §11) against the
-//! number of particles: `cargo run --release -p rsph-correction --example correction_scaling
+//! number of particles: `cargo bench -p rsph-correction --bench correction_scaling
 //! [--features sparse-cholesky] -- DIM SET SOLVER N... [--volumes V]` with SET `jittered` or
 //! `random`, SOLVER `cg`, `cholesky` or `two-level`, and V `given` (the generator's, default), `kernel-sum`
 //! or `voronoi`.
@@ -79,7 +79,11 @@ fn run<V: Vector>(set: &str, solver: &str, volumes: &str, n: usize) {
 }
 
 fn main() {
-    let mut args: Vec<String> = std::env::args().skip(1).collect();
+    // `cargo bench` appends `--bench`.
+    let mut args: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| a != "--bench")
+        .collect();
     let mut volumes = String::from("given");
     if let Some(k) = args.iter().position(|a| a == "--volumes") {
         volumes = args.get(k + 1).expect("--volumes needs a value").clone();

@@ -8,8 +8,7 @@ use rsph_models::{Mat, Model, State, Variable, VariableKind};
 use rsph_solver::{Integrator, Simulation, SolverError, SolverOptions};
 use std::f64::consts::{PI, TAU};
 
-mod common;
-use common::Advection;
+use crate::common::Advection;
 
 /// 1D: particles carried by `a(x) = A sin(2πx)` (div a = 2πA cos 2πx), nothing propagates.
 struct Compressive {

@@ -7,8 +7,7 @@ use rsph_kernels::{Kernel, KernelKind};
 use rsph_solver::{Integrator, Limiter, Reconstruction, Simulation, SolverError, SolverOptions};
 use std::f64::consts::TAU;
 
-mod common;
-use common::Advection;
+use crate::common::Advection;
 
 fn muscl(limiter: Limiter, bounded: bool, integrator: Integrator) -> SolverOptions {
     SolverOptions {

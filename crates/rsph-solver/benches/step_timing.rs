@@ -1,5 +1,5 @@
 //! Time per step of 2D acoustics on a jittered lattice (single run, no criterion):
-//! `cargo run --release -p rsph-solver --example step_timing -- 500 10` (explicit Euler), or
+//! `cargo bench -p rsph-solver --bench step_timing -- 500 10` (explicit Euler), or
 //! `-- 500 10 van-leer` (SSP-RK3 with the bounded MUSCL reconstruction and that limiter, or
 //! `none` for SSP-RK3 with the paper's scheme), or `-- 1000 10 ratio`: the cost of one SSP-RK3
 //! step with each MUSCL limiter relative to the first-order step, the schemes' steps
@@ -11,7 +11,11 @@ use rsph_solver::{Integrator, Limiter, Reconstruction, Simulation, SolverOptions
 use std::f64::consts::TAU;
 
 fn main() {
-    let args: Vec<String> = std::env::args().skip(1).collect();
+    // `cargo bench` appends `--bench`.
+    let args: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| a != "--bench")
+        .collect();
     let number = |k: usize, default| {
         args.get(k).map_or(default, |a| {
             a.parse()

@@ -1,7 +1,7 @@
 //! Write-time measurement of a large `.vtu` frame, for `docs/io.md`.
 //!
 //! ```text
-//! cargo run --release -p rsph-io --example vtu_write_timing [-- N [DIR]]
+//! cargo bench -p rsph-io --bench vtu_write_timing [-- N [DIR]]
 //! ```
 //!
 //! Writes N particles (default 1 000 000) with a 3-component vector and three scalars, with
@@ -89,7 +89,8 @@ fn write_with_vtkio(
 }
 
 fn main() {
-    let mut args = std::env::args().skip(1);
+    // `cargo bench` appends `--bench`.
+    let mut args = std::env::args().skip(1).filter(|a| a != "--bench");
     let n: usize = args
         .next()
         .map(|a| a.parse().expect("N must be an integer"))

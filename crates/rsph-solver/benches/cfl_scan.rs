@@ -6,7 +6,7 @@
 //! largest and the final ratio `E/E(0)` (on disordered sets the energy may rise for a while before it decays,
 //! docs/theory.md §8).
 //!
-//! `cargo run --release -p rsph-solver --example cfl_scan [-- --muscl]`; with `--muscl` the
+//! `cargo bench -p rsph-solver --bench cfl_scan [-- --muscl]`; with `--muscl` the
 //! scan covers the MUSCL reconstruction (docs/theory.md §10) with SSP-RK2 and SSP-RK3 instead.
 
 use rsph_geometry::{DVec2, Distribution, Domain};
