@@ -534,4 +534,4 @@ fn apply_override(table: &mut toml::Table, arg: &str) -> Result<(), ConfigError>
 }
 
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;

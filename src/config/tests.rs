@@ -2,7 +2,9 @@
 
 use super::*;
 
-const BASE: &str = r#"
+/// A small valid configuration (2D acoustics, 16² lattice) that tests elsewhere in the crate
+/// start from too.
+pub(crate) const BASE: &str = r#"
 [domain]
 dimension = 2
 [particles]

@@ -86,3 +86,56 @@ impl Observer for Checkpoints {
         let _ = write(&self.dir, "last_good", sim, &self.config);
     }
 }
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use rsph_geometry::{Distribution, Domain};
+    use rsph_kernels::{Kernel, KernelKind};
+    use rsph_models::Acoustics;
+    use rsph_solver::{Simulation, SolverOptions};
+
+    /// 1D acoustics on `n` lattice particles.
+    pub(crate) fn acoustics(n: usize) -> Box<dyn DynSimulation> {
+        let domain = Domain::<f64>::unit_periodic();
+        let set = Distribution::Lattice.generate(&domain, &[n]).unwrap();
+        let kernel = Kernel::new(KernelKind::WendlandC2, 1, 1.5 * set.spacing()).unwrap();
+        let u0 = |x: f64| [(6.0 * x).sin(), 0.5 * (6.0 * x).cos()];
+        let options = SolverOptions::default();
+        let model = Acoustics::new(1.0).unwrap();
+        Box::new(Simulation::new(model, domain, kernel, set, u0, options).unwrap())
+    }
+
+    #[test]
+    fn a_checkpoint_continues_the_run_bitwise_and_refuses_another_one() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut a = acoustics(50);
+        a.advance_steps(1.0, 7, &mut |_| {}).unwrap();
+        write(
+            dir.path(),
+            "checkpoint",
+            &*a,
+            "[model]\nname = \"acoustics\"\n",
+        )
+        .unwrap();
+        let path = dir.path().join("checkpoint.rsphck");
+        let stored = rsph_io::Checkpoint::read(&path).unwrap();
+        assert_eq!(stored.configuration, "[model]\nname = \"acoustics\"\n");
+        assert_eq!(stored.step, 7);
+        let mut b = acoustics(50);
+        restore(&mut *b, &path).unwrap();
+        assert_eq!(a.snapshot(), b.snapshot());
+        for s in [&mut a, &mut b] {
+            s.advance_steps(1.0, 5, &mut |_| {}).unwrap();
+        }
+        assert_eq!(a.states(), b.states());
+        assert_eq!(a.steps(), 12);
+        // Another particle count: refused, naming the file.
+        let mut c = acoustics(40);
+        let e = format!("{:#}", restore(&mut *c, &path).unwrap_err());
+        assert!(
+            e.contains("checkpoint.rsphck") && e.contains("50 particles"),
+            "{e}"
+        );
+    }
+}

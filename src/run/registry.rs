@@ -104,3 +104,45 @@ impl Builder for SimulationBuilder<'_> {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn model_errors_are_reported_under_their_key() {
+        let key = |e: ModelError| format!("{:#}", model_error(e));
+        assert!(
+            key(ModelError::UnknownModel {
+                name: "x".into(),
+                known: vec!["acoustics"],
+            })
+            .starts_with("key `model.name`: ")
+        );
+        assert!(
+            key(ModelError::NonPositive {
+                name: "c0".into(),
+                value: -1.0,
+            })
+            .starts_with("key `model.c0`: ")
+        );
+        assert!(
+            key(ModelError::NonFinite {
+                name: "velocity[1]".into(),
+                value: f64::NAN,
+            })
+            .starts_with("key `model.velocity[1]`: ")
+        );
+        assert!(key(ModelError::Unsupported("no".into())).starts_with("key `initial.solution`: "));
+        assert!(
+            key(ModelError::NonSymmetric {
+                matrix: "F^1".into(),
+                row: 0,
+                col: 1,
+                upper: 1.0,
+                lower: 2.0,
+            })
+            .starts_with("key `model`: ")
+        );
+    }
+}

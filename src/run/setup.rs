@@ -207,3 +207,151 @@ pub(crate) fn with_key(e: SolverError) -> anyhow::Error {
         None => anyhow::Error::new(e),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn config(set: &[&str]) -> RunConfig {
+        let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
+        RunConfig::from_toml(crate::config::tests::BASE, "base", &set).unwrap()
+    }
+
+    #[test]
+    fn the_defaults_are_the_papers_scheme() {
+        let o = solver_options(&config(&[]));
+        assert_eq!(o, SolverOptions::default());
+    }
+
+    #[test]
+    fn every_scheme_key_reaches_its_solver_option() {
+        let o = solver_options(&config(&[
+            "time.cfl=0.3",
+            "time.integrator=ssp-rk2",
+            "time.max_dt=0.01",
+            "scheme.renormalize=false",
+            "scheme.min_rcond=1e-8",
+            "scheme.singular=regularize",
+            "scheme.lambda=0.01",
+            "scheme.skin=0.5",
+            "scheme.reconstruction=muscl",
+            "scheme.limiter=mc",
+            "scheme.bounded=false",
+            "scheme.pair_correction=consistent",
+            "scheme.correction_solver=two-level",
+            "scheme.correction_tolerance=1e-10",
+            "scheme.correction_max_iterations=77",
+            "kernel.width=voronoi",
+        ]));
+        assert_eq!(o.cfl, 0.3);
+        assert_eq!(o.integrator, rsph_solver::Integrator::SspRk2);
+        assert_eq!(o.max_dt, 0.01);
+        assert!(!o.renormalize);
+        assert_eq!(
+            o.renormalization,
+            RenormalizationOptions {
+                min_rcond: 1e-8,
+                policy: SingularPolicy::Regularize { lambda: 0.01 },
+            }
+        );
+        assert_eq!(o.skin, 0.5);
+        assert_eq!(
+            o.reconstruction,
+            Reconstruction::Muscl {
+                limiter: rsph_solver::Limiter::Mc,
+                bounded: false,
+            }
+        );
+        assert_eq!(
+            o.pair_correction,
+            PairCorrection::Consistent(CorrectionOptions {
+                solver: CorrectionSolver::TwoLevel {
+                    tolerance: 1e-10,
+                    max_iterations: 77,
+                },
+                warm_start: true,
+            })
+        );
+        assert_eq!(o.kernel_width, rsph_solver::KernelWidth::Voronoi);
+        let cg = solver_options(&config(&["scheme.pair_correction=consistent"]));
+        assert!(matches!(
+            cg.pair_correction,
+            PairCorrection::Consistent(CorrectionOptions {
+                solver: CorrectionSolver::ConjugateGradient { .. },
+                ..
+            })
+        ));
+    }
+
+    #[test]
+    fn solver_errors_are_reported_under_their_key() {
+        let cases = [
+            (
+                rsph_solver::SolverOptions {
+                    cfl: 2.0,
+                    ..Default::default()
+                },
+                "time.cfl",
+            ),
+            (
+                rsph_solver::SolverOptions {
+                    skin: -1.0,
+                    ..Default::default()
+                },
+                "scheme.skin",
+            ),
+            (
+                rsph_solver::SolverOptions {
+                    renormalization: RenormalizationOptions {
+                        min_rcond: 1.5,
+                        ..Default::default()
+                    },
+                    ..Default::default()
+                },
+                "scheme.min_rcond",
+            ),
+            (
+                rsph_solver::SolverOptions {
+                    pair_correction: PairCorrection::Consistent(CorrectionOptions {
+                        solver: CorrectionSolver::ConjugateGradient {
+                            tolerance: -1.0,
+                            max_iterations: 10,
+                        },
+                        warm_start: true,
+                    }),
+                    ..Default::default()
+                },
+                "scheme.correction_tolerance",
+            ),
+        ];
+        for (options, key) in cases {
+            let e = format!("{:#}", with_key(options.validate().unwrap_err()));
+            assert!(e.starts_with(&format!("key `{key}`: ")), "{e}");
+        }
+        // An error about no option keeps its own words.
+        let e = with_key(SolverError::InvalidOption("a reason".into()));
+        assert_eq!(format!("{e:#}"), "invalid solver option: a reason");
+    }
+
+    #[test]
+    fn volumes_from_the_positions_replace_the_generators() {
+        let c = config(&[
+            "particles.distribution=jittered",
+            "particles.volumes=voronoi",
+        ]);
+        let s = setup::<rsph_geometry::DVec2>(&c).unwrap();
+        let total: f64 = s.particles.volumes().iter().sum();
+        // Voronoi cells partition the unit box: their areas sum to 1 up to round-off.
+        assert!((total - 1.0).abs() < 1e-12, "{total}");
+        assert!(
+            s.particles
+                .volumes()
+                .iter()
+                .any(|&w| (w - 1.0 / 256.0).abs() > 1e-6)
+        );
+        let e = setup::<rsph_geometry::DVec2>(&config(&["particles.per_side=1", "kernel.eta=-2"]))
+            .err()
+            .unwrap();
+        assert!(format!("{e:#}").starts_with("key `kernel.eta`"), "{e:#}");
+    }
+}

@@ -163,3 +163,58 @@ pub(crate) fn describe(sim: &dyn DynSimulation, h: f64) -> String {
         None => msg,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_summary_reports_the_state_it_summarises() {
+        let mut sim = crate::run::checkpoint::tests::acoustics(64);
+        let energy = |s: &dyn DynSimulation| -> f64 {
+            s.volumes()
+                .iter()
+                .zip(s.states().chunks(2))
+                .map(|(w, u)| w * (u[0] * u[0] + u[1] * u[1]))
+                .sum()
+        };
+        let e0 = energy(&*sim);
+        let m0: f64 = sim
+            .volumes()
+            .iter()
+            .zip(sim.states().chunks(2))
+            .map(|(w, u)| w * u[0])
+            .sum();
+        sim.advance_steps(0.1, usize::MAX, &mut |_| {}).unwrap();
+        let timing = Timing {
+            wall: 2.0,
+            steps: sim.steps(),
+            first_dt: 0.01,
+        };
+        let s = summarize(&*sim, 1.0 / 64.0, 1.0, &timing);
+        assert_eq!(
+            (s.model.as_str(), s.dimension, s.particles),
+            ("acoustics", 1, 64)
+        );
+        assert_eq!(s.final_time, 0.1);
+        assert_eq!(s.particle_steps_per_second, (64 * s.steps) as f64 / 2.0);
+        // Energy and mass summed here, independently of the diagnostics: the scheme is
+        // conservative (round-off drift) and dissipative.
+        assert!(
+            (s.energy_ratio - energy(&*sim) / e0).abs() < 1e-14,
+            "{}",
+            s.energy_ratio
+        );
+        assert!(s.energy_ratio < 1.0);
+        let m1: f64 = sim
+            .volumes()
+            .iter()
+            .zip(sim.states().chunks(2))
+            .map(|(w, u)| w * u[0])
+            .sum();
+        assert!(s.mass_relative_drift < 1e-15 && (m1 - m0).abs() < 1e-15);
+        assert_eq!(s.l2_error, None);
+        let text = describe(&*sim, 1.0 / 64.0);
+        assert!(text.starts_with("acoustics in 1D: 64 particles"), "{text}");
+    }
+}

@@ -1,0 +1,11 @@
+//! VTK XML unstructured-grid (`.vtu`) output and input.
+//!
+//! A frame is a cloud of points, each carried by one `VTK_VERTEX` cell, with any number of named
+//! point-data arrays. Files are written by a streaming writer of this crate (inline data arrays,
+//! `UInt64` block headers, little-endian) and read with `vtkio`.
+
+mod read;
+mod write;
+
+pub use read::{VtuArray, VtuData, read_vtu};
+pub use write::{ArrayValues, Encoding, PointArray, PointData, write_vtu};

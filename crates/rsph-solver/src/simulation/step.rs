@@ -1,0 +1,274 @@
+//! The time integration of a [`Simulation`]: advancing to a time with the CFL step, explicit
+//! Euler (the paper's integrator, Lanson & Vila 2005, eq. (8) with the corrections of
+//! `docs/theory.md` §6) and the SSP Runge–Kutta schemes as convex combinations of Euler steps.
+
+use super::{Simulation, Stage, refresh_geometry};
+use crate::{Integrator, SolverError, scheme};
+use rayon::prelude::*;
+use rsph_geometry::{Domain, Vector};
+use rsph_models::Model;
+use rsph_operators::MIN_LEN;
+
+impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
+    /// Advances to `t_end` with `Δt = (t_end − t) / ceil((t_end − t) / Δt_cfl)` re-evaluated at
+    /// each step, so the final time is hit exactly; `on_step` runs after every step.
+    /// Models where nothing propagates and nothing moves need [`SolverOptions::max_dt`].
+    ///
+    /// # Errors
+    /// [`SolverError::NonFinite`] when a step produces a NaN or infinity (the state is left at
+    /// the last good step), geometry errors for moving particles, and
+    /// [`SolverError::InvalidOption`] for `t_end` before the current time.
+    pub fn advance_to(
+        &mut self,
+        t_end: f64,
+        on_step: impl FnMut(&Self),
+    ) -> Result<(), SolverError> {
+        self.advance_steps(t_end, usize::MAX, on_step).map(|_| ())
+    }
+
+    /// As [`Simulation::advance_to`], but takes at most `max_steps` steps; returns the number
+    /// taken. The step sizes are the same as those of an uninterrupted `advance_to`.
+    ///
+    /// # Errors
+    /// As [`Simulation::advance_to`].
+    pub fn advance_steps(
+        &mut self,
+        t_end: f64,
+        max_steps: usize,
+        mut on_step: impl FnMut(&Self),
+    ) -> Result<usize, SolverError> {
+        if !(t_end.is_finite() && t_end >= self.time) {
+            return Err(SolverError::InvalidOption(format!(
+                "final time {t_end} is before the current time {}",
+                self.time
+            )));
+        }
+        let mut taken = 0;
+        while self.time < t_end && taken < max_steps {
+            let remaining = t_end - self.time;
+            let dt_cfl = self.stable_time_step().min(self.options.max_dt);
+            if !(dt_cfl.is_finite() && dt_cfl > 0.0) {
+                return Err(SolverError::InvalidOption(format!(
+                    "no finite time step at t = {}: nothing propagates; set a maximum time step",
+                    self.time
+                )));
+            }
+            // Tolerance 1e-9 so that round-off in `remaining` never adds a step.
+            let steps_left = ((remaining / dt_cfl) - 1e-9).ceil().max(1.0);
+            let dt = remaining / steps_left;
+            self.step(dt)?;
+            if steps_left <= 1.0 {
+                self.time = t_end;
+                self.last.time = t_end;
+            }
+            taken += 1;
+            on_step(self);
+        }
+        Ok(taken)
+    }
+
+    /// One step of size `dt` of the chosen integrator.
+    ///
+    /// # Errors
+    /// [`SolverError::NonFinite`] (the state stays at the last good step); geometry and
+    /// renormalization errors when particles move.
+    pub fn step(&mut self, dt: f64) -> Result<(), SolverError> {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(SolverError::InvalidOption(format!(
+                "time step {dt} is not finite and positive"
+            )));
+        }
+        let t = self.time;
+        let err2_now = self.last.l2_error_squared;
+        match self.options.integrator {
+            Integrator::Euler => {
+                self.euler(Src::State, t, dt)?;
+                self.commit()?;
+            }
+            Integrator::SspRk2 => {
+                // u1 = E(u^n); u^{n+1} = ½ u^n + ½ E(u1)   (Shu & Osher's SSP-RK2).
+                self.euler(Src::State, t, dt)?;
+                self.stages.swap(0, 1);
+                self.euler(Src::Stage1, t + dt, dt)?;
+                self.combine(0.5)?;
+            }
+            Integrator::SspRk3 => {
+                // u1 = E(u^n); u2 = ¾ u^n + ¼ E(u1); u^{n+1} = ⅓ u^n + ⅔ E(u2)   (SSP-RK3).
+                self.euler(Src::State, t, dt)?;
+                self.stages.swap(0, 1);
+                self.euler(Src::Stage1, t + dt, dt)?;
+                self.combine_into_stage1(0.75);
+                self.euler(Src::Stage1, t + 0.5 * dt, dt)?;
+                self.combine(1.0 / 3.0)?;
+            }
+        }
+        if let Some(e2) = err2_now {
+            self.spacetime_error_squared += dt * e2;
+        }
+        self.time = t + dt;
+        self.step += 1;
+        self.refresh_diagnostics();
+        Ok(())
+    }
+
+    /// One explicit Euler step of the full scheme from `src` at time `t`, written to
+    /// `stages[0]` (Lanson & Vila 2005, eq. (8), corrected as in `docs/theory.md` §6):
+    /// `x' = x + Δt a`, `w' = w (1 + Δt div a)`, `w' u' = w u + Δt w (−R + S − B0 u)`.
+    fn euler(&mut self, src: Src, t: f64, dt: f64) -> Result<(), SolverError> {
+        let from = match src {
+            Src::State => &self.state,
+            Src::Stage1 => &self.stages[1],
+        };
+        if self.moving {
+            refresh_geometry(
+                &self.domain,
+                &self.kernel,
+                from,
+                &mut self.geometry,
+                &self.options,
+            )?;
+        }
+        let p = self.geometry.particles(&self.domain, &self.kernel, from);
+        let fr = self.geometry.pairs(p);
+        let (model, out) = (&self.model, &mut self.rhs);
+        if let Some(slopes) = &mut self.slopes {
+            slopes.compute(&fr, &from.u);
+        }
+        // The pair cache exists only for models without a closed form; the condition is a
+        // constant, so the cache's loops are compiled for those models only.
+        if M::CLOSED_FORM {
+            match &self.slopes {
+                None => scheme::rhs(&fr, model, &scheme::Constant, t, &from.u, out),
+                Some(slopes) => scheme::rhs(&fr, model, slopes, t, &from.u, out),
+            }
+        } else {
+            match (&self.pair_cache, &self.slopes) {
+                (Some(cache), None) => cache.rhs(&fr, model, &scheme::Constant, t, &from.u, out),
+                (None, None) => scheme::rhs(&fr, model, &scheme::Constant, t, &from.u, out),
+                (Some(cache), Some(slopes)) => cache.rhs(&fr, model, slopes, t, &from.u, out),
+                (None, Some(slopes)) => scheme::rhs(&fr, model, slopes, t, &from.u, out),
+            }
+        }
+        let (from, out) = match src {
+            Src::State => (&self.state, &mut self.stages[0]),
+            Src::Stage1 => {
+                let [a, b] = &mut self.stages;
+                (&*b, a)
+            }
+        };
+        let model = &self.model;
+        let domain = &self.domain;
+        let rhs = &self.rhs;
+        if !self.moving {
+            // Fixed particles: every buffer holds the same x and w, only u changes.
+            out.u
+                .par_iter_mut()
+                .with_min_len(MIN_LEN)
+                .zip(&from.u)
+                .zip(rhs)
+                .for_each(|((u, ui), l)| *u = std::array::from_fn(|k| ui[k] + dt * l[k]));
+            return Ok(());
+        }
+        out.u
+            .par_iter_mut()
+            .zip(out.x.par_iter_mut())
+            .zip(out.w.par_iter_mut())
+            .with_min_len(MIN_LEN)
+            .enumerate()
+            .for_each(|(i, ((u, x), w))| {
+                let (xi, wi, ui) = (from.x[i], from.w[i], from.u[i]);
+                let l = rhs[i];
+                let mut factor = 1.0;
+                if let Some((a, div)) = model.transport(xi, t) {
+                    *x = domain.wrap(xi + a * dt);
+                    factor = 1.0 + dt * div;
+                } else {
+                    *x = xi;
+                }
+                *w = wi * factor;
+                // w' u' = w (u + Δt L)  ⇒  u' = (u + Δt L) / (1 + Δt div a).
+                *u = std::array::from_fn(|k| (ui[k] + dt * l[k]) / factor);
+            });
+        Ok(())
+    }
+
+    /// `stages[1] ← c state + (1 − c) stages[0]` in the conserved variables `(x, w, w u)`.
+    fn combine_into_stage1(&mut self, c: f64) {
+        let [s0, s1] = &mut self.stages;
+        convex(&self.domain, self.moving, c, &self.state, s0, s1);
+    }
+
+    /// `state ← c state + (1 − c) stages[0]`, checked for finiteness.
+    fn combine(&mut self, c: f64) -> Result<(), SolverError> {
+        let [s0, s1] = &mut self.stages;
+        convex(&self.domain, self.moving, c, &self.state, s0, s1);
+        self.stages.swap(0, 1);
+        self.commit()
+    }
+
+    /// Makes `stages[0]` the current state after checking it is finite.
+    fn commit(&mut self) -> Result<(), SolverError> {
+        let s = &self.stages[0];
+        if let Some(i) =
+            s.u.par_iter()
+                .position_first(|ui| !ui.iter().all(|c| c.is_finite()))
+                .or_else(|| {
+                    // Fixed particles keep the weights they were checked with at setup.
+                    let weights = if self.moving { &s.w[..] } else { &[] };
+                    weights
+                        .par_iter()
+                        .position_first(|w| !(w.is_finite() && *w > 0.0))
+                })
+        {
+            return Err(SolverError::NonFinite {
+                step: self.step + 1,
+                time: self.time,
+                particle: i,
+                position: format!("{:?}", self.state.x[i]),
+            });
+        }
+        std::mem::swap(&mut self.state, &mut self.stages[0]);
+        Ok(())
+    }
+}
+
+/// Which buffer an Euler stage starts from.
+#[derive(Clone, Copy)]
+enum Src {
+    State,
+    Stage1,
+}
+
+/// `out ← c a + (1 − c) b` in `(x, w, w u)`; positions along the minimum image from `a`. Fixed
+/// particles keep their `x` and `w` (the same in every buffer) exactly: `u ← c u_a + (1 − c) u_b`.
+fn convex<V: Vector, const P: usize>(
+    domain: &Domain<V>,
+    moving: bool,
+    c: f64,
+    a: &Stage<V, P>,
+    b: &Stage<V, P>,
+    out: &mut Stage<V, P>,
+) {
+    if !moving {
+        out.u
+            .par_iter_mut()
+            .with_min_len(MIN_LEN)
+            .zip(&a.u)
+            .zip(&b.u)
+            .for_each(|((u, ua), ub)| *u = std::array::from_fn(|k| c * ua[k] + (1.0 - c) * ub[k]));
+        return;
+    }
+    out.u
+        .par_iter_mut()
+        .zip(out.x.par_iter_mut())
+        .zip(out.w.par_iter_mut())
+        .with_min_len(MIN_LEN)
+        .enumerate()
+        .for_each(|(i, ((u, x), w))| {
+            let (wa, wb) = (a.w[i], b.w[i]);
+            let wn = c * wa + (1.0 - c) * wb;
+            *x = domain.wrap(a.x[i] + domain.displacement(b.x[i], a.x[i]) * (1.0 - c));
+            *u = std::array::from_fn(|k| (c * wa * a.u[i][k] + (1.0 - c) * wb * b.u[i][k]) / wn);
+            *w = wn;
+        });
+}
