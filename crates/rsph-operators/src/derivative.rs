@@ -84,7 +84,7 @@ pub fn zero_order_defect<V: Vector>(pairs: &Pairs<'_, V>, out: &mut [V]) {
         .enumerate()
         .for_each_init(PairBlock::default, |g, (i, o)| {
             let mut acc = V::ZERO;
-            pairs.for_each_block(i, g, |blk, js| {
+            pairs.for_each_vector_block(i, g, |blk, js| {
                 for (&a, &j) in blk.a.iter().zip(js) {
                     acc += a * p.volumes[j as usize];
                 }
@@ -107,7 +107,7 @@ fn pair_sum<V: Vector, F: Field>(
         .for_each_init(PairBlock::default, |g, (i, o)| {
             let fi = f[i];
             let mut acc = F::zero_grad::<V>();
-            pairs.for_each_block(i, g, |blk, js| {
+            pairs.for_each_vector_block(i, g, |blk, js| {
                 for (&a, &j) in blk.a.iter().zip(js) {
                     let j = j as usize;
                     combine(f[j], fi).accumulate(p.volumes[j], a, &mut acc);

@@ -184,14 +184,23 @@ impl<'a, V: Vector> Pairs<'a, V> {
     }
 
     /// For the neighbours `j = block[k]` of particle `i`, whose first pair has CSR index
-    /// `first`: the block's [`PairBlock`].
+    /// `first`: the pair vectors of the block's [`PairBlock`], and the displacements unless
+    /// `R` is false and the vectors are stored (`len` and `inv` are scratch).
     #[inline(always)]
-    fn block(&self, i: usize, first: usize, block: &[u32], out: &mut PairBlock<V>) {
+    fn vector_block<const R: bool>(
+        &self,
+        i: usize,
+        first: usize,
+        block: &[u32],
+        out: &mut PairBlock<V>,
+    ) {
         let p = &self.particles;
-        let PairBlock { a, r, len, inv } = out;
+        let PairBlock { a, r, inv, .. } = out;
         match self.source {
             Source::Stored(c) => {
-                p.displacements(p.positions[i], block, r);
+                if R {
+                    p.displacements(p.positions[i], block, r);
+                }
                 for (ak, &ck) in a.iter_mut().zip(&c[first..first + block.len()]) {
                     *ak = ck;
                 }
@@ -210,6 +219,13 @@ impl<'a, V: Vector> Pairs<'a, V> {
                 }
             }
         }
+    }
+
+    /// [`Pairs::vector_block`] and then `|A_ij|`, `1/|A_ij|`.
+    #[inline(always)]
+    fn block(&self, i: usize, first: usize, block: &[u32], out: &mut PairBlock<V>) {
+        self.vector_block::<true>(i, first, block, out);
+        let PairBlock { a, len, inv, .. } = out;
         for (l, ak) in len.iter_mut().zip(a.iter()) {
             *l = ak.norm_squared();
         }
@@ -238,6 +254,28 @@ impl<'a, V: Vector> Pairs<'a, V> {
             .enumerate()
         {
             self.block(i, first + b * BLOCK, block, scratch);
+            visit(scratch, block);
+        }
+    }
+
+    /// As [`Pairs::for_each_block`] for visitors that read only the pair vectors `A_ij` (the
+    /// derivatives): `len`, `inv` and, with stored vectors, `r` of the block hold no meaning.
+    #[inline(always)]
+    pub fn for_each_vector_block(
+        &self,
+        i: usize,
+        scratch: &mut PairBlock<V>,
+        mut visit: impl FnMut(&PairBlock<V>, &[u32]),
+    ) {
+        let first = self.particles.neighbors.range(i).start;
+        for (b, block) in self
+            .particles
+            .neighbors
+            .neighbors(i)
+            .chunks(BLOCK)
+            .enumerate()
+        {
+            self.vector_block::<false>(i, first + b * BLOCK, block, scratch);
             visit(scratch, block);
         }
     }
@@ -302,7 +340,7 @@ impl<'a, V: Vector> Pairs<'a, V> {
             .for_each_init(PairBlock::default, |g, (range, a)| {
                 let mut k = 0;
                 for i in range {
-                    self.for_each_block(i, g, |blk, js| {
+                    self.for_each_vector_block(i, g, |blk, js| {
                         a[k..k + js.len()].copy_from_slice(&blk.a[..js.len()]);
                         k += js.len();
                     });
