@@ -19,12 +19,14 @@
 //! ```
 
 mod domain;
+mod face;
 mod locate;
 mod neighbors;
 mod particles;
 mod vector;
 
 pub use domain::Domain;
+pub use face::Face;
 pub use glam::{DMat2, DMat3, DVec2, DVec3};
 pub use locate::PointLocator;
 pub use neighbors::{CellGrid, NeighborList};

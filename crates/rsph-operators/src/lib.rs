@@ -34,12 +34,14 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+mod boundary;
 mod derivative;
 mod field;
 mod pair;
 mod renormalization;
 mod volumes;
 
+pub use boundary::{BoundaryVector, BoundaryVectors, Exterior, face_integral};
 pub use derivative::{adjoint, derivative, pair_derivative, sph_derivative, zero_order_defect};
 pub use field::Field;
 pub use pair::{BLOCK, MIN_LEN, PairBlock, Pairs, split_by_particle};

@@ -258,6 +258,32 @@ impl<'a, V: Vector> Pairs<'a, V> {
         }
     }
 
+    /// As [`Pairs::for_each_block`], threading an accumulator through the blocks by value:
+    /// `fold(acc, block, js)` returns the new accumulator. A sum carried this way stays in
+    /// registers where one captured by reference may be kept in memory.
+    #[inline(always)]
+    pub fn fold_blocks<T>(
+        &self,
+        i: usize,
+        scratch: &mut PairBlock<V>,
+        init: T,
+        mut fold: impl FnMut(T, &PairBlock<V>, &[u32]) -> T,
+    ) -> T {
+        let first = self.particles.neighbors.range(i).start;
+        let mut acc = init;
+        for (b, block) in self
+            .particles
+            .neighbors
+            .neighbors(i)
+            .chunks(BLOCK)
+            .enumerate()
+        {
+            self.block(i, first + b * BLOCK, block, scratch);
+            acc = fold(acc, scratch, block);
+        }
+        acc
+    }
+
     /// As [`Pairs::for_each_block`] for visitors that read only the pair vectors `A_ij` (the
     /// derivatives): `len`, `inv` and, with stored vectors, `r` of the block hold no meaning.
     #[inline(always)]

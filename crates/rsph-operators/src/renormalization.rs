@@ -1,7 +1,7 @@
 //! The renormalization matrices `E_i` and `B_i = E_i^{-1}` (Lanson & Vila 2005, eq. (2);
 //! `docs/theory.md` §4), with a documented policy for singular or ill-conditioned `E_i`.
 
-use crate::{OperatorError, PairBlock, Particles};
+use crate::{Exterior, OperatorError, PairBlock, Particles};
 use rayon::prelude::*;
 use rsph_geometry::{Matrix, Vector};
 
@@ -121,6 +121,37 @@ impl<V: Vector> Renormalization<V> {
         particles: &Particles<'_, V>,
         options: RenormalizationOptions,
     ) -> Result<(), OperatorError> {
+        self.recompute_with_exterior(particles, options, None)
+    }
+
+    /// As [`Renormalization::compute`], with the exterior part of `E_i` next to the faces of a
+    /// box (`docs/theory.md` §12; [`Exterior::moment`]).
+    ///
+    /// # Errors
+    /// As [`Renormalization::compute`].
+    pub fn compute_with_exterior(
+        particles: &Particles<'_, V>,
+        options: RenormalizationOptions,
+        exterior: Option<&Exterior<V>>,
+    ) -> Result<Self, OperatorError> {
+        let mut r = Self {
+            b: Vec::new(),
+            report: RenormalizationReport::default(),
+        };
+        r.recompute_with_exterior(particles, options, exterior)?;
+        Ok(r)
+    }
+
+    /// [`Renormalization::recompute`] with the exterior part of `E_i`.
+    ///
+    /// # Errors
+    /// As [`Renormalization::compute`].
+    pub fn recompute_with_exterior(
+        &mut self,
+        particles: &Particles<'_, V>,
+        options: RenormalizationOptions,
+        exterior: Option<&Exterior<V>>,
+    ) -> Result<(), OperatorError> {
         options.validate()?;
         let n = particles.len();
         self.b.resize(n, V::Matrix::ZERO);
@@ -129,7 +160,10 @@ impl<V: Vector> Renormalization<V> {
             .par_iter_mut()
             .enumerate()
             .map(|(i, b)| {
-                let e = correction_matrix(particles, i);
+                let mut e = correction_matrix(particles, i);
+                if let Some(x) = exterior {
+                    e += x.moment(particles, i);
+                }
                 let rc = e.reciprocal_condition();
                 *b = if rc >= options.min_rcond && rc > 0.0 {
                     e.inverse()

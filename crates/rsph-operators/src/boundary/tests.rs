@@ -1,0 +1,217 @@
+//! The exterior lattice against independent numbers: the discrete divergence theorem on
+//! lattices (exact by construction), the continuous face integral (adaptive Simpson here,
+//! Gauss–Legendre in the code), and the limit of the exterior sums as the spacing goes to 0.
+
+use super::*;
+use crate::{Pairs, zero_order_defect};
+use rsph_geometry::{DVec2, DVec3, Distribution, NeighborList, ParticleSet};
+use rsph_kernels::KernelKind;
+
+/// `max_i |Σ_j w_j A_ij + Σ_faces b_i|` and `max_i |Σ_faces b_i|` on `set`.
+fn divergence_defect<V: Vector>(domain: &Domain<V>, set: &ParticleSet<V>, h: V) -> (f64, f64) {
+    let kernel = Kernel::new(KernelKind::WendlandC2, V::DIM, 1.5 * set.spacing()).unwrap();
+    let nb = NeighborList::build(domain, set.positions(), kernel.support_radius()).unwrap();
+    let p = Particles::new(domain, set.positions(), set.volumes(), &nb, &kernel);
+    let exterior = Exterior::new(domain, h);
+    let b =
+        Renormalization::compute_with_exterior(&p, Default::default(), Some(&exterior)).unwrap();
+    let bv = BoundaryVectors::compute(&p, &b, &exterior);
+    let mut d = vec![V::ZERO; set.len()];
+    zero_order_defect(&Pairs::new(p, &b), &mut d);
+    (0..set.len()).fold((0.0f64, 0.0f64), |(e, s), i| {
+        (e.max((d[i] + bv.sum(i)).norm()), s.max(bv.sum(i).norm()))
+    })
+}
+
+#[test]
+fn divergence_theorem_is_exact_on_lattices() {
+    // 1D, 2D closed and mixed, 3D closed: the exterior points complete the lattice, so the
+    // defect is round-off: |b| is about 1/h, 1e-12 relative to it.
+    let d1 = Domain::<f64>::new(0.0, 2.0, [false; 3]).unwrap();
+    let s1 = Distribution::Lattice.generate(&d1, &[40]).unwrap();
+    let (e, s) = divergence_defect(&d1, &s1, 2.0 / 40.0);
+    assert!(s > 1.0 && e < 1e-12 * s, "1D: defect {e:e}, |b| {s:e}");
+
+    for periodic in [
+        [false, false, true],
+        [false, true, true],
+        [true, false, true],
+    ] {
+        let d2 = Domain::new(DVec2::new(-1.0, 0.5), DVec2::new(1.0, 1.5), periodic).unwrap();
+        let s2 = Distribution::Lattice.generate(&d2, &[20, 30]).unwrap();
+        let (e, s) = divergence_defect(&d2, &s2, DVec2::new(1.0 / 20.0, 1.5 / 30.0));
+        assert!(
+            s > 1.0 && e < 1e-12 * s,
+            "2D {periodic:?}: defect {e:e}, |b| {s:e}"
+        );
+    }
+
+    let d3 = Domain::new(DVec3::ZERO, DVec3::splat(1.0), [false; 3]).unwrap();
+    let s3 = Distribution::Lattice.generate(&d3, &[10, 10, 10]).unwrap();
+    let (e, s) = divergence_defect(&d3, &s3, DVec3::splat(0.1));
+    assert!(s > 1.0 && e < 1e-12 * s, "3D: defect {e:e}, |b| {s:e}");
+}
+
+#[test]
+fn jittered_sets_keep_a_defect_of_the_interior_size() {
+    // On a jittered set Σ_j w_j A_ij is O(1/h) in the interior too; next to the faces the
+    // exterior lattice leaves a defect of the same size, not a larger one.
+    let d = Domain::new(DVec2::ZERO, DVec2::splat(1.0), [false, true, true]).unwrap();
+    let set = Distribution::Jittered {
+        amplitude: 0.3,
+        seed: 3,
+    }
+    .generate(&d, &[32, 32])
+    .unwrap();
+    let kernel = Kernel::new(KernelKind::WendlandC2, 2, 1.5 * set.spacing()).unwrap();
+    let nb = NeighborList::build(&d, set.positions(), kernel.support_radius()).unwrap();
+    let p = Particles::new(&d, set.positions(), set.volumes(), &nb, &kernel);
+    let exterior = Exterior::new(&d, DVec2::splat(1.0 / 32.0));
+    let b =
+        Renormalization::compute_with_exterior(&p, Default::default(), Some(&exterior)).unwrap();
+    let bv = BoundaryVectors::compute(&p, &b, &exterior);
+    let mut dd = vec![DVec2::ZERO; set.len()];
+    zero_order_defect(&Pairs::new(p, &b), &mut dd);
+    let radius = kernel.support_radius();
+    let (mut near, mut far) = (0.0f64, 0.0f64);
+    for (i, x) in set.positions().iter().enumerate() {
+        let e = (dd[i] + bv.sum(i)).norm();
+        if x.x < radius || x.x > 1.0 - radius {
+            near = near.max(e);
+        } else {
+            far = far.max(e);
+        }
+    }
+    assert!(
+        far > 0.0 && near < 1.5 * far,
+        "near the faces {near:e}, interior {far:e}"
+    );
+}
+
+/// `∫_a^b f` by adaptive Simpson to `tol`.
+fn simpson(f: &dyn Fn(f64) -> f64, a: f64, b: f64, tol: f64) -> f64 {
+    #[allow(clippy::too_many_arguments)]
+    fn rec(
+        f: &dyn Fn(f64) -> f64,
+        a: f64,
+        b: f64,
+        fa: f64,
+        fm: f64,
+        fb: f64,
+        whole: f64,
+        tol: f64,
+        depth: u32,
+    ) -> f64 {
+        let m = 0.5 * (a + b);
+        let (lm, rm) = (0.5 * (a + m), 0.5 * (m + b));
+        let (flm, frm) = (f(lm), f(rm));
+        let left = (m - a) / 6.0 * (fa + 4.0 * flm + fm);
+        let right = (b - m) / 6.0 * (fm + 4.0 * frm + fb);
+        if depth > 40 || (left + right - whole).abs() < 15.0 * tol {
+            left + right + (left + right - whole) / 15.0
+        } else {
+            rec(f, a, m, fa, flm, fm, left, 0.5 * tol, depth + 1)
+                + rec(f, m, b, fm, frm, fb, right, 0.5 * tol, depth + 1)
+        }
+    }
+    let (fa, fm, fb) = (f(a), f(0.5 * (a + b)), f(b));
+    rec(
+        f,
+        a,
+        b,
+        fa,
+        fm,
+        fb,
+        (b - a) / 6.0 * (fa + 4.0 * fm + fb),
+        tol,
+        0,
+    )
+}
+
+#[test]
+fn face_integral_matches_adaptive_simpson() {
+    let d2 = Domain::new(DVec2::ZERO, DVec2::new(1.0, 0.5), [false; 3]).unwrap();
+    let d3 = Domain::new(DVec3::ZERO, DVec3::new(1.0, 0.5, 0.8), [false; 3]).unwrap();
+    for kind in [
+        KernelKind::WendlandC2,
+        KernelKind::CubicSpline,
+        KernelKind::Gaussian,
+    ] {
+        let k2 = Kernel::new(kind, 2, 0.1).unwrap();
+        let k3 = Kernel::new(kind, 3, 0.1).unwrap();
+        let r = k2.support_radius();
+        // The face y− of the 2D box seen from a point 0.07 above it and 0.05 from the x− edge
+        // (the support crosses the edge, so the face is clipped).
+        let x = DVec2::new(0.05, 0.07);
+        let f = Face::parse("y-", 2).unwrap();
+        let exact = simpson(
+            &|t: f64| k2.value(((t - 0.05).powi(2) + 0.0049).sqrt()),
+            0.0,
+            0.05 + r,
+            1e-13,
+        );
+        // 1e-7: the cubic spline joins two polynomials at q = 1 inside the interval, where the
+        // fixed panels converge as the panel width cubed (Wendland C2 agrees to 1e-10); in 3D
+        // the kink is met along every chord (1e-6).
+        let got = face_integral(&k2, 1.0, &d2, f, x);
+        assert!(
+            (got - exact).abs() < 1e-7 * exact,
+            "{kind:?} 2D: {got} vs {exact}"
+        );
+        // 3D, face z− from (0.04, 0.25, 0.06): clipped by the x− edge only. Not for the
+        // truncated Gaussian: its jump of e^{−9} at the support's edge makes the chord integral a
+        // square root at the end of the outer interval, where fixed panels give 3e-4.
+        if kind == KernelKind::Gaussian {
+            continue;
+        }
+        let x = DVec3::new(0.04, 0.25, 0.06);
+        let f = Face::parse("z-", 3).unwrap();
+        let inner = |t1: f64| {
+            let d1 = (t1 - 0.04).powi(2) + 0.0036;
+            let c = (r * r - d1).max(0.0).sqrt();
+            simpson(
+                &|t2: f64| k3.value((d1 + (t2 - 0.25).powi(2)).sqrt()),
+                0.25 - c,
+                0.25 + c,
+                1e-13,
+            )
+        };
+        let exact = simpson(&inner, 0.0, 0.04 + r, 1e-12);
+        let got = face_integral(&k3, 1.0, &d3, f, x);
+        assert!(
+            (got - exact).abs() < 1e-6 * exact,
+            "{kind:?} 3D: {got} vs {exact}"
+        );
+    }
+    // 1D: ζ at the distance; beyond the support, 0.
+    let d1 = Domain::<f64>::new(0.0, 1.0, [false; 3]).unwrap();
+    let k1 = Kernel::new(KernelKind::WendlandC2, 1, 0.1).unwrap();
+    let up = Face::parse("x+", 1).unwrap();
+    assert!(
+        (face_integral(&k1, 1.0, &d1, up, 0.93) - k1.value(0.07)).abs() < 1e-12 * k1.value(0.07)
+    );
+    assert_eq!(face_integral(&k1, 1.0, &d1, up, 0.5), 0.0);
+}
+
+#[test]
+fn exterior_sums_converge_to_the_face_integral() {
+    // At fixed ε the exterior lattice sum Σ_k w_k ∇ζ(x − y_k) tends to ν ∫_face ζ dS as the
+    // spacing goes to 0 (midpoint rule on the exterior: error O(h²)).
+    let d = Domain::new(DVec2::ZERO, DVec2::splat(1.0), [false, true, true]).unwrap();
+    let kernel = Kernel::new(KernelKind::WendlandC2, 2, 0.05).unwrap();
+    let x = [DVec2::new(0.031, 0.4)];
+    let nb = NeighborList::build(&d, &x, kernel.support_radius()).unwrap();
+    let p = Particles::new(&d, &x, &[1.0], &nb, &kernel);
+    let exact = face_integral(&kernel, 1.0, &d, Face::parse("x-", 2).unwrap(), x[0]);
+    let mut errors = Vec::new();
+    for n in [100usize, 200, 400, 800] {
+        let g = Exterior::new(&d, DVec2::splat(1.0 / n as f64)).gradients(&p, 0);
+        assert_eq!(g.len(), 1);
+        let v = g[0].1;
+        errors.push((v - DVec2::new(-exact, 0.0)).norm() / exact);
+    }
+    for w in errors.windows(2) {
+        assert!(w[1] < 0.3 * w[0], "no O(h²) convergence: {errors:?}");
+    }
+    assert!(errors[3] < 1e-3, "{errors:?}");
+}
