@@ -47,6 +47,7 @@ pub(crate) fn restore(sim: &mut dyn DynSimulation, path: &Path) -> Result<()> {
         states: ck.states,
         reference_positions: ck.reference_positions,
         spacetime_error_squared: ck.spacetime_error_squared,
+        boundary_flux: Vec::new(),
     })
     .with_context(|| format!("restoring checkpoint {}", path.display()))
 }

@@ -3,6 +3,8 @@
 //! families. Plain data, no I/O; every model file holds its own description, and
 //! [`crate::registry`] lists them all.
 
+use crate::boundary::Condition;
+
 /// The default of a model parameter.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum ParameterDefault {
@@ -58,6 +60,9 @@ pub struct ModelInfo {
     pub parameters: &'static [ParameterInfo],
     /// The exact-solution families.
     pub exact_solutions: &'static [ExactFamily],
+    /// The model's own boundary conditions (reflections, outflow), besides the characteristic
+    /// and absorbing conditions every model has (`docs/theory.md` §12).
+    pub conditions: &'static [Condition],
 }
 
 pub(crate) const PLANE_WAVE: ExactFamily = ExactFamily {

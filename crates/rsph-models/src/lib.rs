@@ -55,6 +55,7 @@
 #![allow(clippy::needless_range_loop)]
 #![warn(missing_docs)]
 
+pub mod boundary;
 pub mod catalogue;
 pub mod eigen;
 mod error;
@@ -64,6 +65,7 @@ pub mod models;
 pub mod parameters;
 pub mod registry;
 
+pub use boundary::Condition;
 pub use error::{ModelError, SYMMETRY_TOL, check_symmetric};
 pub use exact::{ExactSolution, Scalar, SmoothField, Waves};
 pub use model::{Mat, Model, State, Variable, VariableKind, mat_vec};

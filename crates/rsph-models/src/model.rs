@@ -1,5 +1,6 @@
 //! The one trait through which the solver talks to a Friedrichs system (`docs/theory.md` §1, §6).
 
+use crate::Condition;
 use rsph_geometry::Vector;
 
 /// A state `u ∈ R^p`.
@@ -129,6 +130,14 @@ pub trait Model<V: Vector, const P: usize>: Send + Sync {
         let c = self.normal_flux(x, t, n, sum);
         let v = self.normal_flux_abs(x, t, n, jump);
         std::array::from_fn(|k| len * (c[k] - v[k]))
+    }
+
+    /// The ghost state `ĝ` of one of this model's own boundary conditions (reflections,
+    /// outflow; `docs/theory.md` §12) for the interior state `u` at a boundary point with unit
+    /// normal `n`; `None` when the model does not have `condition`. The characteristic and
+    /// absorbing conditions exist for every model and are not asked here.
+    fn ghost_state(&self, _condition: Condition, _n: V, _u: &State<P>) -> Option<State<P>> {
+        None
     }
 
     /// The spectral radius `ρ(M(n))` (the fastest wave speed along `n` times `|n|`).

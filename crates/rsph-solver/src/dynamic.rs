@@ -50,6 +50,9 @@ pub struct FlatSnapshot {
     pub reference_positions: Vec<f64>,
     /// `Σ_n Δt_n Σ_i w_i |u_i^n − u(x_i^n, t^n)|²` so far.
     pub spacetime_error_squared: f64,
+    /// What has left through the faces so far: `components` masses, then the energy (empty
+    /// for zero).
+    pub boundary_flux: Vec<f64>,
 }
 
 /// What an application needs of a [`Simulation`] whatever its dimension, model and state size.
@@ -248,6 +251,12 @@ impl<V: Vector, M: Model<V, P> + 'static, const P: usize> DynSimulation for Simu
             states: s.states.as_flattened().to_vec(),
             reference_positions: flatten(&s.reference_positions),
             spacetime_error_squared: s.spacetime_error_squared,
+            boundary_flux: if self.boundary_flux().is_some() {
+                let f = s.boundary_flux;
+                f.mass.iter().copied().chain([f.energy]).collect()
+            } else {
+                Vec::new()
+            },
         }
     }
     fn restore(&mut self, s: FlatSnapshot) -> Result<(), SolverError> {
@@ -262,6 +271,19 @@ impl<V: Vector, M: Model<V, P> + 'static, const P: usize> DynSimulation for Simu
                 V::DIM
             )));
         }
+        let boundary_flux = match s.boundary_flux.len() {
+            0 => crate::BoundaryFlux::default(),
+            len if len == P + 1 => crate::BoundaryFlux {
+                mass: std::array::from_fn(|k| s.boundary_flux[k]),
+                energy: s.boundary_flux[P],
+            },
+            len => {
+                return Err(SolverError::InvalidInitialState(format!(
+                    "snapshot boundary flux of {len} values (need 0 or {})",
+                    P + 1
+                )));
+            }
+        };
         let lengths = [
             s.positions.len(),
             s.reference_positions.len(),
@@ -286,6 +308,7 @@ impl<V: Vector, M: Model<V, P> + 'static, const P: usize> DynSimulation for Simu
                     .collect(),
                 reference_positions: unflatten(&s.reference_positions),
                 spacetime_error_squared: s.spacetime_error_squared,
+                boundary_flux,
             },
         )
     }

@@ -36,16 +36,20 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+mod boundary;
 mod diagnostics;
 mod dynamic;
 mod muscl;
 mod scheme;
 mod simulation;
 
+pub use boundary::{Boundary, BoundaryData, BoundaryFlux};
 pub use diagnostics::{Diagnostics, ExactFn};
 pub use dynamic::{DiagnosticsView, DynSimulation, FlatSnapshot};
 pub use muscl::Limiter;
 pub use rsph_correction::{CorrectionOptions, CorrectionReport, CorrectionSolver};
+pub use rsph_geometry::Face;
+pub use rsph_models::Condition;
 pub use rsph_operators::{RenormalizationOptions, SingularPolicy};
 pub use simulation::{ExactSolutionFn, Simulation, Snapshot};
 

@@ -40,8 +40,7 @@ pub(crate) fn rhs<V: Vector, M: Model<V, P>, S: PairStates<V, P>, const P: usize
         .for_each_init(PairBlock::default, |g, (i, o)| {
             let xi = p.positions[i];
             let ui = u[i];
-            let mut acc = [0.0; P];
-            pairs.for_each_block(i, g, |blk, js| {
+            let acc = pairs.fold_blocks(i, g, [0.0; P], |mut acc, blk, js| {
                 let PairBlock { a, r, len, inv } = blk;
                 for ((&a, &r), (&len, (&inv, &j))) in
                     a.iter().zip(r).zip(len.iter().zip(inv.iter().zip(js)))
@@ -60,18 +59,21 @@ pub(crate) fn rhs<V: Vector, M: Model<V, P>, S: PairStates<V, P>, const P: usize
                         acc[k] += w * flux[k];
                     }
                 }
+                acc
             });
             *o = finish(model, xi, t, &ui, acc);
         });
 }
 
 /// For the CFL condition (Lanson & Vila 2005, eq. (9); `docs/theory.md` §7): per particle
-/// `1/Δx_i = Σ_l w_l |A_il|` and the largest `ρ(M_il)` over its pairs. Returns
+/// `1/Δx_i = Σ_l w_l |A_il|` and the largest `ρ(M_il)` over its pairs, plus `extra(i)` (the
+/// boundary's share, `docs/theory.md` §12). Returns
 /// `(min_i Δx_i, max_il ρ(M_il))`; `Δx = ∞` for a particle without interacting neighbours.
 pub(crate) fn cfl_quantities<V: Vector, M: Model<V, P>, const P: usize>(
     pairs: &Pairs<'_, V>,
     model: &M,
     t: f64,
+    extra: impl Fn(usize) -> (f64, f64) + Sync,
 ) -> (f64, f64) {
     let constant = model.constant_flux();
     let p = &pairs.particles;
@@ -96,7 +98,8 @@ pub(crate) fn cfl_quantities<V: Vector, M: Model<V, P>, const P: usize>(
                     speed = speed.max(model.max_speed(x, t, blk.a[k] * blk.inv[k]));
                 }
             });
-            (inv_dx, speed)
+            let (more, fastest) = extra(i);
+            (inv_dx + more, speed.max(fastest))
         })
         .collect();
     per.iter()

@@ -1,5 +1,6 @@
 //! The particle state and its time evolution (`docs/theory.md` §2, §5–7).
 
+use crate::boundary::{Boundary, BoundaryFlux, Conditions, cfl_share};
 use crate::diagnostics::{self, Diagnostics};
 use crate::muscl::Slopes;
 use crate::scheme;
@@ -12,7 +13,8 @@ use rsph_geometry::{CellGrid, Domain, NeighborList, ParticleSet, Vector};
 use rsph_kernels::Kernel;
 use rsph_models::{Model, State};
 use rsph_operators::{
-    MIN_LEN, Pairs, Particles, Renormalization, retain_widened_pairs, voronoi_widths,
+    BoundaryVectors, Exterior, MIN_LEN, Pairs, Particles, Renormalization, retain_widened_pairs,
+    voronoi_widths,
 };
 
 /// An exact solution `u(x, t)` owned by a simulation (for error norms).
@@ -38,6 +40,9 @@ pub struct Snapshot<V: Vector, const P: usize> {
     pub reference_positions: Vec<V>,
     /// `Σ_n Δt_n Σ_i w_i |u_i^n − u(x_i^n, t^n)|²` so far.
     pub spacetime_error_squared: f64,
+    /// What has left through the faces so far ([`Simulation::boundary_flux`]; zero without
+    /// boundaries).
+    pub boundary_flux: BoundaryFlux<P>,
 }
 
 /// Positions, weights and states of all particles at one stage.
@@ -46,6 +51,9 @@ struct Stage<V: Vector, const P: usize> {
     x: Vec<V>,
     w: Vec<f64>,
     u: Vec<State<P>>,
+    /// What has left through the boundary since `t = 0` (time-integrated with the stage's
+    /// integrator, so that `Σ w u + flux.mass` is conserved).
+    flux: BoundaryFlux<P>,
 }
 
 /// The neighbour lists and renormalization of the current particle positions.
@@ -65,6 +73,9 @@ struct Geometry<V: Vector> {
     /// The consistent pair vectors `Ã_ij` and the report of their last build
     /// (`docs/theory.md` §11), with [`PairCorrection::Consistent`].
     pairs: Option<(ConsistentPairs<V>, CorrectionReport)>,
+    /// The exterior lattice of the box's faces and the boundary vectors `b_i`
+    /// (`docs/theory.md` §12), with boundary conditions.
+    boundary: Option<(Exterior<V>, BoundaryVectors<V>)>,
 }
 
 /// A run of the scheme on one particle set: the model, the kernel, the particles and their
@@ -94,6 +105,8 @@ pub struct Simulation<V: Vector, M: Model<V, P>, const P: usize> {
     rhs: Vec<State<P>>,
     stages: [Stage<V, P>; 2],
     exact: Option<ExactSolutionFn<V, P>>,
+    /// The conditions on the faces of the box ([`Simulation::with_boundary`]).
+    conditions: Option<Conditions<V, P>>,
     spacetime_error_squared: f64,
     last: Diagnostics<P>,
     initial: Diagnostics<P>,
@@ -185,10 +198,16 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             radius,
             widths,
             pairs: None,
+            boundary: None,
         };
         geometry.list(&domain, &kernel, &x)?;
         update_renormalization(&domain, &kernel, &x, &w, &mut geometry, &options)?;
-        let state = Stage { x, w, u };
+        let state = Stage {
+            x,
+            w,
+            u,
+            flux: BoundaryFlux::default(),
+        };
         let (first, _) = diagnostics::compute(0, 0.0, &state.x, &state.w, &state.u, None);
         let mut sim = Self {
             model,
@@ -203,6 +222,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
                         x: Vec::new(),
                         w: Vec::new(),
                         u: Vec::new(),
+                        flux: BoundaryFlux::default(),
                     }
                 } else {
                     state.clone()
@@ -223,6 +243,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
                 }
             },
             exact: None,
+            conditions: None,
             spacetime_error_squared: 0.0,
             last: first.clone(),
             initial: first,
@@ -254,6 +275,90 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             let pairs = self.geometry.pairs(p);
             self.pair_cache = Some(scheme::PairCache::build(&pairs, &self.model, 0.0));
         }
+    }
+
+    /// Puts boundary conditions on the faces of the box (`docs/theory.md` §12): the
+    /// renormalization gains the exterior part of `E_i`, the particles next to a face get their
+    /// boundary vectors, and the step adds the boundary brackets. Every face of
+    /// [`Domain::faces`] needs exactly one condition.
+    ///
+    /// # Errors
+    /// [`SolverError::BadOption`] (option `boundary`) for a face without a condition, a
+    /// condition on a periodic axis, data missing or given where the condition takes none, a
+    /// condition the model does not have, moving particles whose transport field crosses a
+    /// face, or the consistent pair coefficients (not available with boundaries yet);
+    /// renormalization errors.
+    pub fn with_boundary(mut self, boundary: Boundary<V, P>) -> Result<Self, SolverError> {
+        let spacing = boundary.spacing();
+        for a in 0..V::DIM {
+            let h = spacing.get(a);
+            if !(h.is_finite() && h > 0.0) {
+                return Err(SolverError::BadOption {
+                    option: "boundary",
+                    message: format!("exterior lattice spacing {h} on axis {a} (need > 0)"),
+                });
+            }
+        }
+        if matches!(self.options.pair_correction, PairCorrection::Consistent(_)) {
+            return Err(SolverError::BadOption {
+                option: "boundary",
+                message: "the consistent pair coefficients are not available with boundary                           conditions yet: use the paper's pair vectors on a bounded box"
+                    .to_owned(),
+            });
+        }
+        let conditions = Conditions::new(boundary, &self.domain, &self.model)?;
+        let exterior = Exterior::new(&self.domain, spacing);
+        self.geometry.boundary = Some((exterior, BoundaryVectors::default()));
+        update_renormalization(
+            &self.domain,
+            &self.kernel,
+            &self.state.x,
+            &self.state.w,
+            &mut self.geometry,
+            &self.options,
+        )?;
+        if self.moving {
+            self.check_tangential_transport()?;
+        }
+        self.conditions = Some(conditions);
+        self.fixed_geometry();
+        Ok(self)
+    }
+
+    /// Moving particles with boundaries: the transport field must be tangential at the
+    /// boundary points (checked at the current time).
+    fn check_tangential_transport(&self) -> Result<(), SolverError> {
+        let Some((exterior, vectors)) = &self.geometry.boundary else {
+            return Ok(());
+        };
+        for e in vectors.entries() {
+            let face = exterior.faces()[e.face];
+            if let Some((a, _)) = self.model.transport(e.point, self.time) {
+                let an = a.get(face.axis);
+                if an.abs() > 1e-12 * a.norm().max(1.0) {
+                    return Err(SolverError::BadOption {
+                        option: "boundary",
+                        message: format!(
+                            "the particles move across face '{face}' (transport {a:?} at                              {:?}): moving particles need a transport field tangential to                              every face",
+                            e.point
+                        ),
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// What has left the box through its faces since `t = 0`: `∫ Σ_i w_i β_i dt` per
+    /// component (so that `Σ_i w_i u_i` plus it is conserved when `S = 0`, `B0 = 0`) and the
+    /// energy, integrated by the time integrator of the run; `None` without boundaries.
+    pub fn boundary_flux(&self) -> Option<BoundaryFlux<P>> {
+        self.conditions.as_ref().map(|_| self.state.flux)
+    }
+
+    /// The boundary vectors in use, with boundaries.
+    pub fn boundary_vectors(&self) -> Option<&BoundaryVectors<V>> {
+        self.geometry.boundary.as_ref().map(|(_, v)| v)
     }
 
     /// Attaches an exact solution: diagnostics then include the L2 error at every step and the
@@ -401,6 +506,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
                 self.state.x.clone()
             },
             spacetime_error_squared: self.spacetime_error_squared,
+            boundary_flux: self.state.flux,
         }
     }
 
@@ -459,6 +565,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             x: snap.positions,
             w: snap.volumes,
             u: snap.states,
+            flux: snap.boundary_flux,
         };
         update_renormalization(
             &self.domain,
@@ -481,7 +588,11 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         let p = self
             .geometry
             .particles(&self.domain, &self.kernel, &self.state);
-        scheme::cfl_quantities(&self.geometry.pairs(p), &self.model, self.time)
+        let (model, t) = (&self.model, self.time);
+        let boundary = self.geometry.boundary.as_ref().map(|(_, v)| v);
+        scheme::cfl_quantities(&self.geometry.pairs(p), model, t, |i| {
+            boundary.map_or((0.0, 0.0), |v| cfl_share(v, model, t, i))
+        })
     }
 
     /// The CFL time step `Δt_cfl = CFL · min_i Δx_i / max_ij ρ(M_ij)` (Lanson & Vila 2005,
@@ -583,10 +694,15 @@ fn update_renormalization<V: Vector>(
     options: &SolverOptions,
 ) -> Result<(), SolverError> {
     let p = Particles::new(domain, x, w, &g.neighbors, kernel).with_widths(g.widths.as_deref());
+    let exterior = g.boundary.as_ref().map(|(e, _)| e);
     if options.renormalize {
-        g.renorm.recompute(&p, options.renormalization)?;
+        g.renorm
+            .recompute_with_exterior(&p, options.renormalization, exterior)?;
     } else {
         g.renorm = Renormalization::identity(x.len());
+    }
+    if let Some((exterior, vectors)) = &mut g.boundary {
+        *vectors = BoundaryVectors::compute(&p, &g.renorm, exterior);
     }
     if let PairCorrection::Consistent(c) = options.pair_correction {
         match &mut g.pairs {

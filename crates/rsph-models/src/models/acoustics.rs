@@ -6,6 +6,8 @@
 //! `±c0` (eigenvectors `(1, ±n)/√2`) and `0` (`d − 1` times, `(0, t)` with `t ⊥ n`), hence
 //! `|M(n)| u = c0 (q, n (n·v))` and `ρ(M(n)) = c0 |n|`.
 
+use crate::Condition;
+use crate::boundary::reflect_normal;
 use crate::catalogue::{ModelInfo, WAVES, scalar};
 use crate::error::{ModelError, positive};
 use crate::exact::{Waves, convergence_wave};
@@ -24,6 +26,7 @@ pub const INFO: ModelInfo = ModelInfo {
     unknowns: "q (pressure), v (velocity)",
     parameters: &[scalar("c0", 1.0, "sound speed (> 0)")],
     exact_solutions: WAVES,
+    conditions: &[Condition::Wall, Condition::PressureRelease],
 };
 
 /// [`Acoustics`] from its parameters, `P = d + 1`.
@@ -71,6 +74,23 @@ pub(crate) fn acoustic_flux_abs<V: Vector, const P: usize>(
         out[1 + a] = c0 * nv * n.get(a);
     }
     out
+}
+
+/// The ghost states of the acoustic conditions on `(q, v)` (`docs/theory.md` §12): rigid wall
+/// `q̂ = q`, `v̂ = v − 2(v·n)n`; pressure release `q̂ = −q`, `v̂ = v`.
+#[inline]
+pub(crate) fn acoustic_ghost<V: Vector, const P: usize>(
+    condition: Condition,
+    n: V,
+    u: &State<P>,
+) -> Option<State<P>> {
+    let mut g = *u;
+    match condition {
+        Condition::Wall => reflect_normal(&mut g, 1, &n.to_array3()[..V::DIM]),
+        Condition::PressureRelease => g[0] = -g[0],
+        _ => return None,
+    }
+    Some(g)
 }
 
 /// The output variables `pressure` (the scaled `q`) and `velocity`.
@@ -137,6 +157,10 @@ macro_rules! impl_acoustics {
         impl Model<$v, $p> for Acoustics {
             fn name(&self) -> &'static str {
                 "acoustics"
+            }
+
+            fn ghost_state(&self, c: Condition, n: $v, u: &State<$p>) -> Option<State<$p>> {
+                acoustic_ghost(c, n, u)
             }
 
             fn variables(&self) -> Vec<Variable> {

@@ -6,6 +6,7 @@
 //! - [`Advection`] (Eulerian): `a = 0`, `F̃^α = c^α`, `M(n) = c·n`, `|M(n)| = |c·n|`;
 //! - [`LagrangianAdvection`]: `a = c`, `div a = 0`, `F̃ = 0`; the particles carry `u` exactly.
 
+use crate::Condition;
 use crate::catalogue::{ModelInfo, WAVES, vector};
 use crate::error::ModelError;
 use crate::exact::{Waves, convergence_wave};
@@ -27,6 +28,7 @@ pub const INFO: ModelInfo = ModelInfo {
         "advection velocity c (finite)",
     )],
     exact_solutions: WAVES,
+    conditions: &[Condition::Outflow],
 };
 
 /// [`Advection`] from its parameters.
@@ -48,6 +50,7 @@ pub const LAGRANGIAN_INFO: ModelInfo = ModelInfo {
         "transport velocity a = c (finite)",
     )],
     exact_solutions: WAVES,
+    conditions: &[],
 };
 
 /// [`LagrangianAdvection`] from its parameters.
@@ -85,6 +88,11 @@ impl<V: Vector> Advection<V> {
 impl<V: Vector> Model<V, 1> for Advection<V> {
     fn name(&self) -> &'static str {
         "advection"
+    }
+
+    /// Outflow: `ĝ = u`.
+    fn ghost_state(&self, c: Condition, _n: V, u: &State<1>) -> Option<State<1>> {
+        (c == Condition::Outflow).then_some(*u)
     }
 
     fn variables(&self) -> Vec<Variable> {

@@ -23,6 +23,7 @@
 //! exactly by forward-mode automatic differentiation (num-dual), so `u*` is an exact solution in
 //! both frames.
 
+use crate::Condition;
 use crate::catalogue::{ExactFamily, ModelInfo, choice, scalar, vector};
 use crate::error::{ModelError, finite};
 use crate::exact::{Profile, Scalar, WaveMode, Waves, box_wave_vector, jet};
@@ -69,6 +70,7 @@ pub const INFO: ModelInfo = ModelInfo {
         description: "u* = sin(k·x − (c·k)t/2), k = 2π(1/L_1, …), with the source \
                       S = ∂t u* + c·∇u* computed by automatic differentiation",
     }],
+    conditions: &[Condition::Outflow],
 };
 
 /// [`CompressiveAdvection`] from its parameters; with its manufactured solution when asked
@@ -220,6 +222,11 @@ impl<V: Vector> CompressiveAdvection<V> {
 }
 
 impl<V: Vector> Model<V, 1> for CompressiveAdvection<V> {
+    /// Outflow: `ĝ = u`.
+    fn ghost_state(&self, c: Condition, _n: V, u: &State<1>) -> Option<State<1>> {
+        (c == Condition::Outflow).then_some(*u)
+    }
+
     fn name(&self) -> &'static str {
         if self.moving {
             "advection-compressive"

@@ -24,6 +24,7 @@
 //! `E_2 = (e_x e_yᵀ + e_y e_xᵀ)/√2`; 3D `E_0 = I/√3`, `E_1 = diag(1, −1, 0)/√2`,
 //! `E_2 = diag(1, 1, −2)/√6`, then the shears `xy`, `xz`, `yz` normalised by `1/√2`.
 
+use crate::Condition;
 use crate::catalogue::{ModelInfo, WAVES, scalar};
 use crate::error::{ModelError, positive};
 use crate::exact::{Waves, convergence_wave};
@@ -46,6 +47,7 @@ pub const INFO: ModelInfo = ModelInfo {
         scalar("mu", 1.0, "shear modulus μ (> 0)"),
     ],
     exact_solutions: WAVES,
+    conditions: &[Condition::TractionFree, Condition::Clamped],
 };
 
 /// [`Elastodynamics`] from its parameters, `P = d + d(d + 1)/2`.
@@ -284,6 +286,55 @@ impl Elastodynamics {
 }
 
 /// The basis of dimension `d` after checking `len` against its size.
+impl Elastodynamics {
+    /// Clamped `v̂ = −v`, `τ̂ = τ`; traction free `v̂ = v`, `τ̂ = τ − 2 Bᵀ(B Bᵀ)^{-1} B τ`: the
+    /// traction `B(n) τ = σn/ρ` reflected (`σ̂n = −σn`) and the stresses without traction kept
+    /// (`docs/theory.md` §12), with `(B Bᵀ)^{-1} = c_p^{-2} n nᵀ + c_s^{-2} (I − n nᵀ)`.
+    fn ghost<V: Vector, const P: usize, const NS: usize>(
+        &self,
+        c: Condition,
+        n: V,
+        u: &State<P>,
+    ) -> Option<State<P>> {
+        let d = V::DIM;
+        let mut g = *u;
+        match c {
+            Condition::Clamped => {
+                for a in 0..d {
+                    g[a] = -g[a];
+                }
+            }
+            Condition::TractionFree => {
+                let en = Self::basis_times::<V, NS>(n);
+                // t = B τ, (B)_{αk} = γ_k (E_k n)_α.
+                let mut t = [0.0; 3];
+                for k in 0..NS {
+                    let gk = self.gamma(d, k) * u[d + k];
+                    for a in 0..d {
+                        t[a] += en[k][a] * gk;
+                    }
+                }
+                // y = (B Bᵀ)^{-1} t.
+                let tn: f64 = (0..d).map(|a| t[a] * n.get(a)).sum();
+                let (ip, is) = (1.0 / (self.cp * self.cp), 1.0 / (self.cs * self.cs));
+                let y: [f64; 3] = std::array::from_fn(|a| {
+                    if a < d {
+                        is * t[a] + (ip - is) * tn * n.get(a)
+                    } else {
+                        0.0
+                    }
+                });
+                for k in 0..NS {
+                    let bty: f64 = (0..d).map(|a| en[k][a] * y[a]).sum();
+                    g[d + k] -= 2.0 * self.gamma(d, k) * bty;
+                }
+            }
+            _ => return None,
+        }
+        Some(g)
+    }
+}
+
 fn checked_basis(d: usize, len: usize) -> Result<&'static [[[f64; 3]; 3]], ModelError> {
     if !(1..=3).contains(&d) {
         return Err(ModelError::OutOfRange {
@@ -308,6 +359,10 @@ macro_rules! impl_elastodynamics {
         impl Model<$v, $p> for Elastodynamics {
             fn name(&self) -> &'static str {
                 "elastodynamics"
+            }
+
+            fn ghost_state(&self, c: Condition, n: $v, u: &State<$p>) -> Option<State<$p>> {
+                self.ghost::<$v, $p, $ns>(c, n, u)
             }
 
             fn variables(&self) -> Vec<Variable> {

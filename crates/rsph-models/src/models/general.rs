@@ -44,6 +44,7 @@ pub const INFO: ModelInfo = ModelInfo {
         },
     ],
     exact_solutions: WAVES,
+    conditions: &[],
 };
 
 /// Largest state size of the general system that is built in.

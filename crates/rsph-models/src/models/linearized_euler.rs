@@ -13,10 +13,13 @@
 //!
 //! [`LinearizedEuler::lagrangian`] gives the same PDE as acoustics carried by `a = U0`.
 
+use crate::Condition;
 use crate::catalogue::{ModelInfo, WAVES, choice, scalar, vector};
 use crate::error::{ModelError, positive};
 use crate::exact::{Waves, convergence_wave};
-use crate::models::acoustics::{acoustic_flux, acoustic_matrix, acoustic_variables};
+use crate::models::acoustics::{
+    acoustic_flux, acoustic_ghost, acoustic_matrix, acoustic_variables,
+};
 use crate::models::finite_vector;
 use crate::models::transported::Transported;
 use crate::parameters::Parameters;
@@ -43,6 +46,7 @@ pub const INFO: ModelInfo = ModelInfo {
         ),
     ],
     exact_solutions: WAVES,
+    conditions: &[Condition::Wall],
 };
 
 /// [`LinearizedEuler`] from its parameters, or in the Lagrangian frame acoustics carried by the
@@ -125,6 +129,14 @@ macro_rules! impl_linearized_euler {
         impl Model<$v, $p> for LinearizedEuler<$v> {
             fn name(&self) -> &'static str {
                 "linearized-euler"
+            }
+
+            /// The slip wall: the acoustic rigid wall on the perturbation velocity.
+            fn ghost_state(&self, c: Condition, n: $v, u: &State<$p>) -> Option<State<$p>> {
+                match c {
+                    Condition::Wall => acoustic_ghost(c, n, u),
+                    _ => None,
+                }
             }
 
             fn variables(&self) -> Vec<Variable> {

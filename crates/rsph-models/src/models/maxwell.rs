@@ -15,6 +15,8 @@
 //! invariant subspaces; their flux matrices are the corresponding sub-blocks of the 3D ones.
 //! `MaxwellTe` is acoustics under `(q, v_x, v_y) = (h_z, e_y, −e_x)` (docs/theory.md §9).
 
+use crate::Condition;
+use crate::boundary::reflect_normal;
 use crate::catalogue::{ModelInfo, WAVES, scalar};
 use crate::error::{ModelError, positive};
 use crate::exact::{Waves, convergence_wave};
@@ -32,6 +34,7 @@ pub const INFO: ModelInfo = ModelInfo {
     unknowns: "e (E, 3 components), h (H, 3 components)",
     parameters: MATERIAL,
     exact_solutions: WAVES,
+    conditions: &[Condition::Pec, Condition::Pmc],
 };
 
 /// `maxwell-te` in the model registry.
@@ -42,6 +45,7 @@ pub const TE_INFO: ModelInfo = ModelInfo {
     unknowns: "e_x, e_y (E), h_z (Hz)",
     parameters: MATERIAL,
     exact_solutions: WAVES,
+    conditions: &[Condition::Pec, Condition::Pmc],
 };
 
 /// `maxwell-tm` in the model registry.
@@ -52,6 +56,7 @@ pub const TM_INFO: ModelInfo = ModelInfo {
     unknowns: "h_x, h_y (H), e_z (Ez)",
     parameters: MATERIAL,
     exact_solutions: WAVES,
+    conditions: &[Condition::Pec, Condition::Pmc],
 };
 
 /// The parameters of the three Maxwell models.
@@ -180,6 +185,24 @@ impl Model<DVec3, 6> for Maxwell {
         "maxwell"
     }
 
+    /// PEC `Ê = −E + 2(E·n)n`, `Ĥ = H − 2(H·n)n`; PMC the dual.
+    fn ghost_state(&self, c: Condition, n: DVec3, u: &State<6>) -> Option<State<6>> {
+        let n = n.to_array();
+        let mut g = *u;
+        let (flip, reflect) = match c {
+            Condition::Pec => (0, 3),
+            Condition::Pmc => (3, 0),
+            _ => return None,
+        };
+        // The field whose tangential part vanishes: −u + 2(u·n)n = −(u − 2(u·n)n).
+        reflect_normal(&mut g, flip, &n);
+        for k in flip..flip + 3 {
+            g[k] = -g[k];
+        }
+        reflect_normal(&mut g, reflect, &n);
+        Some(g)
+    }
+
     fn variables(&self) -> Vec<Variable> {
         variables(&[
             ("E", 3, VariableKind::Vector3),
@@ -239,6 +262,22 @@ impl Model<DVec2, 3> for MaxwellTe {
         "maxwell-te"
     }
 
+    /// On `(E_x, E_y, H_z)`: PEC `Ê = −E + 2(E·n)n`, `Ĥ_z = H_z`; PMC `Ê = E − 2(E·n)n`,
+    /// `Ĥ_z = −H_z`.
+    fn ghost_state(&self, c: Condition, n: DVec2, u: &State<3>) -> Option<State<3>> {
+        let mut g = *u;
+        reflect_normal(&mut g, 0, &n.to_array());
+        match c {
+            Condition::Pec => {
+                g[0] = -g[0];
+                g[1] = -g[1];
+            }
+            Condition::Pmc => g[2] = -g[2],
+            _ => return None,
+        }
+        Some(g)
+    }
+
     fn variables(&self) -> Vec<Variable> {
         variables(&[
             ("E", 2, VariableKind::Vector),
@@ -295,6 +334,22 @@ impl MaxwellTm {
 impl Model<DVec2, 3> for MaxwellTm {
     fn name(&self) -> &'static str {
         "maxwell-tm"
+    }
+
+    /// On `(H_x, H_y, E_z)`: PEC `Ê_z = −E_z`, `Ĥ = H − 2(H·n)n`; PMC `Ê_z = E_z`,
+    /// `Ĥ = −H + 2(H·n)n`.
+    fn ghost_state(&self, c: Condition, n: DVec2, u: &State<3>) -> Option<State<3>> {
+        let mut g = *u;
+        reflect_normal(&mut g, 0, &n.to_array());
+        match c {
+            Condition::Pec => g[2] = -g[2],
+            Condition::Pmc => {
+                g[0] = -g[0];
+                g[1] = -g[1];
+            }
+            _ => return None,
+        }
+        Some(g)
     }
 
     fn variables(&self) -> Vec<Variable> {

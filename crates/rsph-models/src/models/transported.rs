@@ -6,6 +6,7 @@
 //! absolute value and the speed are those of the inner model (the transport is carried by the
 //! motion, docs/theory.md §2).
 
+use crate::Condition;
 use crate::error::ModelError;
 use crate::exact::{Waves, convergence_wave};
 use crate::models::finite_vector;
@@ -53,6 +54,10 @@ impl<M, V: Vector> Transported<M, V> {
 impl<V: Vector, const P: usize, M: Model<V, P>> Model<V, P> for Transported<M, V> {
     fn name(&self) -> &'static str {
         self.name
+    }
+
+    fn ghost_state(&self, c: Condition, n: V, u: &State<P>) -> Option<State<P>> {
+        self.model.ghost_state(c, n, u)
     }
 
     fn variables(&self) -> Vec<Variable> {

@@ -15,11 +15,12 @@
 //! `S = ∂t u* + Σα ∂α(F̃^α u*) + B0 u*`, evaluated exactly by forward-mode automatic
 //! differentiation of `c0(x) u*(x, t)` (num-dual), so `u*` is an exact solution.
 
+use crate::Condition;
 use crate::catalogue::{MANUFACTURED, ModelInfo, choice, scalar, vector};
 use crate::error::{ModelError, non_negative, positive};
 use crate::exact::{Profile, Scalar, SmoothField, WaveMode, Waves, box_wave_vector};
 use crate::models::acoustics::{
-    acoustic_flux, acoustic_flux_abs, acoustic_matrix, acoustic_variables,
+    acoustic_flux, acoustic_flux_abs, acoustic_ghost, acoustic_matrix, acoustic_variables,
 };
 use crate::models::finite_vector;
 use crate::parameters::Parameters;
@@ -58,6 +59,7 @@ pub const INFO: ModelInfo = ModelInfo {
         ),
     ],
     exact_solutions: &[MANUFACTURED],
+    conditions: &[Condition::Wall, Condition::PressureRelease],
 };
 
 /// [`VariableAcoustics`] from its parameters, `P = d + 1`; with its manufactured solution when
@@ -245,6 +247,10 @@ macro_rules! impl_variable_acoustics {
         impl Model<$v, $p> for VariableAcoustics<$v, $p> {
             fn name(&self) -> &'static str {
                 "variable-acoustics"
+            }
+
+            fn ghost_state(&self, c: Condition, n: $v, u: &State<$p>) -> Option<State<$p>> {
+                acoustic_ghost(c, n, u)
             }
 
             fn variables(&self) -> Vec<Variable> {

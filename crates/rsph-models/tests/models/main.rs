@@ -1,6 +1,6 @@
 //! Physics tests of the built-in models, each against an independent expectation, one binary:
 //! wave speeds and closed forms (`speeds`), exact solutions (`solutions`), input checks and the
-//! registry (`input`).
+//! registry (`input`), boundary conditions (`boundary`).
 //!
 //! Tolerances: all test data have entries of order one (speeds ≤ 3, |u| ≤ 1, |k| ≤ 25). The
 //! closed forms and the Jacobi fallback are backward stable, so they agree to a few p·ε ≈ 1e-15;
@@ -67,6 +67,7 @@ fn sorted(mut v: Vec<f64>) -> Vec<f64> {
     v
 }
 
+mod boundary;
 mod input;
 mod solutions;
 mod speeds;

@@ -3,6 +3,7 @@
 //! `docs/theory.md` §6) and the SSP Runge–Kutta schemes as convex combinations of Euler steps.
 
 use super::{Simulation, Stage, refresh_geometry};
+use crate::boundary::BoundaryFlux;
 use crate::{Integrator, SolverError, scheme};
 use rayon::prelude::*;
 use rsph_geometry::{Domain, Vector};
@@ -149,6 +150,16 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
                 (None, Some(slopes)) => scheme::rhs(&fr, model, slopes, t, &from.u, out),
             }
         }
+        let flux = match (&mut self.conditions, &self.geometry.boundary) {
+            (Some(c), Some((_, vectors))) => {
+                if self.moving {
+                    // The boundary particles change with the boundary vectors.
+                    c.invalidate();
+                }
+                Some(c.apply(&self.model, vectors, t, &from.w, &from.u, &mut self.rhs))
+            }
+            _ => None,
+        };
         let (from, out) = match src {
             Src::State => (&self.state, &mut self.stages[0]),
             Src::Stage1 => {
@@ -156,6 +167,9 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
                 (&*b, a)
             }
         };
+        if let Some(f) = flux {
+            out.flux = from.flux.add(dt, &f);
+        }
         let model = &self.model;
         let domain = &self.domain;
         let rhs = &self.rhs;
@@ -249,6 +263,7 @@ fn convex<V: Vector, const P: usize>(
     b: &Stage<V, P>,
     out: &mut Stage<V, P>,
 ) {
+    out.flux = BoundaryFlux::convex(c, &a.flux, &b.flux);
     if !moving {
         out.u
             .par_iter_mut()

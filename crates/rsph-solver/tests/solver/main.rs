@@ -1,7 +1,9 @@
 //! The solver's integration tests, one binary: the scheme against exact solutions and
 //! hand-derived updates (`scheme`), the MUSCL reconstruction (`muscl`), the consistent pair
-//! vectors in the scheme (`consistent`), with test models written from their PDEs (`common`).
+//! vectors in the scheme (`consistent`), boundary conditions on boxes (`boundary`), with test
+//! models written from their PDEs (`common`).
 
+mod boundary;
 mod common;
 mod consistent;
 mod muscl;

@@ -1,0 +1,355 @@
+//! Boundary conditions on boxes (`docs/theory.md` §12) against the properties a boundary must
+//! have: free stream to round-off on lattices, mass accounting to round-off, energy that does
+//! not grow with dissipative conditions, convergence to exact solutions of bounded problems
+//! (a rigid-box acoustic mode, 1D advection with inflow), and clear errors for bad input.
+
+use rsph_geometry::{DVec2, Distribution, Domain, Face, Vector};
+use rsph_kernels::{Kernel, KernelKind};
+use rsph_models::{Acoustics, Advection, Condition, Elastodynamics, MaxwellTe, Model, State};
+use rsph_solver::{Boundary, Integrator, Simulation, SolverError, SolverOptions};
+use std::f64::consts::{PI, TAU};
+
+/// A lattice of `n^d` particles on `domain` with ε = 1.5h.
+fn lattice<V: Vector, M: Model<V, P>, const P: usize>(
+    model: M,
+    domain: Domain<V>,
+    n: usize,
+    u0: impl Fn(V) -> State<P> + Sync,
+    options: SolverOptions,
+) -> Simulation<V, M, P> {
+    let set = Distribution::Lattice
+        .generate(&domain, &vec![n; V::DIM])
+        .unwrap();
+    let kernel = Kernel::new(KernelKind::WendlandC2, V::DIM, 1.5 * set.spacing()).unwrap();
+    Simulation::new(model, domain, kernel, set, u0, options).unwrap()
+}
+
+/// The same condition on every face of `domain`.
+fn everywhere<V: Vector, const P: usize>(domain: &Domain<V>, h: V, c: Condition) -> Boundary<V, P> {
+    domain
+        .faces()
+        .into_iter()
+        .fold(Boundary::new(h), |b, f| b.with(f, c, None))
+}
+
+fn unit_box() -> Domain<DVec2> {
+    Domain::new(DVec2::ZERO, DVec2::ONE, [false; 3]).unwrap()
+}
+
+#[test]
+fn free_stream_is_kept_to_round_off_on_lattices() {
+    // A constant state with the same state as data on every face (characteristic), and the
+    // resting constant pressure with rigid walls: 200 steps change nothing beyond round-off.
+    let c = [0.8, 0.3, -0.5];
+    let d = unit_box();
+    let h = DVec2::splat(1.0 / 24.0);
+    let b = d.faces().into_iter().fold(Boundary::new(h), |b, f| {
+        b.with(f, Condition::Characteristic, Some(Box::new(move |_, _| c)))
+    });
+    let mut sim = lattice(
+        Acoustics::new(1.0).unwrap(),
+        d,
+        24,
+        |_| c,
+        SolverOptions::default(),
+    )
+    .with_boundary(b)
+    .unwrap();
+    let dt = sim.stable_time_step();
+    for _ in 0..200 {
+        sim.step(dt).unwrap();
+    }
+    let worst = sim
+        .states()
+        .iter()
+        .flat_map(|u| (0..3).map(move |k| (u[k] - c[k]).abs()))
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-12, "free stream drifts by {worst:e}");
+
+    let mut sim = lattice(
+        Acoustics::new(1.0).unwrap(),
+        d,
+        24,
+        |_| [1.0, 0.0, 0.0],
+        SolverOptions::default(),
+    )
+    .with_boundary(everywhere(&d, h, Condition::Wall))
+    .unwrap();
+    for _ in 0..200 {
+        sim.step(dt).unwrap();
+    }
+    let worst = sim
+        .states()
+        .iter()
+        .map(|u| (u[0] - 1.0).abs().max(u[1].abs()).max(u[2].abs()))
+        .fold(0.0, f64::max);
+    assert!(
+        worst < 1e-12,
+        "rest state in a rigid box drifts by {worst:e}"
+    );
+}
+
+/// A smooth pulse that reaches the faces.
+fn pulse(x: DVec2) -> [f64; 3] {
+    let r2 = (x - DVec2::new(0.35, 0.6)).length_squared();
+    let g = (-r2 / 0.02).exp();
+    [g, 0.4 * g, -0.2 * g]
+}
+
+#[test]
+fn mass_is_accounted_to_round_off() {
+    // Absorbing faces on x, rigid walls on y: Σ w u(t) + (what left) = Σ w u(0), for every
+    // integrator, to round-off of the sums (|Σ w u| ≈ 0.06, 1e-15 absolute).
+    let d = unit_box();
+    let h = DVec2::splat(1.0 / 32.0);
+    for integrator in [Integrator::Euler, Integrator::SspRk2, Integrator::SspRk3] {
+        let options = SolverOptions {
+            integrator,
+            ..SolverOptions::default()
+        };
+        let b = Boundary::new(h)
+            .with(Face::parse("x-", 2).unwrap(), Condition::Absorbing, None)
+            .with(Face::parse("x+", 2).unwrap(), Condition::Absorbing, None)
+            .with(Face::parse("y-", 2).unwrap(), Condition::Wall, None)
+            .with(Face::parse("y+", 2).unwrap(), Condition::Wall, None);
+        let mut sim = lattice(Acoustics::new(1.0).unwrap(), d, 32, pulse, options)
+            .with_boundary(b)
+            .unwrap();
+        let m0 = sim.diagnostics().mass;
+        sim.advance_to(0.6, |_| {}).unwrap();
+        let (m, out) = (sim.diagnostics().mass, sim.boundary_flux().unwrap().mass);
+        // Something left, so the test measures a real flux.
+        assert!(out[0].abs() > 1e-3, "{out:?}");
+        for k in 0..3 {
+            let defect = m[k] + out[k] - m0[k];
+            assert!(
+                defect.abs() < 1e-15,
+                "{integrator:?} component {k}: {defect:e}"
+            );
+        }
+    }
+}
+
+#[test]
+fn energy_does_not_grow_with_dissipative_conditions() {
+    // 1000 steps at the default CFL on lattices; the energy Σ w |u|² never increases (up to
+    // 1e-14 relative round-off), and what the faces report as lost is ≥ 0.
+    fn check<V: Vector, M: Model<V, P>, const P: usize>(sim: &mut Simulation<V, M, P>, what: &str) {
+        let dt = sim.stable_time_step();
+        let mut last = sim.diagnostics().energy;
+        for step in 0..1000 {
+            sim.step(dt).unwrap();
+            let e = sim.diagnostics().energy;
+            assert!(
+                e <= last * (1.0 + 1e-14),
+                "{what}: energy grows at step {step}: {last} → {e}"
+            );
+            last = e;
+        }
+        let lost = sim.boundary_flux().unwrap().energy;
+        assert!(lost >= 0.0, "{what}: {lost}");
+    }
+    let d = unit_box();
+    let h = DVec2::splat(1.0 / 24.0);
+    for c in [
+        Condition::Wall,
+        Condition::PressureRelease,
+        Condition::Absorbing,
+    ] {
+        let mut sim = lattice(
+            Acoustics::new(1.0).unwrap(),
+            d,
+            24,
+            pulse,
+            SolverOptions::default(),
+        )
+        .with_boundary(everywhere(&d, h, c))
+        .unwrap();
+        check(&mut sim, c.name());
+    }
+    for c in [Condition::Pec, Condition::Pmc] {
+        let mut sim = lattice(
+            MaxwellTe::new(1.0, 1.0).unwrap(),
+            d,
+            24,
+            pulse,
+            SolverOptions::default(),
+        )
+        .with_boundary(everywhere(&d, h, c))
+        .unwrap();
+        check(&mut sim, c.name());
+    }
+    // Elastodynamics: traction free on x, clamped on y.
+    let m = Elastodynamics::new(1.0, 2.0, 1.0).unwrap();
+    let b = Boundary::new(h)
+        .with(Face::parse("x-", 2).unwrap(), Condition::TractionFree, None)
+        .with(Face::parse("x+", 2).unwrap(), Condition::TractionFree, None)
+        .with(Face::parse("y-", 2).unwrap(), Condition::Clamped, None)
+        .with(Face::parse("y+", 2).unwrap(), Condition::Clamped, None);
+    let u0 = |x: DVec2| {
+        let p = pulse(x);
+        [p[0], p[1], 0.5 * p[0], -p[2], 0.1 * p[0]]
+    };
+    let mut sim = lattice(m, d, 24, u0, SolverOptions::default())
+        .with_boundary(b)
+        .unwrap();
+    check(&mut sim, "elastodynamics");
+}
+
+/// The rigid-box mode `q = cos(πx) cos(πy) cos(ωt)`, `ω = π√2`, `v = −(π/ω) ∇(cos πx cos πy) sin ωt`
+/// (from `∂t v = −∇q`, `c = 1`).
+fn box_mode(x: DVec2, t: f64) -> [f64; 3] {
+    let w = PI * 2f64.sqrt();
+    let (cx, cy, sx, sy) = (
+        (PI * x.x).cos(),
+        (PI * x.y).cos(),
+        (PI * x.x).sin(),
+        (PI * x.y).sin(),
+    );
+    let s = (PI / w) * (w * t).sin();
+    [cx * cy * (w * t).cos(), s * sx * cy, s * cx * sy]
+}
+
+/// Observed orders between successive resolutions.
+fn orders(n: &[usize], e: &[f64]) -> Vec<f64> {
+    (1..n.len())
+        .map(|k| (e[k - 1] / e[k]).ln() / (n[k] as f64 / n[k - 1] as f64).ln())
+        .collect()
+}
+
+#[test]
+fn rigid_box_mode_converges_at_first_order() {
+    let ns = [16usize, 32, 64];
+    let mut errors = Vec::new();
+    for &n in &ns {
+        let d = unit_box();
+        let h = DVec2::splat(1.0 / n as f64);
+        let mut sim = lattice(
+            Acoustics::new(1.0).unwrap(),
+            d,
+            n,
+            |x| box_mode(x, 0.0),
+            SolverOptions::default(),
+        )
+        .with_boundary(everywhere(&d, h, Condition::Wall))
+        .unwrap()
+        .with_exact_solution(Box::new(box_mode));
+        sim.advance_to(0.5, |_| {}).unwrap();
+        errors.push(sim.diagnostics().l2_error.unwrap());
+    }
+    let p = orders(&ns, &errors);
+    eprintln!("rigid box {errors:?} {p:?}");
+    assert!(p[1] >= 0.9, "orders {p:?}, errors {errors:?}");
+}
+
+#[test]
+fn advection_with_inflow_and_outflow_converges_at_first_order() {
+    // u = sin 2π(x − ct) on [0, 1], c = 1: inflow data at x = 0, outflow at x = 1.
+    let exact = |x: f64, t: f64| [(TAU * (x - t)).sin()];
+    let ns = [32usize, 64, 128];
+    let mut errors = Vec::new();
+    for &n in &ns {
+        let d = Domain::<f64>::new(0.0, 1.0, [false; 3]).unwrap();
+        let b = Boundary::new(1.0 / n as f64)
+            .with(
+                Face::parse("x-", 1).unwrap(),
+                Condition::Characteristic,
+                Some(Box::new(exact)),
+            )
+            .with(Face::parse("x+", 1).unwrap(), Condition::Outflow, None);
+        let mut sim = lattice(
+            Advection::new(1.0).unwrap(),
+            d,
+            n,
+            |x| exact(x, 0.0),
+            SolverOptions::default(),
+        )
+        .with_boundary(b)
+        .unwrap()
+        .with_exact_solution(Box::new(exact));
+        sim.advance_to(1.5, |_| {}).unwrap();
+        errors.push(sim.diagnostics().l2_error.unwrap());
+    }
+    // The periodic problem at the same resolutions, for comparison: the faces must not add an
+    // error of lower order.
+    let mut periodic = Vec::new();
+    for &n in &ns {
+        let d = Domain::<f64>::new(0.0, 1.0, [true; 3]).unwrap();
+        let mut sim = lattice(
+            Advection::new(1.0).unwrap(),
+            d,
+            n,
+            |x| exact(x, 0.0),
+            SolverOptions::default(),
+        )
+        .with_exact_solution(Box::new(exact));
+        sim.advance_to(1.5, |_| {}).unwrap();
+        periodic.push(sim.diagnostics().l2_error.unwrap());
+    }
+    let p = orders(&ns, &errors);
+    let q = orders(&ns, &periodic);
+    eprintln!("bounded {errors:?} {p:?}; periodic {periodic:?} {q:?}");
+    assert!(p[1] >= 0.9, "orders {p:?}, errors {errors:?}");
+    assert!(p[1] >= q[1] - 0.05, "bounded {p:?}, periodic {q:?}");
+}
+
+#[test]
+fn bad_boundaries_are_errors_that_name_the_face() {
+    let d = Domain::new(DVec2::ZERO, DVec2::ONE, [false, true, true]).unwrap();
+    let h = DVec2::splat(1.0 / 16.0);
+    let sim = || {
+        lattice(
+            Acoustics::new(1.0).unwrap(),
+            d,
+            16,
+            pulse,
+            SolverOptions::default(),
+        )
+    };
+    let x_minus = Face::parse("x-", 2).unwrap();
+    let x_plus = Face::parse("x+", 2).unwrap();
+    let message = |b: Boundary<DVec2, 3>| match sim().with_boundary(b) {
+        Err(SolverError::BadOption { option, message }) => {
+            assert_eq!(option, "boundary");
+            message
+        }
+        Err(e) => panic!("unexpected error {e}"),
+        Ok(_) => panic!("accepted"),
+    };
+    let m = message(Boundary::new(h).with(x_minus, Condition::Wall, None));
+    assert!(m.contains("'x+' has no condition"), "{m}");
+    let m = message(
+        Boundary::new(h)
+            .with(x_minus, Condition::Wall, None)
+            .with(x_plus, Condition::Wall, None)
+            .with(Face::parse("y-", 2).unwrap(), Condition::Wall, None),
+    );
+    assert!(m.contains("'y-' is on a periodic axis"), "{m}");
+    let m = message(
+        Boundary::new(h)
+            .with(x_minus, Condition::Characteristic, None)
+            .with(x_plus, Condition::Wall, None),
+    );
+    assert!(m.contains("'x-'") && m.contains("needs data"), "{m}");
+    let m = message(
+        Boundary::new(h)
+            .with(x_minus, Condition::Wall, Some(Box::new(|_, _| [0.0; 3])))
+            .with(x_plus, Condition::Wall, None),
+    );
+    assert!(m.contains("takes no data"), "{m}");
+    let m = message(Boundary::new(h).with(x_minus, Condition::Pec, None).with(
+        x_plus,
+        Condition::Wall,
+        None,
+    ));
+    assert!(
+        m.contains("model 'acoustics' has no condition 'pec'"),
+        "{m}"
+    );
+    let m = message(Boundary::new(h).with(x_minus, Condition::Wall, None).with(
+        x_minus,
+        Condition::Wall,
+        None,
+    ));
+    assert!(m.contains("two conditions"), "{m}");
+}
