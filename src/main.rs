@@ -146,11 +146,17 @@ fn models_text() -> String {
         }
         let exact: Vec<&str> = m.exact_solutions.iter().map(|e| e.name).collect();
         s.push_str(&format!(
-            "  exact solutions (initial.solution): {}\n\n",
+            "  exact solutions (initial.solution): {}\n",
             exact.join(", ")
+        ));
+        let conditions: Vec<&str> = m.boundary_conditions().iter().map(|c| c.name()).collect();
+        s.push_str(&format!(
+            "  boundary conditions ([[boundary]] condition): {}\n\n",
+            conditions.join(", ")
         ));
     }
     s.push_str("Any model also accepts initial.solution = \"formula\" with initial.formula = [\"...\", ...].\n");
+    s.push_str("Faces of the axes that are not periodic (domain.periodic) each need a condition:\n  [[boundary]] faces = [\"x-\", \"x+\"], condition = \"...\"; \"characteristic\" takes data = \"exact\" or one formula per unknown.\n");
     s
 }
 

@@ -28,61 +28,128 @@ fn scratch(name: &str) -> PathBuf {
 }
 
 /// Regression values of every example, as stored reference errors: `(example, steps, L2 error at
-/// T, E(T)/E(0))`, from the runs of commit 75ef165 (the state before the application layer, the
+/// T (`None` without exact solution), E(T)/E(0))`, from the runs of commit 75ef165 (the state before the application layer, the
 /// pair loop and the correction solver were restructured; the three examples that commit did not
 /// have were run with its binary). Runs are bitwise reproducible for any thread count, so an
 /// unintended change of the numerics shows here; an intended one updates this table in the same
 /// commit and says why. Tolerance `1e-12 |ref| + 1e-15`: 1e-12 relative, with an absolute floor
-/// for the Lagrangian example, whose error is round-off (1.2e-15).
-const REFERENCE: &[(&str, usize, f64, f64)] = &[
+/// for the Lagrangian example, whose error is round-off (1.2e-15). The six bounded examples
+/// (`[[boundary]]`) were added with the boundary conditions and pinned from their first runs.
+const REFERENCE: &[(&str, usize, Option<f64>, f64)] = &[
+    (
+        "acoustics-2d",
+        95,
+        Some(0.37942622191807157),
+        0.21568805350437487,
+    ),
+    ("acoustics-2d-absorbing", 140, None, 0.0015473931212695012),
     (
         "acoustics-2d-disordered",
         32,
-        0.027304091232595685,
+        Some(0.027304091232595685),
         0.978598815491118,
     ),
     (
         "acoustics-2d-muscl",
         94,
-        0.02257392561513122,
+        Some(0.02257392561513122),
         0.9733914872885534,
     ),
-    ("acoustics-2d", 95, 0.37942622191807157, 0.21568805350437487),
-    ("acoustics-3d", 20, 0.29730731659087506, 0.34518360257653435),
+    (
+        "acoustics-2d-rigid-box",
+        66,
+        Some(0.1081100513116083),
+        0.6578239520480714,
+    ),
+    ("acoustics-2d-room", 196, None, 0.08789540389415902),
+    (
+        "acoustics-3d",
+        20,
+        Some(0.29730731659087506),
+        0.34518360257653435,
+    ),
+    (
+        "advection-1d",
+        300,
+        Some(0.05583284004593863),
+        0.8483172290042861,
+    ),
+    (
+        "advection-1d-inflow",
+        225,
+        Some(0.07221954486199612),
+        0.8528493641987203,
+    ),
     (
         "advection-1d-random",
         280,
-        0.07256897053624543,
+        Some(0.07256897053624543),
         0.8075201573399272,
     ),
-    ("advection-1d", 300, 0.05583284004593863, 0.8483172290042861),
-    ("advection-lagrangian-2d", 50, 1.1714070690953702e-15, 1.0),
+    (
+        "advection-lagrangian-2d",
+        50,
+        Some(1.1714070690953702e-15),
+        1.0,
+    ),
+    (
+        "elastic-strip",
+        94,
+        Some(0.1006088061065845),
+        0.7369439377102641,
+    ),
     (
         "elastodynamics-2d",
         74,
-        0.1574688868535397,
+        Some(0.1574688868535397),
         0.6770832785293835,
     ),
-    ("general-1d", 150, 0.028490372834653947, 0.9210413828945394),
+    (
+        "general-1d",
+        150,
+        Some(0.028490372834653947),
+        0.9210413828945394,
+    ),
     (
         "linearized-euler-2d",
         57,
-        0.1873543838541339,
+        Some(0.1873543838541339),
         0.5410764859492248,
     ),
-    ("maxwell-3d", 16, 0.24777477754624203, 0.4256832127451966),
-    ("maxwell-te-2d", 94, 0.18556071946968217, 0.5446695595851442),
-    ("maxwell-tm-2d", 54, 0.08823712990473274, 0.7666377963638867),
+    (
+        "maxwell-3d",
+        16,
+        Some(0.24777477754624203),
+        0.4256832127451966,
+    ),
+    (
+        "maxwell-te-2d",
+        94,
+        Some(0.18556071946968217),
+        0.5446695595851442,
+    ),
+    (
+        "maxwell-te-cavity",
+        66,
+        Some(0.10811005131160827),
+        0.6578239520480714,
+    ),
+    (
+        "maxwell-tm-2d",
+        54,
+        Some(0.08823712990473274),
+        0.7666377963638867,
+    ),
     (
         "moving-particles-2d",
         36,
-        0.13088307504609883,
+        Some(0.13088307504609883),
         0.665277284223439,
     ),
     (
         "variable-coefficient-1d",
         188,
-        0.0309147990784299,
+        Some(0.0309147990784299),
         0.9361178635883447,
     ),
 ];
@@ -94,9 +161,12 @@ fn check_reference(name: &str, s: &rsph::run::RunSummary) {
         .find(|r| r.0 == name)
         .unwrap_or_else(|| panic!("{name}: no stored reference values"));
     let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs() + 1e-15;
-    let got = s.l2_error.expect("every example has an exact solution");
     assert_eq!(s.steps, steps, "{name}: steps");
-    assert!(close(got, l2), "{name}: L2 error {got:e} against {l2:e}");
+    match (s.l2_error, l2) {
+        (Some(got), Some(l2)) => assert!(close(got, l2), "{name}: L2 error {got:e} against {l2:e}"),
+        (None, None) => {}
+        (got, l2) => panic!("{name}: L2 error {got:?} against {l2:?}"),
+    }
     assert!(
         close(s.energy_ratio, energy),
         "{name}: energy ratio {} against {energy}",
@@ -233,10 +303,67 @@ fn every_example_runs_and_its_output_reads_back() {
             );
         }
         let csv = std::fs::read_to_string(out.join("diagnostics.csv")).unwrap();
+        if !cfg.boundary.is_empty() {
+            check_outflow(&name, &cfg, s, &csv);
+            assert!(
+                json.get("boundary_outflow").is_some(),
+                "{name}: summary.json"
+            );
+        }
         assert_eq!(
             csv.lines().count(),
             s.steps + 2,
             "{name}: header + initial row + one row per step"
+        );
+    }
+}
+
+/// A bounded example: the per-step outflow columns of `diagnostics.csv` add up to the total of
+/// `summary.json` (the mass balance itself is `mass_relative_drift`, checked by the caller);
+/// rigid walls let no pressure through; faces without data never add energy.
+fn check_outflow(name: &str, cfg: &RunConfig, s: &rsph::run::RunSummary, csv: &str) {
+    let total = s
+        .boundary_outflow
+        .as_ref()
+        .expect("bounded runs report their outflow");
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let columns: Vec<usize> = (0..header.len())
+        .filter(|&k| header[k].starts_with("outflow_mass_"))
+        .collect();
+    assert_eq!(
+        columns.len(),
+        total.mass.len(),
+        "{name}: outflow columns {header:?}"
+    );
+    let mut sums = vec![0.0; columns.len()];
+    for line in lines {
+        let row: Vec<f64> = line.split(',').map(|v| v.parse().unwrap()).collect();
+        for (s, &k) in sums.iter_mut().zip(&columns) {
+            *s += row[k];
+        }
+    }
+    let scale = total.mass.iter().fold(1e-3f64, |m, v| m.max(v.abs()));
+    for (got, want) in sums.iter().zip(&total.mass) {
+        // The rows are differences of the running total, written to 17 digits.
+        assert!(
+            (got - want).abs() < 1e-12 * scale,
+            "{name}: Σ rows {got:e} against {want:e}"
+        );
+    }
+    let conditions: Vec<&str> = cfg.boundary.iter().map(|b| b.condition.as_str()).collect();
+    if cfg.model.name == "acoustics" && conditions.iter().all(|&c| c == "wall") {
+        assert!(
+            total.mass[0].abs() < 1e-15,
+            "{name}: pressure through a wall {:e}",
+            total.mass[0]
+        );
+    }
+    if !conditions.contains(&"characteristic") {
+        assert!(
+            total.energy >= 0.0,
+            "{name}: the faces added energy {:e}",
+            total.energy
         );
     }
 }
@@ -306,6 +433,14 @@ fn restart_matches(example: &str, stop: usize) {
     );
     assert_eq!(rest.summary.l2_error, whole.summary.l2_error);
     assert_eq!(
+        rest.summary.boundary_outflow, whole.summary.boundary_outflow,
+        "{example}: outflow totals"
+    );
+    assert_eq!(
+        rest.summary.mass_relative_drift,
+        whole.summary.mass_relative_drift
+    );
+    assert_eq!(
         rest.summary.spacetime_l2_error,
         whole.summary.spacetime_l2_error
     );
@@ -316,6 +451,8 @@ fn restart_from_a_checkpoint_is_bitwise_the_uninterrupted_run() {
     restart_matches("acoustics-2d.toml", 37);
     // Moving particles: the neighbour lists are rebuilt from the checkpointed reference positions.
     restart_matches("moving-particles-2d.toml", 13);
+    // Boundaries: the outflow totals continue from the checkpoint.
+    restart_matches("acoustics-2d-absorbing.toml", 51);
 }
 
 #[test]

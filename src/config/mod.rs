@@ -94,6 +94,33 @@ pub struct RunConfig {
     /// What is written, and when.
     #[serde(default)]
     pub output: OutputConfig,
+    /// `[[boundary]]`: the conditions on the faces of the axes that are not periodic.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub boundary: Vec<BoundaryConfig>,
+}
+
+/// One `[[boundary]]` entry: a condition on a group of faces.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoundaryConfig {
+    /// Face names: `x-`, `x+`, `y-`, `y+`, `z-`, `z+`.
+    pub faces: Vec<String>,
+    /// The condition (`rsph models` lists each model's).
+    pub condition: String,
+    /// The data of a characteristic condition: `"exact"` (the run's exact solution) or one
+    /// formula in `x`, `y`, `z`, `t` per unknown.
+    #[serde(default)]
+    pub data: Option<BoundaryDataConfig>,
+}
+
+/// `data` of a `[[boundary]]` entry.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum BoundaryDataConfig {
+    /// A keyword: `"exact"`.
+    Keyword(String),
+    /// One formula per unknown.
+    Formulas(Vec<String>),
 }
 
 /// `[domain]`.

@@ -20,6 +20,7 @@ pub(crate) fn write(dir: &Path, stem: &str, sim: &dyn DynSimulation, config: &st
         states: s.states,
         reference_positions: s.reference_positions,
         spacetime_error_squared: s.spacetime_error_squared,
+        boundary_flux: s.boundary_flux,
         configuration: config.to_owned(),
     };
     let path = dir.join(format!("{stem}.rsphck"));
@@ -47,7 +48,7 @@ pub(crate) fn restore(sim: &mut dyn DynSimulation, path: &Path) -> Result<()> {
         states: ck.states,
         reference_positions: ck.reference_positions,
         spacetime_error_squared: ck.spacetime_error_squared,
-        boundary_flux: Vec::new(),
+        boundary_flux: ck.boundary_flux,
     })
     .with_context(|| format!("restoring checkpoint {}", path.display()))
 }

@@ -123,13 +123,7 @@ fn formula<V: Vector, const P: usize>(c: &RunConfig) -> Result<Initial<V, P>> {
         .formula
         .as_ref()
         .ok_or_else(|| anyhow!("key `initial.formula` is required"))?;
-    if texts.len() != P {
-        bail!(
-            "key `initial.formula`: {} formulas for a model with {P} unknowns",
-            texts.len()
-        );
-    }
-    let f = Formula::<P>::parse(texts, V::DIM)?;
+    let f = Formula::<P>::parse(texts, V::DIM, "initial.formula")?;
     let has_t = f.has_time;
     let f: Arc<dyn ExactSolution<V, P>> = Arc::new(f);
     Ok(Initial {
@@ -139,13 +133,20 @@ fn formula<V: Vector, const P: usize>(c: &RunConfig) -> Result<Initial<V, P>> {
 }
 
 /// Parsed formulas; variables are mapped to `x`, `y`, `z`, `t` by name.
-struct Formula<const P: usize> {
+pub(crate) struct Formula<const P: usize> {
     exprs: Vec<(exmex::FlatEx<f64>, Vec<usize>)>,
     has_time: bool,
 }
 
 impl<const P: usize> Formula<P> {
-    fn parse(texts: &[String], dim: usize) -> Result<Self> {
+    /// One formula per unknown; errors name `key[k]`.
+    pub(crate) fn parse(texts: &[String], dim: usize, key: &str) -> Result<Self> {
+        if texts.len() != P {
+            bail!(
+                "key `{key}`: {} formulas for a model with {P} unknowns",
+                texts.len()
+            );
+        }
         use exmex::Express;
         let names = ["x", "y", "z", "t"];
         let mut has_time = false;
@@ -153,8 +154,7 @@ impl<const P: usize> Formula<P> {
             .iter()
             .enumerate()
             .map(|(k, text)| {
-                let e = exmex::parse::<f64>(text)
-                    .map_err(|e| anyhow!("key `initial.formula[{k}]`: {e}"))?;
+                let e = exmex::parse::<f64>(text).map_err(|e| anyhow!("key `{key}[{k}]`: {e}"))?;
                 let slots = e
                     .var_names()
                     .iter()
@@ -165,7 +165,7 @@ impl<const P: usize> Formula<P> {
                         }
                         Some(a) if a < dim => Ok(a),
                         _ => bail!(
-                            "key `initial.formula[{k}]`: unknown variable '{v}' in \"{text}\" \
+                            "key `{key}[{k}]`: unknown variable '{v}' in \"{text}\" \
                              (use {} and t)",
                             names[..dim].join(", ")
                         ),
@@ -185,8 +185,11 @@ impl<V: Vector, const P: usize> ExactSolution<V, P> for Formula<P> {
         let vars = [xs[0], xs[1], xs[2], t];
         std::array::from_fn(|k| {
             let (e, slots) = &self.exprs[k];
-            let args: Vec<f64> = slots.iter().map(|&s| vars[s]).collect();
-            e.eval(&args).unwrap_or(f64::NAN)
+            let mut args = [0.0; 4];
+            for (a, &s) in args.iter_mut().zip(slots) {
+                *a = vars[s];
+            }
+            e.eval(&args[..slots.len()]).unwrap_or(f64::NAN)
         })
     }
 }
@@ -197,7 +200,8 @@ mod tests {
 
     #[test]
     fn formulas_map_their_variables_by_name_and_detect_time() {
-        let f = Formula::<2>::parse(&["x + 10*y".into(), "t*PI".into()], 2).unwrap();
+        let f =
+            Formula::<2>::parse(&["x + 10*y".into(), "t*PI".into()], 2, "initial.formula").unwrap();
         assert!(f.has_time);
         let v: State<2> = ExactSolution::<rsph_geometry::DVec2, 2>::value(
             &f,
@@ -205,8 +209,14 @@ mod tests {
             2.0,
         );
         assert_eq!(v, [3.0, 2.0 * std::f64::consts::PI]);
-        let e = Formula::<1>::parse(&["z".into()], 2).err().unwrap();
+        let e = Formula::<1>::parse(&["z".into()], 2, "initial.formula")
+            .err()
+            .unwrap();
         assert!(e.to_string().contains("initial.formula[0]"), "{e}");
-        assert!(!Formula::<1>::parse(&["sin(x)".into()], 1).unwrap().has_time);
+        assert!(
+            !Formula::<1>::parse(&["sin(x)".into()], 1, "initial.formula")
+                .unwrap()
+                .has_time
+        );
     }
 }

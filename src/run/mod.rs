@@ -9,6 +9,7 @@
 //!   [`checkpoint`] (checkpoints and restarts), the error history and the progress bar;
 //! - [`summary`]: `summary.json` and the description of `rsph check`.
 
+mod boundary;
 mod checkpoint;
 mod frames;
 mod initial;
@@ -18,7 +19,7 @@ mod series;
 mod setup;
 mod summary;
 
-pub use summary::{CorrectionSummary, RunSummary};
+pub use summary::{BoundaryOutflow, CorrectionSummary, RunSummary};
 
 use crate::config::RunConfig;
 use anyhow::{Context, Result};
@@ -171,7 +172,7 @@ impl Outputs {
         let variables = sim.variables();
         Ok(Self {
             dir: dir.to_owned(),
-            series: series::Series::open(dir, &variables, restart)?,
+            series: series::Series::open(dir, sim, &variables, restart)?,
             frames: frames::Frames::open(c, dir, schedule, variables, restart)?,
             checkpoints: checkpoint::Checkpoints::new(dir, text, c.output.checkpoint),
         })

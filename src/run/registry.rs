@@ -4,6 +4,7 @@
 //! and returns it as a [`DynSimulation`]. Everything else of the application layer works on the
 //! trait object.
 
+use super::boundary::boundary;
 use super::initial::initial;
 use super::setup::{setup, with_key};
 use crate::config::{RunConfig, SolutionChoice};
@@ -75,6 +76,7 @@ impl Builder for SimulationBuilder<'_> {
         let s = setup::<V>(c)?;
         let init = initial(c, &model, manufactured)?;
         let h = s.particles.spacing();
+        let bounded = boundary::<V, P>(c, &s.domain, s.spacing, init.exact.as_ref())?;
         let u0 = init.u0;
         let abs_mass: f64 = s
             .particles
@@ -96,6 +98,12 @@ impl Builder for SimulationBuilder<'_> {
         if let Some(e) = init.exact {
             let f: ExactSolutionFn<V, P> = Box::new(move |x, t| e.value(x, t));
             sim = sim.with_exact_solution(f);
+        }
+        if let Some(b) = bounded {
+            sim = sim
+                .with_boundary(b)
+                .map_err(with_key)
+                .context("setting up the boundary conditions")?;
         }
         Ok(Built {
             sim: Box::new(sim),

@@ -1,5 +1,6 @@
 //! `diagnostics.csv`: one row per step — step, time, Δt, mass, minimum and maximum per
-//! component, energy and L2 error — the observer that writes it.
+//! component, energy and L2 error, and with boundaries what left through the faces during the
+//! step (mass per component, energy) — the observer that writes it.
 
 use super::observer::Observer;
 use anyhow::{Context, Result};
@@ -10,20 +11,28 @@ use std::path::Path;
 /// The diagnostics series of a run.
 pub(crate) struct Series {
     writer: rsph_io::CsvSeriesWriter,
+    /// With boundaries: the outflow totals at the last row.
+    outflow: Option<Vec<f64>>,
 }
 
 impl Series {
     /// Creates `diagnostics.csv` in `dir`, or appends to it when the run is restarted.
-    pub(crate) fn open(dir: &Path, variables: &[Variable], restart: bool) -> Result<Self> {
+    pub(crate) fn open(
+        dir: &Path,
+        sim: &dyn DynSimulation,
+        variables: &[Variable],
+        restart: bool,
+    ) -> Result<Self> {
         let path = dir.join("diagnostics.csv");
-        let columns = columns(variables);
+        let outflow = sim.boundary_flux();
+        let columns = columns(variables, outflow.is_some());
         let writer = if restart {
             rsph_io::CsvSeriesWriter::append(&path, &columns)
         } else {
             rsph_io::CsvSeriesWriter::create(&path, &columns)
         }
         .with_context(|| format!("opening {}", path.display()))?;
-        Ok(Self { writer })
+        Ok(Self { writer, outflow })
     }
 
     fn row(&mut self, sim: &dyn DynSimulation, dt: f64) -> Result<()> {
@@ -34,6 +43,10 @@ impl Series {
         row.extend_from_slice(d.max);
         row.push(d.energy);
         row.push(d.l2_error.unwrap_or(f64::NAN));
+        if let (Some(last), Some(now)) = (&mut self.outflow, sim.boundary_flux()) {
+            row.extend(now.iter().zip(last.iter()).map(|(n, l)| n - l));
+            *last = now;
+        }
         self.writer
             .write_row(&row)
             .with_context(|| format!("writing {}", self.writer.path().display()))
@@ -41,21 +54,32 @@ impl Series {
 }
 
 /// The column names: `step, time, dt`, then `mass_`, `min_`, `max_` per unknown (`_k` for the
-/// components of a vector), `energy`, `l2_error`.
-fn columns(variables: &[Variable]) -> Vec<String> {
+/// components of a vector), `energy`, `l2_error`, and with boundaries `outflow_mass_` per
+/// unknown and `outflow_energy` (what left during the step).
+fn columns(variables: &[Variable], bounded: bool) -> Vec<String> {
+    let per_unknown = |what: &str| -> Vec<String> {
+        variables
+            .iter()
+            .flat_map(|v| {
+                (0..v.len).map(move |k| {
+                    if v.len == 1 {
+                        format!("{what}_{}", v.name)
+                    } else {
+                        format!("{what}_{}_{k}", v.name)
+                    }
+                })
+            })
+            .collect()
+    };
     let mut columns: Vec<String> = vec!["step".into(), "time".into(), "dt".into()];
     for what in ["mass", "min", "max"] {
-        for v in variables {
-            for k in 0..v.len {
-                columns.push(if v.len == 1 {
-                    format!("{what}_{}", v.name)
-                } else {
-                    format!("{what}_{}_{k}", v.name)
-                });
-            }
-        }
+        columns.extend(per_unknown(what));
     }
     columns.extend(["energy".into(), "l2_error".into()]);
+    if bounded {
+        columns.extend(per_unknown("outflow_mass"));
+        columns.push("outflow_energy".into());
+    }
     columns
 }
 
@@ -92,12 +116,23 @@ mod tests {
                 kind: VariableKind::Vector,
             },
         ];
-        let c = columns(&vars);
+        let c = columns(&vars, false);
         assert_eq!(c.len(), 3 + 3 * 3 + 2);
         assert_eq!(
             c[3..6],
             ["mass_pressure", "mass_velocity_0", "mass_velocity_1"]
         );
         assert_eq!(c[c.len() - 2..], ["energy", "l2_error"]);
+        let b = columns(&vars, true);
+        assert_eq!(b[..c.len()], c[..]);
+        assert_eq!(
+            b[c.len()..],
+            [
+                "outflow_mass_pressure",
+                "outflow_mass_velocity_0",
+                "outflow_mass_velocity_1",
+                "outflow_energy"
+            ]
+        );
     }
 }

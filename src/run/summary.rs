@@ -20,7 +20,9 @@ pub struct RunSummary {
     pub wall_seconds: f64,
     /// `particles × steps / wall_seconds` (steps of this process).
     pub particle_steps_per_second: f64,
-    /// `max_c |Σ_i w_i u_ic(T) − Σ_i w_i u_ic(0)| / Σ_i w_i Σ_c |u_ic(0)|`.
+    /// `max_c |Σ_i w_i u_ic(T) − Σ_i w_i u_ic(0)| / Σ_i w_i Σ_c |u_ic(0)|`; with boundaries,
+    /// what left through the faces is added to `Σ_i w_i u_ic(T)` (the accounting identity of
+    /// `docs/theory.md` §12).
     pub mass_relative_drift: f64,
     /// `E(T) / E(0)` with `E = Σ_i w_i |u_i|²`.
     pub energy_ratio: f64,
@@ -40,6 +42,10 @@ pub struct RunSummary {
     /// vectors (iterations, constraint residuals, size of the correction).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub correction: Option<CorrectionSummary>,
+    /// With `[[boundary]]`: what left through the faces over the run (time-integrated
+    /// `Σ_i w_i β_i` per component, and the energy).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub boundary_outflow: Option<BoundaryOutflow>,
     /// The first time step.
     pub first_dt: f64,
     /// The characteristic spacing h.
@@ -48,6 +54,15 @@ pub struct RunSummary {
     pub bytes_per_particle: f64,
     /// Threads of the rayon pool.
     pub threads: usize,
+}
+
+/// What left through the faces of the box (`docs/theory.md` §12).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct BoundaryOutflow {
+    /// Per component.
+    pub mass: Vec<f64>,
+    /// Of the energy `Σ_i w_i |u_i|²` (≥ 0 for the dissipative conditions).
+    pub energy: f64,
 }
 
 /// The last build of the consistent pair vectors (`docs/theory.md` §11).
@@ -96,11 +111,14 @@ pub(crate) fn summarize(
     timing: &Timing,
 ) -> RunSummary {
     let (first, last) = (sim.initial_diagnostics(), sim.diagnostics());
+    let outflow = sim.boundary_flux();
+    let out = |k: usize| outflow.as_ref().map_or(0.0, |f| f[k]);
     let mass_drift = first
         .mass
         .iter()
         .zip(last.mass)
-        .map(|(a, b)| (b - a).abs())
+        .enumerate()
+        .map(|(k, (a, b))| (b + out(k) - a).abs())
         .fold(0.0, f64::max)
         / if abs_mass > 0.0 { abs_mass } else { 1.0 };
     let report = sim.renormalization_report();
@@ -129,6 +147,13 @@ pub(crate) fn summarize(
         renormalization_corrected: report.corrected,
         renormalization_min_rcond: report.min_rcond,
         correction: sim.correction_report().map(CorrectionSummary::from),
+        boundary_outflow: outflow.map(|f| {
+            let p = f.len() - 1;
+            BoundaryOutflow {
+                mass: f[..p].to_vec(),
+                energy: f[p],
+            }
+        }),
         first_dt: timing.first_dt,
         h,
         bytes_per_particle: sim.memory_bytes() as f64 / sim.len() as f64,

@@ -170,6 +170,7 @@ fn main() {
         states: (0..4 * n).map(|k| pressure[k / 4] * k as f64).collect(),
         reference_positions: points.iter().flat_map(|p| [p[0], p[1]]).collect(),
         spacetime_error_squared: 0.0,
+        boundary_flux: Vec::new(),
         configuration: "[model]\nname = \"acoustics\"\n".into(),
     };
     let path = dir.join("checkpoint.rsph");

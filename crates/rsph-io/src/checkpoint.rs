@@ -1,7 +1,7 @@
 //! Checkpoint files: the complete state of a run in a compact binary format that reads back
 //! bit for bit.
 //!
-//! # Layout (version 2)
+//! # Layout (version 3)
 //!
 //! All integers are little-endian; every `f64` is stored as its raw IEEE-754 bit pattern
 //! (little-endian `u64`), so values such as `-0.0`, subnormals and NaN payloads survive exactly.
@@ -9,10 +9,10 @@
 //! | offset | size | content |
 //! |---|---|---|
 //! | 0 | 8 | signature `RSPHCKPT` |
-//! | 8 | 4 | format version (`u32`, 2) |
+//! | 8 | 4 | format version (`u32`, 3) |
 //! | 12 | 4 | dimension d (`u32`, 1..=3) |
 //! | 16 | 4 | components p per particle (`u32`, ≥ 1) |
-//! | 20 | 4 | reserved, 0 |
+//! | 20 | 4 | number B of boundary flux values (`u32`: 0, or p + 1 with boundaries) |
 //! | 24 | 8 | step (`u64`) |
 //! | 32 | 8 | time (`f64`) |
 //! | 40 | 8 | number of particles N (`u64`) |
@@ -22,11 +22,14 @@
 //! | … | 8·N | volumes |
 //! | … | 8·N·p | states, particle after particle |
 //! | … | 8·N·d | reference positions (those of the last neighbour-list build) |
+//! | … | 8·B | what has left through the faces of the box: p masses, then the energy |
 //! | … | M | the run configuration, UTF-8 text (TOML) |
 //! | end − 8 | 8 | FNV-1a 64-bit hash of every preceding byte (`u64`) |
 //!
-//! Version 1 (until rsph 0.1.0's typed checkpoints) had no error or reference-position fields
-//! and kept them as text in its metadata; it is refused with a message saying so.
+//! Version 2 is version 3 without boundary fluxes (its field at offset 20 was reserved, 0) and
+//! is read as such. Version 1 (until rsph 0.1.0's typed checkpoints) had no error or
+//! reference-position fields and kept them as text in its metadata; it is refused with a
+//! message saying so.
 
 use std::io::Write;
 use std::path::Path;
@@ -42,7 +45,10 @@ const HEADER_LEN: usize = 64;
 const CHECKSUM_LEN: usize = 8;
 
 /// The checkpoint format version written and read by this library.
-pub const CHECKPOINT_VERSION: u32 = 2;
+pub const CHECKPOINT_VERSION: u32 = 3;
+
+/// The oldest format version this library still reads.
+const OLDEST_READ: u32 = 2;
 
 /// FNV-1a 64-bit offset basis.
 const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
@@ -119,6 +125,9 @@ pub struct Checkpoint {
     pub reference_positions: Vec<f64>,
     /// The space–time error accumulated so far (0 without exact solution).
     pub spacetime_error_squared: f64,
+    /// What has left through the faces of the box since `t = 0`: `components` masses, then
+    /// the energy; empty for a periodic box.
+    pub boundary_flux: Vec<f64>,
     /// The run configuration (TOML text).
     pub configuration: String,
 }
@@ -175,6 +184,17 @@ impl Checkpoint {
                 ));
             }
         }
+        if !(self.boundary_flux.is_empty() || self.boundary_flux.len() == self.components + 1) {
+            return Err(IoError::invalid(
+                what,
+                format!(
+                    "{} boundary flux values for {} components (need 0 or {})",
+                    self.boundary_flux.len(),
+                    self.components,
+                    self.components + 1
+                ),
+            ));
+        }
         if Some(self.states.len()) != n.checked_mul(self.components) {
             return Err(IoError::invalid(
                 what,
@@ -206,7 +226,7 @@ impl Checkpoint {
             hw.write_all(&CHECKPOINT_VERSION.to_le_bytes())?;
             hw.write_all(&(self.dim as u32).to_le_bytes())?;
             hw.write_all(&(self.components as u32).to_le_bytes())?;
-            hw.write_all(&0u32.to_le_bytes())?;
+            hw.write_all(&(self.boundary_flux.len() as u32).to_le_bytes())?;
             hw.write_all(&self.step.to_le_bytes())?;
             hw.write_all(&self.time.to_bits().to_le_bytes())?;
             hw.write_all(&(self.len() as u64).to_le_bytes())?;
@@ -218,6 +238,7 @@ impl Checkpoint {
                 &self.volumes,
                 &self.states,
                 &self.reference_positions,
+                &self.boundary_flux,
             ] {
                 for chunk in values.chunks(8192) {
                     buf.clear();
@@ -288,7 +309,7 @@ fn decode(bytes: &[u8]) -> std::result::Result<Checkpoint, CheckpointProblem> {
         });
     }
     let version = u32_at(bytes, 8);
-    if version != CHECKPOINT_VERSION {
+    if !(OLDEST_READ..=CHECKPOINT_VERSION).contains(&version) {
         return Err(CheckpointProblem::UnsupportedVersion {
             found: version,
             supported: CHECKPOINT_VERSION,
@@ -302,7 +323,7 @@ fn decode(bytes: &[u8]) -> std::result::Result<Checkpoint, CheckpointProblem> {
     }
     let dim = u32_at(bytes, 12) as usize;
     let components = u32_at(bytes, 16) as usize;
-    let reserved = u32_at(bytes, 20);
+    let flux_len = u32_at(bytes, 20);
     let step = u64_at(bytes, 24);
     let time = f64::from_bits(u64_at(bytes, 32));
     let n = u64_at(bytes, 40);
@@ -314,7 +335,8 @@ fn decode(bytes: &[u8]) -> std::result::Result<Checkpoint, CheckpointProblem> {
         .checked_mul(2)
         .and_then(|per| per.checked_add(1))
         .and_then(|per| per.checked_add(components as u64))
-        .and_then(|per| per.checked_mul(n));
+        .and_then(|per| per.checked_mul(n))
+        .and_then(|v| v.checked_add(u64::from(flux_len)));
     let expected = values
         .and_then(|v| v.checked_mul(8))
         .and_then(|v| v.checked_add(meta_len))
@@ -342,9 +364,10 @@ fn decode(bytes: &[u8]) -> std::result::Result<Checkpoint, CheckpointProblem> {
     if components == 0 {
         return Err(bad_header("zero components per particle"));
     }
-    if reserved != 0 {
+    if flux_len != 0 && (version < 3 || flux_len as usize != components + 1) {
         return Err(bad_header(format!(
-            "reserved field is {reserved}, expected 0"
+            "{flux_len} boundary flux values (expected 0 or {} in version 3, 0 in version 2)",
+            components + 1
         )));
     }
     // The total fits in the file, hence in memory: these conversions cannot truncate.
@@ -359,6 +382,7 @@ fn decode(bytes: &[u8]) -> std::result::Result<Checkpoint, CheckpointProblem> {
     let volumes = f64s(take(8 * n));
     let states = f64s(take(8 * n * components));
     let reference_positions = f64s(take(8 * n * dim));
+    let boundary_flux = f64s(take(8 * flux_len as usize));
     let configuration = std::str::from_utf8(take(meta_len as usize))
         .map_err(|_| CheckpointProblem::BadConfiguration)?
         .to_owned();
@@ -372,6 +396,7 @@ fn decode(bytes: &[u8]) -> std::result::Result<Checkpoint, CheckpointProblem> {
         states,
         reference_positions,
         spacetime_error_squared,
+        boundary_flux,
         configuration,
     })
 }

@@ -116,6 +116,15 @@ pub(crate) const fn choice(
 }
 
 impl ModelInfo {
+    /// Every boundary condition the model accepts: the universal ones (characteristic,
+    /// absorbing) and its own, in the order of [`Condition::ALL`].
+    pub fn boundary_conditions(&self) -> Vec<Condition> {
+        Condition::ALL
+            .into_iter()
+            .filter(|c| c.is_universal() || self.conditions.contains(c))
+            .collect()
+    }
+
     /// Whether `family` is one of the model's exact-solution families.
     pub fn has_solution(&self, family: &str) -> bool {
         self.exact_solutions.iter().any(|e| e.name == family)

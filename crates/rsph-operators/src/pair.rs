@@ -221,9 +221,25 @@ impl<'a, V: Vector> Pairs<'a, V> {
         }
     }
 
-    /// [`Pairs::vector_block`] and then `|A_ij|`, `1/|A_ij|`.
+    /// The neighbour blocks of particle `i`: `(first, js)` with the CSR index `first` of the
+    /// pair `(i, js[0])`, for loops that fill each block with [`Pairs::block`] themselves
+    /// (the solver's flux loop, whose sums then stay in registers).
     #[inline(always)]
-    fn block(&self, i: usize, first: usize, block: &[u32], out: &mut PairBlock<V>) {
+    pub fn blocks(&self, i: usize) -> impl Iterator<Item = (usize, &'a [u32])> + use<'a, V> {
+        let neighbors = self.particles.neighbors;
+        let first = neighbors.range(i).start;
+        neighbors
+            .neighbors(i)
+            .chunks(BLOCK)
+            .enumerate()
+            .map(move |(b, js)| (first + b * BLOCK, js))
+    }
+
+    /// The [`PairBlock`] of the neighbours `js` of particle `i` whose first pair has the CSR
+    /// index `first` (as [`Pairs::blocks`] yields them): [`Pairs::vector_block`] and then
+    /// `|A_ij|`, `1/|A_ij|`.
+    #[inline(always)]
+    pub fn block(&self, i: usize, first: usize, block: &[u32], out: &mut PairBlock<V>) {
         self.vector_block::<true>(i, first, block, out);
         let PairBlock { a, len, inv, .. } = out;
         for (l, ak) in len.iter_mut().zip(a.iter()) {
@@ -256,32 +272,6 @@ impl<'a, V: Vector> Pairs<'a, V> {
             self.block(i, first + b * BLOCK, block, scratch);
             visit(scratch, block);
         }
-    }
-
-    /// As [`Pairs::for_each_block`], threading an accumulator through the blocks by value:
-    /// `fold(acc, block, js)` returns the new accumulator. A sum carried this way stays in
-    /// registers where one captured by reference may be kept in memory.
-    #[inline(always)]
-    pub fn fold_blocks<T>(
-        &self,
-        i: usize,
-        scratch: &mut PairBlock<V>,
-        init: T,
-        mut fold: impl FnMut(T, &PairBlock<V>, &[u32]) -> T,
-    ) -> T {
-        let first = self.particles.neighbors.range(i).start;
-        let mut acc = init;
-        for (b, block) in self
-            .particles
-            .neighbors
-            .neighbors(i)
-            .chunks(BLOCK)
-            .enumerate()
-        {
-            self.block(i, first + b * BLOCK, block, scratch);
-            acc = fold(acc, scratch, block);
-        }
-        acc
     }
 
     /// As [`Pairs::for_each_block`] for visitors that read only the pair vectors `A_ij` (the

@@ -96,6 +96,9 @@ pub trait DynSimulation: Send {
     fn spacetime_l2_error(&self) -> Option<f64>;
     /// The discrete L1 error of the current state.
     fn l1_error(&self) -> Option<f64>;
+    /// [`Simulation::boundary_flux`]: what has left through the faces since `t = 0`, the
+    /// masses per component then the energy; `None` without boundaries.
+    fn boundary_flux(&self) -> Option<Vec<f64>>;
     /// The CFL time step at the current state.
     fn stable_time_step(&self) -> f64;
     /// The neighbour lists in use.
@@ -215,6 +218,9 @@ impl<V: Vector, M: Model<V, P> + 'static, const P: usize> DynSimulation for Simu
     }
     fn l1_error(&self) -> Option<f64> {
         Simulation::l1_error(self)
+    }
+    fn boundary_flux(&self) -> Option<Vec<f64>> {
+        Simulation::boundary_flux(self).map(|f| f.mass.iter().copied().chain([f.energy]).collect())
     }
     fn stable_time_step(&self) -> f64 {
         Simulation::stable_time_step(self)

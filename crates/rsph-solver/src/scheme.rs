@@ -40,8 +40,10 @@ pub(crate) fn rhs<V: Vector, M: Model<V, P>, S: PairStates<V, P>, const P: usize
         .for_each_init(PairBlock::default, |g, (i, o)| {
             let xi = p.positions[i];
             let ui = u[i];
-            let acc = pairs.fold_blocks(i, g, [0.0; P], |mut acc, blk, js| {
-                let PairBlock { a, r, len, inv } = blk;
+            let mut acc = [0.0; P];
+            for (first, js) in pairs.blocks(i) {
+                pairs.block(i, first, js, g);
+                let PairBlock { a, r, len, inv } = &*g;
                 for ((&a, &r), (&len, (&inv, &j))) in
                     a.iter().zip(r).zip(len.iter().zip(inv.iter().zip(js)))
                 {
@@ -59,8 +61,7 @@ pub(crate) fn rhs<V: Vector, M: Model<V, P>, S: PairStates<V, P>, const P: usize
                         acc[k] += w * flux[k];
                     }
                 }
-                acc
-            });
+            }
             *o = finish(model, xi, t, &ui, acc);
         });
 }

@@ -41,6 +41,7 @@ fn sample(n: usize, dim: usize, components: usize) -> Checkpoint {
         states: (0..n * components).map(|_| next()).collect(),
         reference_positions: (0..n * dim).map(|_| next()).collect(),
         spacetime_error_squared: 1.0 / 7.0,
+        boundary_flux: (0..components + 1).map(|_| next()).collect(),
         configuration: "[model]\nname = \"acoustics\"\n# ünïcödé ✓\n".to_owned(),
     }
 }
@@ -60,6 +61,7 @@ fn assert_bitwise_equal(a: &Checkpoint, b: &Checkpoint) {
         a.spacetime_error_squared.to_bits(),
         b.spacetime_error_squared.to_bits()
     );
+    assert_eq!(bits(&a.boundary_flux), bits(&b.boundary_flux));
     assert_eq!(a.configuration, b.configuration);
 }
 
@@ -75,7 +77,7 @@ fn round_trip_is_bitwise() {
         let size = std::fs::metadata(&path).unwrap().len() as usize;
         assert_eq!(
             size,
-            64 + 8 * n * (2 * dim + 1 + p) + c.configuration.len() + 8
+            64 + 8 * n * (2 * dim + 1 + p) + 8 * (p + 1) + c.configuration.len() + 8
         );
         let back = Checkpoint::read(&path).unwrap();
         assert_bitwise_equal(&c, &back);
@@ -194,18 +196,18 @@ fn truncated_and_foreign_files_are_detected() {
     assert_eq!(read_err(&path).1, CheckpointProblem::BadMagic);
 
     let mut newer = bytes.clone();
-    newer[8..12].copy_from_slice(&3u32.to_le_bytes());
+    newer[8..12].copy_from_slice(&4u32.to_le_bytes());
     std::fs::write(&path, &newer).unwrap();
     let (err, problem) = read_err(&path);
     assert_eq!(
         problem,
         CheckpointProblem::UnsupportedVersion {
-            found: 3,
-            supported: 2
+            found: 4,
+            supported: 3
         }
     );
     assert!(
-        err.to_string().contains("version 3 is not supported"),
+        err.to_string().contains("version 4 is not supported"),
         "{err}"
     );
     // A version-1 file (its metadata held the restart state as text) is named as older.
@@ -252,6 +254,9 @@ fn inconsistent_checkpoints_are_not_written() {
     let mut c = good.clone();
     c.reference_positions.push(1.0);
     cases.push((c, "9 reference position coordinates for 4 particles"));
+    let mut c = good.clone();
+    c.boundary_flux.pop();
+    cases.push((c, "3 boundary flux values for 3 components"));
     for (c, message) in cases {
         let err = c.write(&path).unwrap_err();
         assert!(
@@ -260,4 +265,35 @@ fn inconsistent_checkpoints_are_not_written() {
         );
         assert!(!path.exists());
     }
+}
+
+/// FNV-1a 64-bit, as the format specifies (for patching a header in a test).
+fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
+    })
+}
+
+#[test]
+fn version_2_files_read_as_checkpoints_without_boundary_fluxes() {
+    // A version-2 file is a version-3 file with no boundary fluxes and the version field 2.
+    let dir = scratch("version2");
+    let mut c = sample(5, 2, 3);
+    c.boundary_flux.clear();
+    let path = dir.join("v3.rsph");
+    c.write(&path).unwrap();
+    let mut bytes = std::fs::read(&path).unwrap();
+    bytes[8..12].copy_from_slice(&2u32.to_le_bytes());
+    let end = bytes.len() - 8;
+    let sum = fnv1a(&bytes[..end]);
+    bytes[end..].copy_from_slice(&sum.to_le_bytes());
+    let old = dir.join("v2.rsph");
+    std::fs::write(&old, &bytes).unwrap();
+    assert_bitwise_equal(&Checkpoint::read(&old).unwrap(), &c);
+    // Version 2 had no fluxes: a count there is a bad header.
+    bytes[20..24].copy_from_slice(&4u32.to_le_bytes());
+    let sum = fnv1a(&bytes[..end]);
+    bytes[end..].copy_from_slice(&sum.to_le_bytes());
+    std::fs::write(&old, &bytes).unwrap();
+    assert!(Checkpoint::read(&old).is_err());
 }
