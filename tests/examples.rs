@@ -61,7 +61,7 @@ const REFERENCE: &[(&str, usize, Option<f64>, f64)] = &[
         Some(0.1081100513116083),
         0.6578239520480714,
     ),
-    ("acoustics-2d-room", 196, None, 0.08789540389415902),
+    ("acoustics-2d-room", 196, None, 0.09460950959410354),
     (
         "acoustics-3d",
         20,
@@ -305,6 +305,7 @@ fn every_example_runs_and_its_output_reads_back() {
         let csv = std::fs::read_to_string(out.join("diagnostics.csv")).unwrap();
         if !cfg.boundary.is_empty() {
             check_outflow(&name, &cfg, s, &csv);
+            check_boundary_points(&name, &cfg, &out);
             assert!(
                 json.get("boundary_outflow").is_some(),
                 "{name}: summary.json"
@@ -365,6 +366,40 @@ fn check_outflow(name: &str, cfg: &RunConfig, s: &rsph::run::RunSummary, csv: &s
             "{name}: the faces added energy {:e}",
             total.energy
         );
+    }
+}
+
+/// `boundary.vtu` of a bounded example: unit normals, and per face `Σ area · normal` equal to
+/// the face's area times its outward normal (the boundary vectors close the discrete divergence
+/// theorem, and on a lattice the particles' weights tile the box): to round-off when the
+/// tangential axes are periodic (1D, the elastic strip), within 1 % in closed boxes, where the
+/// entries of the corner particles point partly along the other face (measured 0.991–0.998).
+fn check_boundary_points(name: &str, cfg: &RunConfig, out: &Path) {
+    let b = rsph::io::read_vtu(out.join("boundary.vtu")).unwrap_or_else(|e| panic!("{name}: {e}"));
+    let normal = &b.array("normal").expect("normal").values;
+    let area = &b.array("area").expect("area").values;
+    let face = &b.array("face").expect("face").values;
+    assert!(!b.is_empty() && b.array("condition").is_some() && b.array("particle").is_some());
+    let d = cfg.domain.dimension;
+    let length = cfg.domain.length();
+    let mut sums = [[0.0f64; 3]; 6];
+    for k in 0..b.len() {
+        let n = &normal[3 * k..3 * k + 3];
+        let norm = n.iter().map(|v| v * v).sum::<f64>().sqrt();
+        assert!((norm - 1.0).abs() < 1e-12, "{name}: normal {n:?}");
+        for a in 0..3 {
+            sums[face[k] as usize][a] += area[k] * n[a];
+        }
+    }
+    for (f, sum) in sums.iter().enumerate() {
+        let axis = f / 2;
+        if axis >= d || cfg.domain.periodic()[axis] {
+            continue;
+        }
+        let face_area: f64 = (0..d).filter(|&a| a != axis).map(|a| length[a]).product();
+        let sign = if f % 2 == 1 { 1.0 } else { -1.0 };
+        let got = sum[axis] * sign / face_area;
+        assert!((got - 1.0).abs() < 0.01, "{name}: face {f}: {got}");
     }
 }
 

@@ -104,6 +104,48 @@ impl Frames {
     }
 }
 
+/// Writes `boundary.vtu`: the boundary points of `sim` (where the boundary vectors act) with
+/// `normal`, `area`, `particle`, `face` (0 for `x-`, 1 for `x+`, … 5 for `z+`) and `condition`
+/// (the index in `rsph_models::Condition::ALL`: 0 characteristic, 1 absorbing, 2 outflow,
+/// 3 wall, 4 pressure-release, 5 pec, 6 pmc, 7 traction-free, 8 clamped). For moving particles
+/// the file shows the initial state.
+pub(crate) fn write_boundary(dir: &Path, sim: &dyn DynSimulation, c: &RunConfig) -> Result<()> {
+    let Some(b) = sim.boundary_points() else {
+        return Ok(());
+    };
+    let face: Vec<u32> = b
+        .faces
+        .iter()
+        .map(|f| {
+            let axis = u32::from(f.as_bytes()[0] - b'x');
+            2 * axis + u32::from(f.ends_with('+'))
+        })
+        .collect();
+    let condition: Vec<u32> = b
+        .conditions
+        .iter()
+        .map(|c| {
+            rsph_models::Condition::ALL
+                .iter()
+                .position(|k| k == c)
+                .unwrap_or(0) as u32
+        })
+        .collect();
+    let data = rsph_io::PointData::new(&b.points)
+        .with(rsph_io::PointArray::vector("normal", &b.normals))
+        .with(rsph_io::PointArray::scalar("area", &b.areas))
+        .with(rsph_io::PointArray::ids("particle", &b.particles))
+        .with(rsph_io::PointArray::ids("face", &face))
+        .with(rsph_io::PointArray::ids("condition", &condition));
+    let path = dir.join("boundary.vtu");
+    let encoding = match c.output.compression {
+        Compression::None => rsph_io::Encoding::Binary,
+        Compression::Zlib => rsph_io::Encoding::Zlib,
+    };
+    rsph_io::write_vtu(&path, &data, encoding)
+        .with_context(|| format!("writing {}", path.display()))
+}
+
 /// Per variable, `(prefix + name, components, values)` from the flat `N × p` array `u`: scalars
 /// as they are, vectors padded to 3 components with zeros.
 fn columns(

@@ -170,6 +170,9 @@ impl Outputs {
         std::fs::write(dir.join("config.toml"), &text)
             .with_context(|| format!("writing {}/config.toml", dir.display()))?;
         let variables = sim.variables();
+        if c.output.vtu {
+            frames::write_boundary(dir, sim, c)?;
+        }
         Ok(Self {
             dir: dir.to_owned(),
             series: series::Series::open(dir, sim, &variables, restart)?,

@@ -6,11 +6,12 @@
 //! `β_i = |b_i| [M(n_b)(u_i + ĝ_i) − |M(n_b)|(ĝ_i − u_i)]`,   `n_b = b_i/|b_i|`,
 //!
 //! is added to `R_i`, with `M` and `ĝ_i` at the foot of the perpendicular from `x_i` on the
-//! face. Reflections (walls, PEC, traction free, …) reflect across `n_b`, which makes every
+//! face, and `u_i` there (with MUSCL, `u_i + (x_b − x_i)·∇u_i`, bounded by the local range). Reflections (walls, PEC, traction free, …) reflect across `n_b`, which makes every
 //! entry dissipative and lets no mass through a wall even where `n_b` is not the face normal (at
 //! edges and corners).
 
 use crate::SolverError;
+use crate::muscl::Slopes;
 use rayon::prelude::*;
 use rsph_geometry::{Domain, Face, Vector};
 use rsph_models::{Condition, Model, State};
@@ -68,6 +69,8 @@ enum Ghost<V: Vector, const P: usize> {
 /// boundary pass.
 pub(crate) struct Conditions<V: Vector, const P: usize> {
     ghosts: Vec<Ghost<V, P>>,
+    /// The condition of each face.
+    pub(crate) kinds: Vec<Condition>,
     /// Per boundary particle: `(i, β_i)`.
     scratch: Vec<(usize, State<P>)>,
 }
@@ -128,6 +131,7 @@ impl<V: Vector, const P: usize> Conditions<V, P> {
         };
         let faces = domain.faces();
         let mut slots: Vec<Option<Ghost<V, P>>> = faces.iter().map(|_| None).collect();
+        let mut kinds = vec![Condition::Absorbing; faces.len()];
         for (face, condition, data) in boundary.faces {
             if face.axis >= V::DIM {
                 return Err(bad(format!("no face '{face}' in {}D", V::DIM)));
@@ -166,6 +170,7 @@ impl<V: Vector, const P: usize> Conditions<V, P> {
                 }
             };
             slots[k] = Some(ghost);
+            kinds[k] = condition;
         }
         let ghosts = slots
             .into_iter()
@@ -181,6 +186,7 @@ impl<V: Vector, const P: usize> Conditions<V, P> {
             .collect::<Result<Vec<_>, _>>()?;
         Ok(Self {
             ghosts,
+            kinds,
             scratch: Vec::new(),
         })
     }
@@ -208,12 +214,14 @@ impl<V: Vector, const P: usize> Conditions<V, P> {
     /// `out_i −= β_i` for every particle next to a face, and the totals of this evaluation
     /// (parallel over the boundary particles, summed in particle order: the same bits for any
     /// thread count).
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn apply<M: Model<V, P>>(
         &mut self,
         model: &M,
         vectors: &BoundaryVectors<V>,
+        slopes: Option<&Slopes<V, P>>,
         t: f64,
-        volumes: &[f64],
+        (positions, volumes): (&[V], &[f64]),
         u: &[State<P>],
         out: &mut [State<P>],
     ) -> BoundaryFlux<P> {
@@ -229,9 +237,14 @@ impl<V: Vector, const P: usize> Conditions<V, P> {
             .par_iter_mut()
             .with_min_len(MIN_LEN / 8)
             .for_each(|(i, beta)| {
-                let ui = u[*i];
                 *beta = [0.0; P];
                 for e in vectors.of(*i) {
+                    // The interior state at the boundary point: u_i, or its MUSCL
+                    // reconstruction there.
+                    let ui = match slopes {
+                        None => u[*i],
+                        Some(s) => s.at_point(*i, e.point - positions[*i], &u[*i]),
+                    };
                     let n = e.b * (1.0 / e.len);
                     let g = this.ghost(model, e.face, e.point, t, n, &ui);
                     let sum: State<P> = std::array::from_fn(|k| ui[k] + g[k]);
@@ -280,4 +293,24 @@ pub(crate) fn cfl_share<V: Vector, M: Model<V, P>, const P: usize>(
             s.max(model.max_speed(e.point, t, e.b * (1.0 / e.len))),
         )
     })
+}
+
+/// The boundary points of a run, flattened for output (`docs/io.md`): one entry per (particle,
+/// face) pair with a boundary vector.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct BoundaryPoints {
+    /// The points carrying the boundary vectors (feet of the perpendiculars), padded to 3D.
+    pub points: Vec<[f64; 3]>,
+    /// The unit normals `n_b = b_i/|b_i|`, padded to 3D.
+    pub normals: Vec<[f64; 3]>,
+    /// `2 w_i |b_i|`, the share of the face's area the entry stands for: the mass leaving
+    /// through it is `2 w_i |b_i| F_Γ(u_i, ĝ_i; n_b)`, and `Σ 2 w_i b_i` over a planar face is
+    /// its area times its normal (half the kernel's mass lies inside at a face point).
+    pub areas: Vec<f64>,
+    /// The particle of each entry.
+    pub particles: Vec<u32>,
+    /// The face name of each entry (`x-`, …).
+    pub faces: Vec<String>,
+    /// The condition of each entry.
+    pub conditions: Vec<Condition>,
 }

@@ -99,6 +99,8 @@ pub trait DynSimulation: Send {
     /// [`Simulation::boundary_flux`]: what has left through the faces since `t = 0`, the
     /// masses per component then the energy; `None` without boundaries.
     fn boundary_flux(&self) -> Option<Vec<f64>>;
+    /// [`Simulation::boundary_points`].
+    fn boundary_points(&self) -> Option<crate::BoundaryPoints>;
     /// The CFL time step at the current state.
     fn stable_time_step(&self) -> f64;
     /// The neighbour lists in use.
@@ -218,6 +220,9 @@ impl<V: Vector, M: Model<V, P> + 'static, const P: usize> DynSimulation for Simu
     }
     fn l1_error(&self) -> Option<f64> {
         Simulation::l1_error(self)
+    }
+    fn boundary_points(&self) -> Option<crate::BoundaryPoints> {
+        Simulation::boundary_points(self)
     }
     fn boundary_flux(&self) -> Option<Vec<f64>> {
         Simulation::boundary_flux(self).map(|f| f.mass.iter().copied().chain([f.energy]).collect())

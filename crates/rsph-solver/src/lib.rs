@@ -43,7 +43,7 @@ mod muscl;
 mod scheme;
 mod simulation;
 
-pub use boundary::{Boundary, BoundaryData, BoundaryFlux};
+pub use boundary::{Boundary, BoundaryData, BoundaryFlux, BoundaryPoints};
 pub use diagnostics::{Diagnostics, ExactFn};
 pub use dynamic::{DiagnosticsView, DynSimulation, FlatSnapshot};
 pub use muscl::Limiter;

@@ -194,6 +194,26 @@ impl<V: Vector, const P: usize> Slopes<V, P> {
     }
 }
 
+impl<V: Vector, const P: usize> Slopes<V, P> {
+    /// The state of particle `i` at the boundary point `x_i + d` (`docs/theory.md` §12):
+    /// `u_i + d·∇u_i` per component, clipped to the local range `[m_i, M_i]` when bounded (no
+    /// limiter: beyond the face there is no neighbour to compare the slope with).
+    #[inline]
+    pub(crate) fn at_point(&self, i: usize, d: V, ui: &State<P>) -> State<P> {
+        let s = &self.slopes[i];
+        std::array::from_fn(|k| {
+            let delta = s.grad[k].dot(d);
+            let delta = if self.bounded {
+                // u_i + δ ∈ [m_i, M_i] ⇔ δ ∈ [−room₁, −room₀].
+                lesser(greater(delta, -s.room[k][1]), -s.room[k][0])
+            } else {
+                delta
+            };
+            ui[k] + delta
+        })
+    }
+}
+
 impl<V: Vector, const P: usize> PairStates<V, P> for Slopes<V, P> {
     const LINEAR: bool = true;
     /// `u_i→ij = u_i + ½ φ((x_j − x_i)·∇u_i, u_j − u_i)` and `u_j→ij` likewise; when bounded,

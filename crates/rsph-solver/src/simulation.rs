@@ -356,6 +356,23 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         self.conditions.as_ref().map(|_| self.state.flux)
     }
 
+    /// The boundary points with their normals, areas and conditions, for output; `None`
+    /// without boundaries.
+    pub fn boundary_points(&self) -> Option<crate::BoundaryPoints> {
+        let (exterior, vectors) = self.geometry.boundary.as_ref()?;
+        let kinds = &self.conditions.as_ref()?.kinds;
+        let mut out = crate::BoundaryPoints::default();
+        for (i, e) in vectors.particles().zip(vectors.entries()) {
+            out.points.push(e.point.to_array3());
+            out.normals.push((e.b * (1.0 / e.len)).to_array3());
+            out.areas.push(2.0 * self.state.w[i] * e.len);
+            out.particles.push(i as u32);
+            out.faces.push(exterior.faces()[e.face].to_string());
+            out.conditions.push(kinds[e.face]);
+        }
+        Some(out)
+    }
+
     /// The boundary vectors in use, with boundaries.
     pub fn boundary_vectors(&self) -> Option<&BoundaryVectors<V>> {
         self.geometry.boundary.as_ref().map(|(_, v)| v)

@@ -156,7 +156,17 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
                     // The boundary particles change with the boundary vectors.
                     c.invalidate();
                 }
-                Some(c.apply(&self.model, vectors, t, &from.w, &from.u, &mut self.rhs))
+                let slopes = self.slopes.as_ref();
+                let particles = (&from.x[..], &from.w[..]);
+                Some(c.apply(
+                    &self.model,
+                    vectors,
+                    slopes,
+                    t,
+                    particles,
+                    &from.u,
+                    &mut self.rhs,
+                ))
             }
             _ => None,
         };

@@ -353,3 +353,114 @@ fn bad_boundaries_are_errors_that_name_the_face() {
     ));
     assert!(m.contains("two conditions"), "{m}");
 }
+
+#[test]
+fn a_pulse_leaves_through_absorbing_faces_at_normal_incidence() {
+    // A planar Gaussian pulse moving along x (the +c eigenvector (1, 1, 0)/√2) in a box periodic
+    // in y with absorbing faces on x: once it has left, less than 1e-3 of its energy remains
+    // (the first-order absorbing condition is exact at normal incidence; 6.5e-6 remains here).
+    let d = Domain::new(DVec2::ZERO, DVec2::ONE, [false, true, true]).unwrap();
+    let h = DVec2::splat(1.0 / 48.0);
+    let u0 = |x: DVec2| {
+        let g = (-(x.x - 0.5).powi(2) / (2.0 * 0.05f64.powi(2))).exp();
+        [g, g, 0.0]
+    };
+    let b = Boundary::new(h)
+        .with(Face::parse("x-", 2).unwrap(), Condition::Absorbing, None)
+        .with(Face::parse("x+", 2).unwrap(), Condition::Absorbing, None);
+    let mut sim = lattice(
+        Acoustics::new(1.0).unwrap(),
+        d,
+        48,
+        u0,
+        SolverOptions::default(),
+    )
+    .with_boundary(b)
+    .unwrap();
+    let e0 = sim.diagnostics().energy;
+    sim.advance_to(1.0, |_| {}).unwrap();
+    let left = sim.diagnostics().energy / e0;
+    eprintln!("energy left {left:e}");
+    assert!(left < 1e-3, "{left:e} of the energy stays");
+    let out = sim.boundary_flux().unwrap().energy / e0;
+    assert!(out > 0.1 && out <= 1.0, "reported outflow {out}");
+}
+
+/// MUSCL (SSP-RK3, MC limiter, unbounded as in the periodic second-order studies).
+fn muscl() -> SolverOptions {
+    SolverOptions {
+        integrator: Integrator::SspRk3,
+        reconstruction: rsph_solver::Reconstruction::Muscl {
+            limiter: rsph_solver::Limiter::Mc,
+            bounded: false,
+        },
+        ..SolverOptions::default()
+    }
+}
+
+/// With MUSCL the boundary bracket is evaluated on the reconstructed state at the foot point,
+/// but one bracket per face stands for all the pairs the support loses there: for a linear field
+/// it differs from their sum by `Σ_k A_ik ⊗ (x_ik − x_b) ∇u = O(|b_i| h) = O(1)`, a truncation
+/// error of order 0 in a layer of width `κε`. The paper's scheme, first order inside, keeps its
+/// order with it (the tests above); MUSCL, second order inside, is brought down to first order
+/// in the rigid box (measured 1.02, 0.89 over 16–64²) and to 1.7–1.8 for advection with inflow
+/// (32–128). This test pins that state: MUSCL stays more accurate than the paper's scheme and at
+/// least first order. Second order at the faces needs the exterior points as ghost neighbours
+/// with states of their own (`docs/theory.md` §12, "What is not there yet").
+#[test]
+fn muscl_in_bounded_boxes_is_first_order_at_the_faces() {
+    let ns = [16usize, 32, 64];
+    let mut errors = Vec::new();
+    for &n in &ns {
+        let d = unit_box();
+        let h = DVec2::splat(1.0 / n as f64);
+        let mut sim = lattice(
+            Acoustics::new(1.0).unwrap(),
+            d,
+            n,
+            |x| box_mode(x, 0.0),
+            muscl(),
+        )
+        .with_boundary(everywhere(&d, h, Condition::Wall))
+        .unwrap()
+        .with_exact_solution(Box::new(box_mode));
+        sim.advance_to(0.5, |_| {}).unwrap();
+        errors.push(sim.diagnostics().l2_error.unwrap());
+    }
+    let p = orders(&ns, &errors);
+    eprintln!("muscl rigid box {errors:?} {p:?}");
+    let exact = |x: f64, t: f64| [(TAU * (x - t)).sin()];
+    let ns1 = [32usize, 64, 128];
+    let mut e1 = Vec::new();
+    for &n in &ns1 {
+        let d = Domain::<f64>::new(0.0, 1.0, [false; 3]).unwrap();
+        let b = Boundary::new(1.0 / n as f64)
+            .with(
+                Face::parse("x-", 1).unwrap(),
+                Condition::Characteristic,
+                Some(Box::new(exact)),
+            )
+            .with(Face::parse("x+", 1).unwrap(), Condition::Outflow, None);
+        let mut sim = lattice(
+            Advection::new(1.0).unwrap(),
+            d,
+            n,
+            |x| exact(x, 0.0),
+            muscl(),
+        )
+        .with_boundary(b)
+        .unwrap()
+        .with_exact_solution(Box::new(exact));
+        sim.advance_to(1.5, |_| {}).unwrap();
+        e1.push(sim.diagnostics().l2_error.unwrap());
+    }
+    let q = orders(&ns1, &e1);
+    eprintln!("muscl advection {e1:?} {q:?}");
+    // The paper's scheme on the same rigid box (rigid_box_mode_converges_at_first_order):
+    // 0.142, 0.0765, 0.0400.
+    assert!(errors[2] < 0.75 * 0.0400, "MUSCL {errors:?}");
+    assert!(
+        p[1] >= 0.85 && q[1] >= 1.6,
+        "rigid box {p:?}, advection {q:?}"
+    );
+}
