@@ -34,8 +34,7 @@ fn names(conditions: &[Condition]) -> String {
         .join(", ")
 }
 
-/// The boundary of `c` on `domain`, with the exterior lattice `spacing`; `None` for a box
-/// periodic on every axis.
+/// The boundary of `c` on `domain`; `None` for a box periodic on every axis.
 ///
 /// # Errors
 /// Faces, conditions and data that do not exist or do not fit, each under its key
@@ -44,7 +43,6 @@ fn names(conditions: &[Condition]) -> String {
 pub(crate) fn boundary<V: Vector, const P: usize>(
     c: &RunConfig,
     domain: &Domain<V>,
-    spacing: V,
     exact: Option<&Arc<dyn ExactSolution<V, P>>>,
 ) -> Result<Option<Boundary<V, P>>> {
     let faces = domain.faces();
@@ -68,7 +66,7 @@ pub(crate) fn boundary<V: Vector, const P: usize>(
              domain.periodic to false on the axes with conditions)"
         );
     }
-    let mut b = Boundary::new(spacing);
+    let mut b = Boundary::new();
     for (k, entry) in c.boundary.iter().enumerate() {
         let key = format!("boundary[{k}]");
         if entry.faces.is_empty() {
@@ -138,9 +136,7 @@ mod tests {
     fn error(extra: &str) -> String {
         let c = config(extra);
         let d = Domain::new(DVec2::ZERO, DVec2::ONE, [false, true, true]).unwrap();
-        let e = boundary::<DVec2, 3>(&c, &d, DVec2::splat(0.125), None)
-            .err()
-            .expect("accepted");
+        let e = boundary::<DVec2, 3>(&c, &d, None).err().expect("accepted");
         format!("{e:#}")
     }
 
@@ -184,9 +180,7 @@ mod tests {
     fn entries_become_conditions_per_face() {
         let c = config("[[boundary]]\nfaces = [\"x-\", \"x+\"]\ncondition = \"slip-wall\"");
         let d = Domain::new(DVec2::ZERO, DVec2::ONE, [false, true, true]).unwrap();
-        let b = boundary::<DVec2, 3>(&c, &d, DVec2::splat(0.125), None)
-            .unwrap()
-            .unwrap();
+        let b = boundary::<DVec2, 3>(&c, &d, None).unwrap().unwrap();
         let got: Vec<(String, Condition)> = b.faces().map(|(f, c)| (f.to_string(), c)).collect();
         assert_eq!(
             got,
@@ -198,10 +192,6 @@ mod tests {
         // A periodic box: no boundary.
         let d = Domain::<DVec2>::unit_periodic();
         let c = config("");
-        assert!(
-            boundary::<DVec2, 3>(&c, &d, DVec2::splat(0.125), None)
-                .unwrap()
-                .is_none()
-        );
+        assert!(boundary::<DVec2, 3>(&c, &d, None).unwrap().is_none());
     }
 }

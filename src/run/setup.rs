@@ -20,9 +20,6 @@ pub(crate) struct Setup<V: Vector> {
     pub particles: ParticleSet<V>,
     pub kernel: Kernel,
     pub solver: SolverOptions,
-    /// The lattice spacing per axis of the particle set (`L_α/n` for generated sets), for the
-    /// exterior lattice of the boundary.
-    pub spacing: V,
 }
 
 /// The box, the particles (with the volumes of `particles.volumes`), the kernel and the solver
@@ -42,17 +39,12 @@ pub(crate) fn setup<V: Vector>(c: &RunConfig) -> Result<Setup<V>> {
     let particles = particle_set(c, &domain)?;
     let eps = c.kernel.eta * particles.spacing();
     let kernel = Kernel::new(c.kernel.name, V::DIM, eps).context("key `kernel.eta`")?;
-    let spacing = V::from_fn(|a| match c.particles.per_side {
-        Some(n) if c.particles.distribution != DistributionName::File => length[a] / n as f64,
-        _ => length[a] / (length[a] / particles.spacing()).round().max(1.0),
-    });
     let particles = volumes(c, &domain, &kernel, particles)?;
     Ok(Setup {
         domain,
         particles,
         kernel,
         solver: solver_options(c),
-        spacing,
     })
 }
 

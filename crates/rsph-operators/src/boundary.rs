@@ -1,27 +1,29 @@
 //! The boundary of a box whose axes are not all periodic (`docs/theory.md` §12).
 //!
 //! Near a face the kernel support of particle `i` reaches outside the box. The part outside is
-//! represented by the **exterior lattice**: the cell centres `y_k = lower + (m + ½) h`
-//! (`m ∈ Z^d`) of the box's lattice of spacing `h` that lie outside the box, with weights
-//! `w_k = Π_α h^α`. It gives
+//! represented by the **mirror images** of the particles: the reflection `y_k` of particle `k`
+//! across a face within the support radius of it, with its weight `w_k` (and, beyond an edge or
+//! a corner, the reflections across two or three faces). It gives
 //!
-//! - the boundary vectors `b_i = B_i Σ_{k ∉ Ω} w_k ∇ζ^{ε_i}(x_i − y_k)`, one per face (a point
-//!   outside several faces, beyond an edge or a corner, is shared equally among them), each
-//!   carried by the foot of the perpendicular from `x_i` on its face: the discrete counterpart
-//!   of `B_i ν ∫_face ζ^ε(x_i − y) dS(y)` ([`face_integral`]) to which it converges as `h/ε → 0`;
+//! - the boundary vectors `b_i = B_i Σ_{images} w_k ∇ζ^{ε_i}(x_i − y_k)`, one per face (an image
+//!   beyond several faces is shared equally among them), each carried by the foot of the
+//!   perpendicular from `x_i` on its face: the discrete counterpart of
+//!   `B_i ν ∫_face ζ^ε(x_i − y) dS(y)` ([`face_integral`]), to which it converges as
+//!   `h/ε → 0`;
 //! - the exterior part of the renormalization matrix,
-//!   `E_i ← E_i + Σ_{k ∉ Ω} w_k ∇ζ^{ε_i}(x_i − y_k) ⊗ (y_k − x_i)`, so that `B_i` stays the
+//!   `E_i ← E_i + Σ_{images} w_k ∇ζ^{ε_i}(x_i − y_k) ⊗ (y_k − x_i)`, so that `B_i` stays the
 //!   interior one next to a face.
 //!
-//! On a lattice of that spacing the exterior points complete the particles into the infinite
-//! lattice, and the discrete divergence theorem `Σ_j w_j A_ij + Σ_faces b_i = 0` holds to
-//! round-off with the paper's pair vectors; the continuous face integral would leave a defect of
-//! 3.5 % of `|b_i|` at ε = 1.5h (24 % with the truncated `E_i`), which does not vanish as
-//! `h → 0` at fixed `ε/h` (`docs/theory.md` §12).
+//! On a lattice the images are the lattice's cells outside the box: they complete the particles
+//! into the infinite lattice, and the discrete divergence theorem `Σ_j w_j A_ij + Σ_faces b_i = 0`
+//! holds to round-off with the paper's pair vectors. On a smoothly mapped lattice they continue
+//! the map by reflection, on a disordered set they are as disordered as the set. The continuous
+//! face integral alone would leave a defect of 3.5 % of `|b_i|` at ε = 1.5h (24 % with the
+//! truncated `E_i`), which does not vanish as `h → 0` at fixed `ε/h` (`docs/theory.md` §12).
 
 use crate::{MIN_LEN, Particles, Renormalization};
 use rayon::prelude::*;
-use rsph_geometry::{Domain, Face, Matrix, Vector};
+use rsph_geometry::{Domain, Face, Matrix, NeighborList, Vector};
 use rsph_kernels::Kernel;
 
 /// The boundary vector of one (particle, face) pair.
@@ -29,7 +31,7 @@ use rsph_kernels::Kernel;
 pub struct BoundaryVector<V: Vector> {
     /// The index of the face in [`Exterior::faces`].
     pub face: usize,
-    /// `b = B_i Σ_k w_k ∇ζ(x_i − y_k)` over the exterior points of this face.
+    /// `b = B_i Σ_k w_k ∇ζ(x_i − y_k)` over the images beyond this face.
     pub b: V,
     /// `|b|`.
     pub len: f64,
@@ -37,34 +39,40 @@ pub struct BoundaryVector<V: Vector> {
     pub point: V,
 }
 
-/// The exterior lattice of a box: its non-periodic faces and the lattice spacing.
+/// At most this many faces meet at a point of a box (a corner of a 3D box).
+const MAX_FACES: usize = 3;
+
+/// One mirror image: its position, weight and the faces it lies beyond (indices into
+/// [`Exterior::faces`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Image<V: Vector> {
+    y: V,
+    w: f64,
+    faces: [u8; MAX_FACES],
+    count: u8,
+}
+
+/// The exterior of a box: its non-periodic faces and, once [`Exterior::rebuild`] has seen the
+/// particles, their mirror images near every particle.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Exterior<V: Vector> {
     domain: Domain<V>,
     faces: Vec<Face>,
-    spacing: V,
+    images: Vec<Image<V>>,
+    /// Per particle, the images within its search radius (CSR).
+    offsets: Vec<usize>,
+    near: Vec<u32>,
 }
 
-/// At most this many faces meet at a point of a box (a corner of a 3D box).
-const MAX_FACES: usize = 3;
-
 impl<V: Vector> Exterior<V> {
-    /// The exterior lattice of spacing `spacing` (per axis) outside the faces of `domain`
-    /// ([`Domain::faces`]). The spacing should be that of the particles' lattice (for a
-    /// lattice of `n_α` points per axis, `L_α/n_α`): the discrete divergence theorem is exact
-    /// on that lattice.
-    ///
-    /// # Panics
-    /// If a spacing is not finite and positive.
-    pub fn new(domain: &Domain<V>, spacing: V) -> Self {
-        for a in 0..V::DIM {
-            let h = spacing.get(a);
-            assert!(h.is_finite() && h > 0.0, "spacing {h} on axis {a}");
-        }
+    /// The exterior of the faces of `domain` ([`Domain::faces`]), without images yet.
+    pub fn new(domain: &Domain<V>) -> Self {
         Self {
             domain: *domain,
             faces: domain.faces(),
-            spacing,
+            images: Vec::new(),
+            offsets: Vec::new(),
+            near: Vec::new(),
         }
     }
 
@@ -78,95 +86,141 @@ impl<V: Vector> Exterior<V> {
         self.faces.is_empty()
     }
 
-    /// The lattice spacing.
-    pub fn spacing(&self) -> V {
-        self.spacing
+    /// Number of mirror images.
+    pub fn num_images(&self) -> usize {
+        self.images.len()
     }
 
-    /// Visits the exterior points within the support of particle `i`:
-    /// `visit(w_k ∇ζ(x_i − y_k), y_k − x_i, faces)`, with the faces (indices into
-    /// [`Exterior::faces`]) that `y_k` lies beyond.
-    fn for_each_point(
-        &self,
-        p: &Particles<'_, V>,
-        i: usize,
-        mut visit: impl FnMut(V, V, &[usize]),
-    ) {
+    /// Reflects the particles of `p` within the widest support of a face across it (and across
+    /// every set of faces on distinct axes they are all within reach of), and lists for every
+    /// particle the images within that radius (one neighbour search over the particles near the
+    /// faces and their images).
+    ///
+    /// # Errors
+    /// The neighbour search's (a support of half a periodic box or more).
+    pub fn rebuild(&mut self, p: &Particles<'_, V>) -> Result<(), rsph_geometry::GeometryError> {
+        let widest = p
+            .widths
+            .map_or(1.0, |w| w.iter().copied().fold(1.0, f64::max));
+        let radius = p.kernel.support_radius() * widest;
+        let n = p.len();
+        self.images.clear();
+        let mut layer: Vec<usize> = Vec::new();
+        for (j, &x) in p.positions.iter().enumerate() {
+            let close: Vec<usize> = (0..self.faces.len())
+                .filter(|&f| self.faces[f].distance(&self.domain, x) < radius)
+                .collect();
+            if close.is_empty() {
+                continue;
+            }
+            layer.push(j);
+            // Every non-empty subset of the close faces with distinct axes.
+            for mask in 1u32..(1 << close.len()) {
+                let chosen: Vec<usize> = (0..close.len())
+                    .filter(|b| mask & (1 << b) != 0)
+                    .map(|b| close[b])
+                    .collect();
+                let mut axes: Vec<usize> = chosen.iter().map(|&f| self.faces[f].axis).collect();
+                axes.sort_unstable();
+                axes.dedup();
+                if axes.len() != chosen.len() {
+                    continue;
+                }
+                let mut y = x;
+                let mut faces = [0u8; MAX_FACES];
+                for (k, &f) in chosen.iter().enumerate() {
+                    let face = self.faces[f];
+                    let c = face.offset(&self.domain);
+                    y.set(face.axis, 2.0 * c - y.get(face.axis));
+                    faces[k] = f as u8;
+                }
+                self.images.push(Image {
+                    y,
+                    w: p.volumes[j],
+                    faces,
+                    count: chosen.len() as u8,
+                });
+            }
+        }
+        // One search over the layer and the images, in a box grown by the radius on the
+        // bounded axes.
+        let lower = self.domain.lower();
+        let length = self.domain.length();
+        let grow = |a: usize| {
+            if self.domain.is_periodic(a) {
+                0.0
+            } else {
+                radius
+            }
+        };
+        let outer = Domain::new(
+            V::from_fn(|a| lower.get(a) - grow(a)),
+            V::from_fn(|a| length.get(a) + 2.0 * grow(a)),
+            self.domain.periodicity(),
+        )?;
+        let points: Vec<V> = layer
+            .iter()
+            .map(|&j| p.positions[j])
+            .chain(self.images.iter().map(|m| m.y))
+            .collect();
+        let list = NeighborList::build(&outer, &points, radius)?;
+        let mut near: Vec<Vec<u32>> = vec![Vec::new(); n];
+        for (k, &i) in layer.iter().enumerate() {
+            near[i] = list
+                .neighbors(k)
+                .iter()
+                .filter(|&&q| q as usize >= layer.len())
+                .map(|&q| q - layer.len() as u32)
+                .collect();
+        }
+        self.offsets.clear();
+        self.offsets.push(0);
+        self.near.clear();
+        for v in near {
+            self.near.extend(v);
+            self.offsets.push(self.near.len());
+        }
+        Ok(())
+    }
+
+    /// Visits the images within the support of particle `i`: `visit(w_k ∇ζ(x_i − y_k),
+    /// y_k − x_i, faces)`, with the faces (indices into [`Exterior::faces`]) `y_k` lies beyond.
+    fn for_each_point(&self, p: &Particles<'_, V>, i: usize, mut visit: impl FnMut(V, V, &[u8])) {
+        if self.offsets.len() != p.len() + 1 {
+            return;
+        }
         let x = p.positions[i];
         let s = p.widths.map_or(1.0, |w| w[i]);
         let radius = p.kernel.support_radius() * s;
-        if !self
-            .faces
-            .iter()
-            .any(|f| f.distance(&self.domain, x) < radius)
-        {
-            return;
-        }
-        let (lower, upper) = (self.domain.lower(), self.domain.upper());
-        // Lattice indices m with |lower + (m + ½) h − x| < radius, per axis.
-        let range = |a: usize| {
-            let (h, c) = (self.spacing.get(a), x.get(a) - lower.get(a));
-            let lo = ((c - radius) / h - 0.5).ceil() as i64;
-            let hi = ((c + radius) / h - 0.5).floor() as i64;
-            (lo, hi)
-        };
-        let ranges: [(i64, i64); 3] =
-            std::array::from_fn(|a| if a < V::DIM { range(a) } else { (0, 0) });
-        let weight: f64 = (0..V::DIM).map(|a| self.spacing.get(a)).product();
-        let mut m: [i64; 3] = std::array::from_fn(|a| ranges[a].0);
-        'points: loop {
-            let y = V::from_fn(|a| lower.get(a) + (m[a] as f64 + 0.5) * self.spacing.get(a));
-            let mut beyond = [0usize; MAX_FACES];
-            let mut count = 0;
-            for (k, f) in self.faces.iter().enumerate() {
-                let outside = if f.upper {
-                    y.get(f.axis) > upper.get(f.axis)
-                } else {
-                    y.get(f.axis) < lower.get(f.axis)
-                };
-                if outside {
-                    beyond[count] = k;
-                    count += 1;
-                }
+        for &k in &self.near[self.offsets[i]..self.offsets[i + 1]] {
+            let m = &self.images[k as usize];
+            // r = x_i − y_k, with the minimum image on the periodic axes.
+            let r = self.domain.displacement(x, m.y);
+            let d = r.norm();
+            if d < radius {
+                let g = r * (p.kernel.gradient_factor_widened(d, s) * m.w);
+                visit(g, -r, &m.faces[..m.count as usize]);
             }
-            if count > 0 {
-                // r = x_i − y_k, with the minimum image on the periodic axes.
-                let r = self.domain.displacement(x, y);
-                let d = r.norm();
-                if d < radius {
-                    let g = r * (p.kernel.gradient_factor_widened(d, s) * weight);
-                    visit(g, -r, &beyond[..count]);
-                }
-            }
-            // Next lattice index (odometer over the first d axes).
-            for a in 0..V::DIM {
-                if m[a] < ranges[a].1 {
-                    m[a] += 1;
-                    continue 'points;
-                }
-                m[a] = ranges[a].0;
-            }
-            break;
         }
     }
 
-    /// The exterior part of `E_i`: `Σ_{k ∉ Ω} w_k ∇ζ(x_i − y_k) ⊗ (y_k − x_i)`.
+    /// The exterior part of `E_i`: `Σ_k w_k ∇ζ(x_i − y_k) ⊗ (y_k − x_i)` over the images.
     pub fn moment(&self, p: &Particles<'_, V>, i: usize) -> V::Matrix {
         let mut e = V::Matrix::ZERO;
         self.for_each_point(p, i, |g, d, _| e += g.outer(d));
         e
     }
 
-    /// `Σ_{k ∉ Ω} w_k ∇ζ(x_i − y_k)` per face (before `B_i`), shared equally among the faces a
-    /// point lies beyond; faces the support does not reach are absent.
+    /// `Σ_k w_k ∇ζ(x_i − y_k)` per face (before `B_i`), shared equally among the faces an image
+    /// lies beyond; faces the support does not reach are absent.
     pub fn gradients(&self, p: &Particles<'_, V>, i: usize) -> Vec<(usize, V)> {
         let mut per = [V::ZERO; 2 * MAX_FACES];
         let mut seen = [false; 2 * MAX_FACES];
         self.for_each_point(p, i, |g, _, faces| {
             let share = g * (1.0 / faces.len() as f64);
             for &f in faces {
-                per[f] += share;
-                seen[f] = true;
+                per[f as usize] += share;
+                seen[f as usize] = true;
             }
         });
         (0..self.faces.len())

@@ -261,15 +261,8 @@ impl<'a, V: Vector> Pairs<'a, V> {
         scratch: &mut PairBlock<V>,
         mut visit: impl FnMut(&PairBlock<V>, &[u32]),
     ) {
-        let first = self.particles.neighbors.range(i).start;
-        for (b, block) in self
-            .particles
-            .neighbors
-            .neighbors(i)
-            .chunks(BLOCK)
-            .enumerate()
-        {
-            self.block(i, first + b * BLOCK, block, scratch);
+        for (first, block) in self.blocks(i) {
+            self.block(i, first, block, scratch);
             visit(scratch, block);
         }
     }
@@ -283,15 +276,8 @@ impl<'a, V: Vector> Pairs<'a, V> {
         scratch: &mut PairBlock<V>,
         mut visit: impl FnMut(&PairBlock<V>, &[u32]),
     ) {
-        let first = self.particles.neighbors.range(i).start;
-        for (b, block) in self
-            .particles
-            .neighbors
-            .neighbors(i)
-            .chunks(BLOCK)
-            .enumerate()
-        {
-            self.vector_block::<false>(i, first + b * BLOCK, block, scratch);
+        for (first, block) in self.blocks(i) {
+            self.vector_block::<false>(i, first, block, scratch);
             visit(scratch, block);
         }
     }

@@ -20,20 +20,21 @@ use rsph_operators::{BoundaryVectors, MIN_LEN};
 /// Boundary data `g(x, t)` of a characteristic condition.
 pub type BoundaryData<V, const P: usize> = Box<dyn Fn(V, f64) -> State<P> + Send + Sync>;
 
-/// The conditions on the faces of a box, and the spacing of the exterior lattice that gives the
-/// boundary vectors (`rsph_operators::Exterior`; the particles' lattice spacing).
+/// The conditions on the faces of a box.
 pub struct Boundary<V: Vector, const P: usize> {
-    spacing: V,
     faces: Vec<(Face, Condition, Option<BoundaryData<V, P>>)>,
 }
 
+impl<V: Vector, const P: usize> Default for Boundary<V, P> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
 impl<V: Vector, const P: usize> Boundary<V, P> {
-    /// No conditions yet; `spacing` per axis.
-    pub fn new(spacing: V) -> Self {
-        Self {
-            spacing,
-            faces: Vec::new(),
-        }
+    /// No conditions yet.
+    pub fn new() -> Self {
+        Self { faces: Vec::new() }
     }
 
     /// Adds `condition` on `face`, with its data when the condition takes data.
@@ -45,11 +46,6 @@ impl<V: Vector, const P: usize> Boundary<V, P> {
     ) -> Self {
         self.faces.push((face, condition, data));
         self
-    }
-
-    /// The exterior lattice spacing.
-    pub fn spacing(&self) -> V {
-        self.spacing
     }
 
     /// The faces and their conditions, in the order given.

@@ -73,7 +73,7 @@ struct Geometry<V: Vector> {
     /// The consistent pair vectors `Ã_ij` and the report of their last build
     /// (`docs/theory.md` §11), with [`PairCorrection::Consistent`].
     pairs: Option<(ConsistentPairs<V>, CorrectionReport)>,
-    /// The exterior lattice of the box's faces and the boundary vectors `b_i`
+    /// The mirror images across the box's faces and the boundary vectors `b_i`
     /// (`docs/theory.md` §12), with boundary conditions.
     boundary: Option<(Exterior<V>, BoundaryVectors<V>)>,
 }
@@ -277,9 +277,10 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         }
     }
 
-    /// Puts boundary conditions on the faces of the box (`docs/theory.md` §12): the
-    /// renormalization gains the exterior part of `E_i`, the particles next to a face get their
-    /// boundary vectors, and the step adds the boundary brackets. Every face of
+    /// Puts boundary conditions on the faces of the box (`docs/theory.md` §12): the particles
+    /// near a face are mirrored across it, the renormalization gains the exterior part of `E_i`
+    /// from the images, the particles next to a face get their boundary vectors, and the step
+    /// adds the boundary brackets. Every face of
     /// [`Domain::faces`] needs exactly one condition.
     ///
     /// # Errors
@@ -289,16 +290,6 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
     /// face, or the consistent pair coefficients (not available with boundaries yet);
     /// renormalization errors.
     pub fn with_boundary(mut self, boundary: Boundary<V, P>) -> Result<Self, SolverError> {
-        let spacing = boundary.spacing();
-        for a in 0..V::DIM {
-            let h = spacing.get(a);
-            if !(h.is_finite() && h > 0.0) {
-                return Err(SolverError::BadOption {
-                    option: "boundary",
-                    message: format!("exterior lattice spacing {h} on axis {a} (need > 0)"),
-                });
-            }
-        }
         if matches!(self.options.pair_correction, PairCorrection::Consistent(_)) {
             return Err(SolverError::BadOption {
                 option: "boundary",
@@ -307,7 +298,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             });
         }
         let conditions = Conditions::new(boundary, &self.domain, &self.model)?;
-        let exterior = Exterior::new(&self.domain, spacing);
+        let exterior = Exterior::new(&self.domain);
         self.geometry.boundary = Some((exterior, BoundaryVectors::default()));
         update_renormalization(
             &self.domain,
@@ -711,6 +702,9 @@ fn update_renormalization<V: Vector>(
     options: &SolverOptions,
 ) -> Result<(), SolverError> {
     let p = Particles::new(domain, x, w, &g.neighbors, kernel).with_widths(g.widths.as_deref());
+    if let Some((exterior, _)) = &mut g.boundary {
+        exterior.rebuild(&p)?;
+    }
     let exterior = g.boundary.as_ref().map(|(e, _)| e);
     if options.renormalize {
         g.renorm

@@ -1,6 +1,6 @@
-//! The exterior lattice against independent numbers: the discrete divergence theorem on
-//! lattices (exact by construction), the continuous face integral (adaptive Simpson here,
-//! Gauss–Legendre in the code), and the limit of the exterior sums as the spacing goes to 0.
+//! The mirror images against independent numbers: the discrete divergence theorem on lattices
+//! (exact: the images complete the lattice), the continuous face integral (adaptive Simpson
+//! here, Gauss–Legendre in the code), and the limit of the image sums as the spacing goes to 0.
 
 use super::*;
 use crate::{Pairs, zero_order_defect};
@@ -8,11 +8,12 @@ use rsph_geometry::{DVec2, DVec3, Distribution, NeighborList, ParticleSet};
 use rsph_kernels::KernelKind;
 
 /// `max_i |Σ_j w_j A_ij + Σ_faces b_i|` and `max_i |Σ_faces b_i|` on `set`.
-fn divergence_defect<V: Vector>(domain: &Domain<V>, set: &ParticleSet<V>, h: V) -> (f64, f64) {
+fn divergence_defect<V: Vector>(domain: &Domain<V>, set: &ParticleSet<V>) -> (f64, f64) {
     let kernel = Kernel::new(KernelKind::WendlandC2, V::DIM, 1.5 * set.spacing()).unwrap();
     let nb = NeighborList::build(domain, set.positions(), kernel.support_radius()).unwrap();
     let p = Particles::new(domain, set.positions(), set.volumes(), &nb, &kernel);
-    let exterior = Exterior::new(domain, h);
+    let mut exterior = Exterior::new(domain);
+    exterior.rebuild(&p).unwrap();
     let b =
         Renormalization::compute_with_exterior(&p, Default::default(), Some(&exterior)).unwrap();
     let bv = BoundaryVectors::compute(&p, &b, &exterior);
@@ -29,7 +30,7 @@ fn divergence_theorem_is_exact_on_lattices() {
     // defect is round-off: |b| is about 1/h, 1e-12 relative to it.
     let d1 = Domain::<f64>::new(0.0, 2.0, [false; 3]).unwrap();
     let s1 = Distribution::Lattice.generate(&d1, &[40]).unwrap();
-    let (e, s) = divergence_defect(&d1, &s1, 2.0 / 40.0);
+    let (e, s) = divergence_defect(&d1, &s1);
     assert!(s > 1.0 && e < 1e-12 * s, "1D: defect {e:e}, |b| {s:e}");
 
     for periodic in [
@@ -39,7 +40,7 @@ fn divergence_theorem_is_exact_on_lattices() {
     ] {
         let d2 = Domain::new(DVec2::new(-1.0, 0.5), DVec2::new(1.0, 1.5), periodic).unwrap();
         let s2 = Distribution::Lattice.generate(&d2, &[20, 30]).unwrap();
-        let (e, s) = divergence_defect(&d2, &s2, DVec2::new(1.0 / 20.0, 1.5 / 30.0));
+        let (e, s) = divergence_defect(&d2, &s2);
         assert!(
             s > 1.0 && e < 1e-12 * s,
             "2D {periodic:?}: defect {e:e}, |b| {s:e}"
@@ -48,14 +49,14 @@ fn divergence_theorem_is_exact_on_lattices() {
 
     let d3 = Domain::new(DVec3::ZERO, DVec3::splat(1.0), [false; 3]).unwrap();
     let s3 = Distribution::Lattice.generate(&d3, &[10, 10, 10]).unwrap();
-    let (e, s) = divergence_defect(&d3, &s3, DVec3::splat(0.1));
+    let (e, s) = divergence_defect(&d3, &s3);
     assert!(s > 1.0 && e < 1e-12 * s, "3D: defect {e:e}, |b| {s:e}");
 }
 
 #[test]
 fn jittered_sets_keep_a_defect_of_the_interior_size() {
     // On a jittered set Σ_j w_j A_ij is O(1/h) in the interior too; next to the faces the
-    // exterior lattice leaves a defect of the same size, not a larger one.
+    // mirror images leave a defect of the same size, not a larger one.
     let d = Domain::new(DVec2::ZERO, DVec2::splat(1.0), [false, true, true]).unwrap();
     let set = Distribution::Jittered {
         amplitude: 0.3,
@@ -66,7 +67,8 @@ fn jittered_sets_keep_a_defect_of_the_interior_size() {
     let kernel = Kernel::new(KernelKind::WendlandC2, 2, 1.5 * set.spacing()).unwrap();
     let nb = NeighborList::build(&d, set.positions(), kernel.support_radius()).unwrap();
     let p = Particles::new(&d, set.positions(), set.volumes(), &nb, &kernel);
-    let exterior = Exterior::new(&d, DVec2::splat(1.0 / 32.0));
+    let mut exterior = Exterior::new(&d);
+    exterior.rebuild(&p).unwrap();
     let b =
         Renormalization::compute_with_exterior(&p, Default::default(), Some(&exterior)).unwrap();
     let bv = BoundaryVectors::compute(&p, &b, &exterior);
@@ -194,24 +196,40 @@ fn face_integral_matches_adaptive_simpson() {
 }
 
 #[test]
-fn exterior_sums_converge_to_the_face_integral() {
-    // At fixed ε the exterior lattice sum Σ_k w_k ∇ζ(x − y_k) tends to ν ∫_face ζ dS as the
-    // spacing goes to 0 (midpoint rule on the exterior: error O(h²)).
-    let d = Domain::new(DVec2::ZERO, DVec2::splat(1.0), [false, true, true]).unwrap();
-    let kernel = Kernel::new(KernelKind::WendlandC2, 2, 0.05).unwrap();
-    let x = [DVec2::new(0.031, 0.4)];
-    let nb = NeighborList::build(&d, &x, kernel.support_radius()).unwrap();
-    let p = Particles::new(&d, &x, &[1.0], &nb, &kernel);
-    let exact = face_integral(&kernel, 1.0, &d, Face::parse("x-", 2).unwrap(), x[0]);
+fn image_sums_converge_to_the_face_integral() {
+    // At fixed ε the image sum Σ_k w_k ∇ζ(x − y_k) tends to ν ∫_face ζ dS as the lattice
+    // spacing goes to 0 (a midpoint rule on the exterior: error O(h²)). The particles fill a
+    // slab along the face x− (only those within the support are mirrored), periodic in y.
+    let d = Domain::new(DVec2::ZERO, DVec2::new(1.0, 0.25), [false, true, true]).unwrap();
+    let kernel = Kernel::new(KernelKind::WendlandC2, 2, 0.03).unwrap();
     let mut errors = Vec::new();
-    for n in [100usize, 200, 400, 800] {
-        let g = Exterior::new(&d, DVec2::splat(1.0 / n as f64)).gradients(&p, 0);
+    for n in [100usize, 200, 400] {
+        let h = 1.0 / n as f64;
+        // Cell centres of the slab 0 < x < 0.1, with the particle under test at x ≈ 0.031.
+        let x: Vec<DVec2> = (0..n / 10)
+            .flat_map(|a| {
+                (0..n / 4).map(move |b| DVec2::new((a as f64 + 0.5) * h, (b as f64 + 0.5) * h))
+            })
+            .collect();
+        let w = vec![h * h; x.len()];
+        let nb = NeighborList::build(&d, &x, kernel.support_radius()).unwrap();
+        let p = Particles::new(&d, &x, &w, &nb, &kernel);
+        let i = (0..x.len())
+            .min_by(|&a, &b| {
+                let f = |k: usize| (x[k] - DVec2::new(0.031, 0.12)).length();
+                f(a).total_cmp(&f(b))
+            })
+            .unwrap();
+        let mut exterior = Exterior::new(&d);
+        exterior.rebuild(&p).unwrap();
+        let g = exterior.gradients(&p, i);
         assert_eq!(g.len(), 1);
-        let v = g[0].1;
-        errors.push((v - DVec2::new(-exact, 0.0)).norm() / exact);
+        let exact = face_integral(&kernel, 1.0, &d, Face::parse("x-", 2).unwrap(), x[i]);
+        errors.push((g[0].1 - DVec2::new(-exact, 0.0)).length() / exact);
     }
     for w in errors.windows(2) {
         assert!(w[1] < 0.3 * w[0], "no O(h²) convergence: {errors:?}");
     }
-    assert!(errors[3] < 1e-3, "{errors:?}");
+    // Measured 6.4e-2, 1.2e-2, 2.6e-3 (ε/h = 3, 6, 12).
+    assert!(errors[2] < 4e-3, "{errors:?}");
 }

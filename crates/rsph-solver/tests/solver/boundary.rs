@@ -25,11 +25,11 @@ fn lattice<V: Vector, M: Model<V, P>, const P: usize>(
 }
 
 /// The same condition on every face of `domain`.
-fn everywhere<V: Vector, const P: usize>(domain: &Domain<V>, h: V, c: Condition) -> Boundary<V, P> {
+fn everywhere<V: Vector, const P: usize>(domain: &Domain<V>, c: Condition) -> Boundary<V, P> {
     domain
         .faces()
         .into_iter()
-        .fold(Boundary::new(h), |b, f| b.with(f, c, None))
+        .fold(Boundary::new(), |b, f| b.with(f, c, None))
 }
 
 fn unit_box() -> Domain<DVec2> {
@@ -43,7 +43,7 @@ fn free_stream_is_kept_to_round_off_on_lattices() {
     let c = [0.8, 0.3, -0.5];
     let d = unit_box();
     let h = DVec2::splat(1.0 / 24.0);
-    let b = d.faces().into_iter().fold(Boundary::new(h), |b, f| {
+    let b = d.faces().into_iter().fold(Boundary::new(), |b, f| {
         b.with(f, Condition::Characteristic, Some(Box::new(move |_, _| c)))
     });
     let mut sim = lattice(
@@ -73,7 +73,7 @@ fn free_stream_is_kept_to_round_off_on_lattices() {
         |_| [1.0, 0.0, 0.0],
         SolverOptions::default(),
     )
-    .with_boundary(everywhere(&d, h, Condition::Wall))
+    .with_boundary(everywhere(&d, Condition::Wall))
     .unwrap();
     for _ in 0..200 {
         sim.step(dt).unwrap();
@@ -107,7 +107,7 @@ fn mass_is_accounted_to_round_off() {
             integrator,
             ..SolverOptions::default()
         };
-        let b = Boundary::new(h)
+        let b = Boundary::new()
             .with(Face::parse("x-", 2).unwrap(), Condition::Absorbing, None)
             .with(Face::parse("x+", 2).unwrap(), Condition::Absorbing, None)
             .with(Face::parse("y-", 2).unwrap(), Condition::Wall, None)
@@ -163,7 +163,7 @@ fn energy_does_not_grow_with_dissipative_conditions() {
             pulse,
             SolverOptions::default(),
         )
-        .with_boundary(everywhere(&d, h, c))
+        .with_boundary(everywhere(&d, c))
         .unwrap();
         check(&mut sim, c.name());
     }
@@ -175,13 +175,13 @@ fn energy_does_not_grow_with_dissipative_conditions() {
             pulse,
             SolverOptions::default(),
         )
-        .with_boundary(everywhere(&d, h, c))
+        .with_boundary(everywhere(&d, c))
         .unwrap();
         check(&mut sim, c.name());
     }
     // Elastodynamics: traction free on x, clamped on y.
     let m = Elastodynamics::new(1.0, 2.0, 1.0).unwrap();
-    let b = Boundary::new(h)
+    let b = Boundary::new()
         .with(Face::parse("x-", 2).unwrap(), Condition::TractionFree, None)
         .with(Face::parse("x+", 2).unwrap(), Condition::TractionFree, None)
         .with(Face::parse("y-", 2).unwrap(), Condition::Clamped, None)
@@ -217,78 +217,79 @@ fn orders(n: &[usize], e: &[f64]) -> Vec<f64> {
         .collect()
 }
 
+/// L2 errors at T = 0.5 of the rigid-box mode with walls on every face, `n²` lattices.
+fn rigid_box_errors(ns: &[usize], options: SolverOptions) -> Vec<f64> {
+    ns.iter()
+        .map(|&n| {
+            let d = unit_box();
+            let h = DVec2::splat(1.0 / n as f64);
+            let mut sim = lattice(
+                Acoustics::new(1.0).unwrap(),
+                d,
+                n,
+                |x| box_mode(x, 0.0),
+                options,
+            )
+            .with_boundary(everywhere(&d, Condition::Wall))
+            .unwrap()
+            .with_exact_solution(Box::new(box_mode));
+            sim.advance_to(0.5, |_| {}).unwrap();
+            sim.diagnostics().l2_error.unwrap()
+        })
+        .collect()
+}
+
+/// `u = sin 2π(x − t)` on [0, 1] with speed 1.
+fn advected(x: f64, t: f64) -> [f64; 1] {
+    [(TAU * (x - t)).sin()]
+}
+
+/// L2 errors at T = 1.5 of 1D advection with inflow data at x = 0 and outflow at x = 1
+/// (`bounded`), or on the periodic interval.
+fn advection_errors(ns: &[usize], options: SolverOptions, bounded: bool) -> Vec<f64> {
+    ns.iter()
+        .map(|&n| {
+            let d = Domain::<f64>::new(0.0, 1.0, [!bounded; 3]).unwrap();
+            let mut sim = lattice(
+                Advection::new(1.0).unwrap(),
+                d,
+                n,
+                |x| advected(x, 0.0),
+                options,
+            );
+            if bounded {
+                let b = Boundary::new()
+                    .with(
+                        Face::parse("x-", 1).unwrap(),
+                        Condition::Characteristic,
+                        Some(Box::new(advected)),
+                    )
+                    .with(Face::parse("x+", 1).unwrap(), Condition::Outflow, None);
+                sim = sim.with_boundary(b).unwrap();
+            }
+            let mut sim = sim.with_exact_solution(Box::new(advected));
+            sim.advance_to(1.5, |_| {}).unwrap();
+            sim.diagnostics().l2_error.unwrap()
+        })
+        .collect()
+}
+
 #[test]
 fn rigid_box_mode_converges_at_first_order() {
     let ns = [16usize, 32, 64];
-    let mut errors = Vec::new();
-    for &n in &ns {
-        let d = unit_box();
-        let h = DVec2::splat(1.0 / n as f64);
-        let mut sim = lattice(
-            Acoustics::new(1.0).unwrap(),
-            d,
-            n,
-            |x| box_mode(x, 0.0),
-            SolverOptions::default(),
-        )
-        .with_boundary(everywhere(&d, h, Condition::Wall))
-        .unwrap()
-        .with_exact_solution(Box::new(box_mode));
-        sim.advance_to(0.5, |_| {}).unwrap();
-        errors.push(sim.diagnostics().l2_error.unwrap());
-    }
+    let errors = rigid_box_errors(&ns, SolverOptions::default());
     let p = orders(&ns, &errors);
-    eprintln!("rigid box {errors:?} {p:?}");
     assert!(p[1] >= 0.9, "orders {p:?}, errors {errors:?}");
 }
 
 #[test]
 fn advection_with_inflow_and_outflow_converges_at_first_order() {
-    // u = sin 2π(x − ct) on [0, 1], c = 1: inflow data at x = 0, outflow at x = 1.
-    let exact = |x: f64, t: f64| [(TAU * (x - t)).sin()];
-    let ns = [32usize, 64, 128];
-    let mut errors = Vec::new();
-    for &n in &ns {
-        let d = Domain::<f64>::new(0.0, 1.0, [false; 3]).unwrap();
-        let b = Boundary::new(1.0 / n as f64)
-            .with(
-                Face::parse("x-", 1).unwrap(),
-                Condition::Characteristic,
-                Some(Box::new(exact)),
-            )
-            .with(Face::parse("x+", 1).unwrap(), Condition::Outflow, None);
-        let mut sim = lattice(
-            Advection::new(1.0).unwrap(),
-            d,
-            n,
-            |x| exact(x, 0.0),
-            SolverOptions::default(),
-        )
-        .with_boundary(b)
-        .unwrap()
-        .with_exact_solution(Box::new(exact));
-        sim.advance_to(1.5, |_| {}).unwrap();
-        errors.push(sim.diagnostics().l2_error.unwrap());
-    }
     // The periodic problem at the same resolutions, for comparison: the faces must not add an
-    // error of lower order.
-    let mut periodic = Vec::new();
-    for &n in &ns {
-        let d = Domain::<f64>::new(0.0, 1.0, [true; 3]).unwrap();
-        let mut sim = lattice(
-            Advection::new(1.0).unwrap(),
-            d,
-            n,
-            |x| exact(x, 0.0),
-            SolverOptions::default(),
-        )
-        .with_exact_solution(Box::new(exact));
-        sim.advance_to(1.5, |_| {}).unwrap();
-        periodic.push(sim.diagnostics().l2_error.unwrap());
-    }
-    let p = orders(&ns, &errors);
-    let q = orders(&ns, &periodic);
-    eprintln!("bounded {errors:?} {p:?}; periodic {periodic:?} {q:?}");
+    // error of lower order (measured: bounded 0.84, 0.92; periodic 0.75, 0.87).
+    let ns = [32usize, 64, 128];
+    let errors = advection_errors(&ns, SolverOptions::default(), true);
+    let periodic = advection_errors(&ns, SolverOptions::default(), false);
+    let (p, q) = (orders(&ns, &errors), orders(&ns, &periodic));
     assert!(p[1] >= 0.9, "orders {p:?}, errors {errors:?}");
     assert!(p[1] >= q[1] - 0.05, "bounded {p:?}, periodic {q:?}");
 }
@@ -316,28 +317,28 @@ fn bad_boundaries_are_errors_that_name_the_face() {
         Err(e) => panic!("unexpected error {e}"),
         Ok(_) => panic!("accepted"),
     };
-    let m = message(Boundary::new(h).with(x_minus, Condition::Wall, None));
+    let m = message(Boundary::new().with(x_minus, Condition::Wall, None));
     assert!(m.contains("'x+' has no condition"), "{m}");
     let m = message(
-        Boundary::new(h)
+        Boundary::new()
             .with(x_minus, Condition::Wall, None)
             .with(x_plus, Condition::Wall, None)
             .with(Face::parse("y-", 2).unwrap(), Condition::Wall, None),
     );
     assert!(m.contains("'y-' is on a periodic axis"), "{m}");
     let m = message(
-        Boundary::new(h)
+        Boundary::new()
             .with(x_minus, Condition::Characteristic, None)
             .with(x_plus, Condition::Wall, None),
     );
     assert!(m.contains("'x-'") && m.contains("needs data"), "{m}");
     let m = message(
-        Boundary::new(h)
+        Boundary::new()
             .with(x_minus, Condition::Wall, Some(Box::new(|_, _| [0.0; 3])))
             .with(x_plus, Condition::Wall, None),
     );
     assert!(m.contains("takes no data"), "{m}");
-    let m = message(Boundary::new(h).with(x_minus, Condition::Pec, None).with(
+    let m = message(Boundary::new().with(x_minus, Condition::Pec, None).with(
         x_plus,
         Condition::Wall,
         None,
@@ -346,7 +347,7 @@ fn bad_boundaries_are_errors_that_name_the_face() {
         m.contains("model 'acoustics' has no condition 'pec'"),
         "{m}"
     );
-    let m = message(Boundary::new(h).with(x_minus, Condition::Wall, None).with(
+    let m = message(Boundary::new().with(x_minus, Condition::Wall, None).with(
         x_minus,
         Condition::Wall,
         None,
@@ -365,7 +366,7 @@ fn a_pulse_leaves_through_absorbing_faces_at_normal_incidence() {
         let g = (-(x.x - 0.5).powi(2) / (2.0 * 0.05f64.powi(2))).exp();
         [g, g, 0.0]
     };
-    let b = Boundary::new(h)
+    let b = Boundary::new()
         .with(Face::parse("x-", 2).unwrap(), Condition::Absorbing, None)
         .with(Face::parse("x+", 2).unwrap(), Condition::Absorbing, None);
     let mut sim = lattice(
@@ -410,52 +411,10 @@ fn muscl() -> SolverOptions {
 #[test]
 fn muscl_in_bounded_boxes_is_first_order_at_the_faces() {
     let ns = [16usize, 32, 64];
-    let mut errors = Vec::new();
-    for &n in &ns {
-        let d = unit_box();
-        let h = DVec2::splat(1.0 / n as f64);
-        let mut sim = lattice(
-            Acoustics::new(1.0).unwrap(),
-            d,
-            n,
-            |x| box_mode(x, 0.0),
-            muscl(),
-        )
-        .with_boundary(everywhere(&d, h, Condition::Wall))
-        .unwrap()
-        .with_exact_solution(Box::new(box_mode));
-        sim.advance_to(0.5, |_| {}).unwrap();
-        errors.push(sim.diagnostics().l2_error.unwrap());
-    }
+    let errors = rigid_box_errors(&ns, muscl());
     let p = orders(&ns, &errors);
-    eprintln!("muscl rigid box {errors:?} {p:?}");
-    let exact = |x: f64, t: f64| [(TAU * (x - t)).sin()];
     let ns1 = [32usize, 64, 128];
-    let mut e1 = Vec::new();
-    for &n in &ns1 {
-        let d = Domain::<f64>::new(0.0, 1.0, [false; 3]).unwrap();
-        let b = Boundary::new(1.0 / n as f64)
-            .with(
-                Face::parse("x-", 1).unwrap(),
-                Condition::Characteristic,
-                Some(Box::new(exact)),
-            )
-            .with(Face::parse("x+", 1).unwrap(), Condition::Outflow, None);
-        let mut sim = lattice(
-            Advection::new(1.0).unwrap(),
-            d,
-            n,
-            |x| exact(x, 0.0),
-            muscl(),
-        )
-        .with_boundary(b)
-        .unwrap()
-        .with_exact_solution(Box::new(exact));
-        sim.advance_to(1.5, |_| {}).unwrap();
-        e1.push(sim.diagnostics().l2_error.unwrap());
-    }
-    let q = orders(&ns1, &e1);
-    eprintln!("muscl advection {e1:?} {q:?}");
+    let q = orders(&ns1, &advection_errors(&ns1, muscl(), true));
     // The paper's scheme on the same rigid box (rigid_box_mode_converges_at_first_order):
     // 0.142, 0.0765, 0.0400.
     assert!(errors[2] < 0.75 * 0.0400, "MUSCL {errors:?}");
