@@ -42,7 +42,6 @@ fn free_stream_is_kept_to_round_off_on_lattices() {
     // resting constant pressure with rigid walls: 200 steps change nothing beyond round-off.
     let c = [0.8, 0.3, -0.5];
     let d = unit_box();
-    let h = DVec2::splat(1.0 / 24.0);
     let b = d.faces().into_iter().fold(Boundary::new(), |b, f| {
         b.with(f, Condition::Characteristic, Some(Box::new(move |_, _| c)))
     });
@@ -101,7 +100,6 @@ fn mass_is_accounted_to_round_off() {
     // Absorbing faces on x, rigid walls on y: Σ w u(t) + (what left) = Σ w u(0), for every
     // integrator, to round-off of the sums (|Σ w u| ≈ 0.06, 1e-15 absolute).
     let d = unit_box();
-    let h = DVec2::splat(1.0 / 32.0);
     for integrator in [Integrator::Euler, Integrator::SspRk2, Integrator::SspRk3] {
         let options = SolverOptions {
             integrator,
@@ -150,7 +148,6 @@ fn energy_does_not_grow_with_dissipative_conditions() {
         assert!(lost >= 0.0, "{what}: {lost}");
     }
     let d = unit_box();
-    let h = DVec2::splat(1.0 / 24.0);
     for c in [
         Condition::Wall,
         Condition::PressureRelease,
@@ -222,7 +219,6 @@ fn rigid_box_errors(ns: &[usize], options: SolverOptions) -> Vec<f64> {
     ns.iter()
         .map(|&n| {
             let d = unit_box();
-            let h = DVec2::splat(1.0 / n as f64);
             let mut sim = lattice(
                 Acoustics::new(1.0).unwrap(),
                 d,
@@ -297,7 +293,6 @@ fn advection_with_inflow_and_outflow_converges_at_first_order() {
 #[test]
 fn bad_boundaries_are_errors_that_name_the_face() {
     let d = Domain::new(DVec2::ZERO, DVec2::ONE, [false, true, true]).unwrap();
-    let h = DVec2::splat(1.0 / 16.0);
     let sim = || {
         lattice(
             Acoustics::new(1.0).unwrap(),
@@ -361,7 +356,6 @@ fn a_pulse_leaves_through_absorbing_faces_at_normal_incidence() {
     // in y with absorbing faces on x: once it has left, less than 1e-3 of its energy remains
     // (the first-order absorbing condition is exact at normal incidence; 6.5e-6 remains here).
     let d = Domain::new(DVec2::ZERO, DVec2::ONE, [false, true, true]).unwrap();
-    let h = DVec2::splat(1.0 / 48.0);
     let u0 = |x: DVec2| {
         let g = (-(x.x - 0.5).powi(2) / (2.0 * 0.05f64.powi(2))).exp();
         [g, g, 0.0]
