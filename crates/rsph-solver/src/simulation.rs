@@ -1,10 +1,11 @@
 //! The particle state and its time evolution (`docs/theory.md` §2, §5–7).
 
-use crate::boundary::{Boundary, BoundaryFlux, Conditions, cfl_share};
+use crate::boundary::{BoundaryFlux, Conditions, cfl_share};
 use crate::diagnostics::{self, Diagnostics};
 use crate::muscl::Slopes;
 use crate::scheme;
 
+mod boundary;
 mod step;
 use crate::{Integrator, KernelWidth, PairCorrection, Reconstruction, SolverError, SolverOptions};
 use rayon::prelude::*;
@@ -275,98 +276,6 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             let pairs = self.geometry.pairs(p);
             self.pair_cache = Some(scheme::PairCache::build(&pairs, &self.model, 0.0));
         }
-    }
-
-    /// Puts boundary conditions on the faces of the box (`docs/theory.md` §12): the particles
-    /// near a face are mirrored across it, the renormalization gains the exterior part of `E_i`
-    /// from the images, the particles next to a face get their boundary vectors, and the step
-    /// adds the boundary brackets. Every face of
-    /// [`Domain::faces`] needs exactly one condition.
-    ///
-    /// # Errors
-    /// [`SolverError::BadOption`] (option `boundary`) for a face without a condition, a
-    /// condition on a periodic axis, data missing or given where the condition takes none, a
-    /// condition the model does not have, moving particles whose transport field crosses a
-    /// face, or the consistent pair coefficients (not available with boundaries yet);
-    /// renormalization errors.
-    pub fn with_boundary(mut self, boundary: Boundary<V, P>) -> Result<Self, SolverError> {
-        if matches!(self.options.pair_correction, PairCorrection::Consistent(_)) {
-            return Err(SolverError::BadOption {
-                option: "boundary",
-                message: "the consistent pair coefficients are not available with boundary                           conditions yet: use the paper's pair vectors on a bounded box"
-                    .to_owned(),
-            });
-        }
-        let conditions = Conditions::new(boundary, &self.domain, &self.model)?;
-        let exterior = Exterior::new(&self.domain);
-        self.geometry.boundary = Some((exterior, BoundaryVectors::default()));
-        update_renormalization(
-            &self.domain,
-            &self.kernel,
-            &self.state.x,
-            &self.state.w,
-            &mut self.geometry,
-            &self.options,
-        )?;
-        if self.moving {
-            self.check_tangential_transport()?;
-        }
-        self.conditions = Some(conditions);
-        self.fixed_geometry();
-        Ok(self)
-    }
-
-    /// Moving particles with boundaries: the transport field must be tangential at the
-    /// boundary points (checked at the current time).
-    fn check_tangential_transport(&self) -> Result<(), SolverError> {
-        let Some((exterior, vectors)) = &self.geometry.boundary else {
-            return Ok(());
-        };
-        for e in vectors.entries() {
-            let face = exterior.faces()[e.face];
-            if let Some((a, _)) = self.model.transport(e.point, self.time) {
-                let an = a.get(face.axis);
-                if an.abs() > 1e-12 * a.norm().max(1.0) {
-                    return Err(SolverError::BadOption {
-                        option: "boundary",
-                        message: format!(
-                            "the particles move across face '{face}' (transport {a:?} at                              {:?}): moving particles need a transport field tangential to                              every face",
-                            e.point
-                        ),
-                    });
-                }
-            }
-        }
-        Ok(())
-    }
-
-    /// What has left the box through its faces since `t = 0`: `∫ Σ_i w_i β_i dt` per
-    /// component (so that `Σ_i w_i u_i` plus it is conserved when `S = 0`, `B0 = 0`) and the
-    /// energy, integrated by the time integrator of the run; `None` without boundaries.
-    pub fn boundary_flux(&self) -> Option<BoundaryFlux<P>> {
-        self.conditions.as_ref().map(|_| self.state.flux)
-    }
-
-    /// The boundary points with their normals, areas and conditions, for output; `None`
-    /// without boundaries.
-    pub fn boundary_points(&self) -> Option<crate::BoundaryPoints> {
-        let (exterior, vectors) = self.geometry.boundary.as_ref()?;
-        let kinds = &self.conditions.as_ref()?.kinds;
-        let mut out = crate::BoundaryPoints::default();
-        for (i, e) in vectors.particles().zip(vectors.entries()) {
-            out.points.push(e.point.to_array3());
-            out.normals.push((e.b * (1.0 / e.len)).to_array3());
-            out.areas.push(2.0 * self.state.w[i] * e.len);
-            out.particles.push(i as u32);
-            out.faces.push(exterior.faces()[e.face].to_string());
-            out.conditions.push(kinds[e.face]);
-        }
-        Some(out)
-    }
-
-    /// The boundary vectors in use, with boundaries.
-    pub fn boundary_vectors(&self) -> Option<&BoundaryVectors<V>> {
-        self.geometry.boundary.as_ref().map(|(_, v)| v)
     }
 
     /// Attaches an exact solution: diagnostics then include the L2 error at every step and the

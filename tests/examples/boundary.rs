@@ -1,0 +1,88 @@
+//! What a bounded example's output must show.
+
+use rsph::config::RunConfig;
+use std::path::Path;
+
+/// A bounded example: the per-step outflow columns of `diagnostics.csv` add up to the total of
+/// `summary.json` (the mass balance itself is `mass_relative_drift`, checked by the caller);
+/// rigid walls let no pressure through; faces without data never add energy.
+pub fn check_outflow(name: &str, cfg: &RunConfig, s: &rsph::run::RunSummary, csv: &str) {
+    let total = s
+        .boundary_outflow
+        .as_ref()
+        .expect("bounded runs report their outflow");
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let columns: Vec<usize> = (0..header.len())
+        .filter(|&k| header[k].starts_with("outflow_mass_"))
+        .collect();
+    assert_eq!(
+        columns.len(),
+        total.mass.len(),
+        "{name}: outflow columns {header:?}"
+    );
+    let mut sums = vec![0.0; columns.len()];
+    for line in lines {
+        let row: Vec<f64> = line.split(',').map(|v| v.parse().unwrap()).collect();
+        for (s, &k) in sums.iter_mut().zip(&columns) {
+            *s += row[k];
+        }
+    }
+    let scale = total.mass.iter().fold(1e-3f64, |m, v| m.max(v.abs()));
+    for (got, want) in sums.iter().zip(&total.mass) {
+        // The rows are differences of the running total, written to 17 digits.
+        assert!(
+            (got - want).abs() < 1e-12 * scale,
+            "{name}: Σ rows {got:e} against {want:e}"
+        );
+    }
+    let conditions: Vec<&str> = cfg.boundary.iter().map(|b| b.condition.as_str()).collect();
+    if cfg.model.name == "acoustics" && conditions.iter().all(|&c| c == "wall") {
+        assert!(
+            total.mass[0].abs() < 1e-15,
+            "{name}: pressure through a wall {:e}",
+            total.mass[0]
+        );
+    }
+    if !conditions.contains(&"characteristic") {
+        assert!(
+            total.energy >= 0.0,
+            "{name}: the faces added energy {:e}",
+            total.energy
+        );
+    }
+}
+
+/// `boundary.vtu` of a bounded example: unit normals, and per face `Σ area · normal` equal to
+/// the face's area times its outward normal (the boundary vectors close the discrete divergence
+/// theorem, and on a lattice the particles' weights tile the box): to round-off when the
+/// tangential axes are periodic (1D, the elastic strip), within 1 % in closed boxes, where the
+/// entries of the corner particles point partly along the other face (measured 0.991–0.998).
+pub fn check_boundary_points(name: &str, cfg: &RunConfig, out: &Path) {
+    let b = rsph::io::read_vtu(out.join("boundary.vtu")).unwrap_or_else(|e| panic!("{name}: {e}"));
+    let normal = &b.array("normal").expect("normal").values;
+    let area = &b.array("area").expect("area").values;
+    let face = &b.array("face").expect("face").values;
+    assert!(!b.is_empty() && b.array("condition").is_some() && b.array("particle").is_some());
+    let d = cfg.domain.dimension;
+    let length = cfg.domain.length();
+    let mut sums = [[0.0f64; 3]; 6];
+    for k in 0..b.len() {
+        let n = &normal[3 * k..3 * k + 3];
+        let norm = n.iter().map(|v| v * v).sum::<f64>().sqrt();
+        assert!((norm - 1.0).abs() < 1e-12, "{name}: normal {n:?}");
+        for a in 0..3 {
+            sums[face[k] as usize][a] += area[k] * n[a];
+        }
+    }
+    for (f, sum) in sums.iter().enumerate() {
+        let axis = f / 2;
+        if axis >= d || cfg.domain.periodic()[axis] {
+            continue;
+        }
+        let face_area: f64 = (0..d).filter(|&a| a != axis).map(|a| length[a]).product();
+        let sign = if f % 2 == 1 { 1.0 } else { -1.0 };
+        let got = sum[axis] * sign / face_area;
+        assert!((got - 1.0).abs() < 0.01, "{name}: face {f}: {got}");
+    }
+}
