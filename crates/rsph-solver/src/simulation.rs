@@ -484,14 +484,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             u: snap.states,
             flux: snap.boundary_flux,
         };
-        update_renormalization(
-            &self.domain,
-            &self.kernel,
-            &self.state.x,
-            &self.state.w,
-            &mut self.geometry,
-            &self.options,
-        )?;
+        self.renormalize()?;
         self.time = snap.time;
         self.step = snap.step;
         self.spacetime_error_squared = snap.spacetime_error_squared;
@@ -527,6 +520,18 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
     /// The exact solution attached with [`Simulation::with_exact_solution`].
     pub fn exact_solution(&self) -> Option<&(dyn Fn(V, f64) -> State<P> + Send + Sync)> {
         self.exact.as_deref()
+    }
+
+    /// `B_i` (with the images of the faces, and `Ã_ij`) of the current positions.
+    fn renormalize(&mut self) -> Result<(), SolverError> {
+        update_renormalization(
+            &self.domain,
+            &self.kernel,
+            &self.state.x,
+            &self.state.w,
+            &mut self.geometry,
+            &self.options,
+        )
     }
 
     fn refresh_diagnostics(&mut self) {

@@ -1,7 +1,7 @@
 //! Boundary conditions of a [`Simulation`] (`docs/theory.md` §12): setting them up on the faces
 //! of the box, and what the run reports of them.
 
-use super::{Simulation, update_renormalization};
+use super::Simulation;
 use crate::boundary::{Boundary, BoundaryFlux, Conditions};
 use crate::{PairCorrection, SolverError};
 use rsph_geometry::Vector;
@@ -32,14 +32,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         let conditions = Conditions::new(boundary, &self.domain, &self.model)?;
         let exterior = Exterior::new(&self.domain);
         self.geometry.boundary = Some((exterior, BoundaryVectors::default()));
-        update_renormalization(
-            &self.domain,
-            &self.kernel,
-            &self.state.x,
-            &self.state.w,
-            &mut self.geometry,
-            &self.options,
-        )?;
+        self.renormalize()?;
         if self.moving {
             self.check_tangential_transport()?;
         }
