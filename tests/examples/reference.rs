@@ -34,7 +34,7 @@ pub const REFERENCE: &[(&str, usize, Option<f64>, f64)] = &[
         Some(0.1081100513116083),
         0.6578239520480714,
     ),
-    ("acoustics-2d-room", 196, None, 0.09460950959410354),
+    ("acoustics-2d-room", 196, None, 0.10937556399201605),
     (
         "acoustics-3d",
         20,

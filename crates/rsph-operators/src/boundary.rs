@@ -42,14 +42,61 @@ pub struct BoundaryVector<V: Vector> {
 /// At most this many faces meet at a point of a box (a corner of a 3D box).
 const MAX_FACES: usize = 3;
 
-/// One mirror image: its position, weight and the faces it lies beyond (indices into
-/// [`Exterior::faces`]).
+/// One mirror image: its position, weight, the particle it reflects and the faces it lies beyond
+/// (indices into [`Exterior::faces`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct Image<V: Vector> {
     y: V,
     w: f64,
+    source: u32,
     faces: [u8; MAX_FACES],
     count: u8,
+}
+
+/// A mirror image seen from particle `i` as a neighbour of its own (the boundary of the MUSCL
+/// scheme, `docs/theory.md` §12): the image `y_k` of particle `k` with the pair vector
+/// `A_ik = ½(B_i + R B_k R) ∇ζ(x_i − y_k)`, `R` the reflection across the image's faces — the
+/// vector the pair would have in the box reflected across the face, so that the pair seen from
+/// `k` (towards the image of `i`) is `−R A_ik`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ImageVector<V: Vector> {
+    /// The particle `k` the image reflects.
+    pub source: u32,
+    /// `x_i − y_k`.
+    pub r: V,
+    /// `∇ζ^{ε_i}(x_i − y_k)` (without `B` and without `w_k`), for gradients.
+    pub gradient: V,
+    /// `A_ik` (without `w_k`).
+    pub a: V,
+    /// `|A_ik|`.
+    pub len: f64,
+    /// The faces the image lies beyond (indices into [`Exterior::faces`]), `count` of them.
+    pub faces: [u8; MAX_FACES],
+    /// The number of faces in `faces`.
+    pub count: u8,
+}
+
+impl<V: Vector> ImageVector<V> {
+    /// The faces the image lies beyond.
+    pub fn faces(&self) -> &[u8] {
+        &self.faces[..self.count as usize]
+    }
+}
+
+/// The matrices that turn the gradient `B_i Σ_j w_j (f_j − f_i) ∇ζ_ij` of the interior
+/// neighbours into the gradient with the images of the faces that have values there:
+/// `∇f_i = T_i B_i Σ_j … + U_i Σ_k w_k (f̂_k − f_i) ∇ζ(x_i − y_k)`. Without images of the
+/// other faces `T_i = I`, `U_i = B_i`; with them `U_i = (E_i − E_i^open)^{-1}`,
+/// `T_i = U_i E_i`, the renormalization without those images, so the gradient stays exact for
+/// linear data.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GradientMatrices<V: Vector> {
+    /// The particle.
+    pub particle: u32,
+    /// `T_i`.
+    pub t: V::Matrix,
+    /// `U_i`.
+    pub u: V::Matrix,
 }
 
 /// The exterior of a box: its non-periodic faces and, once [`Exterior::rebuild`] has seen the
@@ -58,6 +105,9 @@ struct Image<V: Vector> {
 pub struct Exterior<V: Vector> {
     domain: Domain<V>,
     faces: Vec<Face>,
+    /// With MUSCL, the faces (bit `f` for face `f`) whose images are neighbours of their own,
+    /// and those whose images have states for gradients.
+    neighbour_faces: Option<(u8, u8)>,
     images: Vec<Image<V>>,
     /// Per particle, the images within its search radius (CSR).
     offsets: Vec<usize>,
@@ -70,6 +120,7 @@ impl<V: Vector> Exterior<V> {
         Self {
             domain: *domain,
             faces: domain.faces(),
+            neighbour_faces: None,
             images: Vec::new(),
             offsets: Vec::new(),
             near: Vec::new(),
@@ -79,6 +130,38 @@ impl<V: Vector> Exterior<V> {
     /// The faces, in the order of [`Domain::faces`].
     pub fn faces(&self) -> &[Face] {
         &self.faces
+    }
+
+    /// For a reconstruction (MUSCL, `docs/theory.md` §12): the images that lie beyond faces
+    /// of `neighbours` only (bit `f` for face `f`) become neighbours of their own
+    /// ([`BoundaryVectors::images_of`]), the others keep the boundary vectors of their faces
+    /// outside `neighbours` ([`BoundaryVectors::brackets_of`]); the images beyond faces of
+    /// `valued` only (a subset of `neighbours`) have states that gradients use, and
+    /// [`BoundaryVectors::gradients`] lists the matrices of the gradients next to the faces.
+    pub fn with_neighbour_faces(mut self, neighbours: u8, valued: u8) -> Self {
+        self.neighbour_faces = Some((neighbours, valued & neighbours));
+        self
+    }
+
+    /// The vector `v` reflected across `faces` (its components along their axes negated).
+    pub fn mirror(&self, mut v: V, faces: &[u8]) -> V {
+        for &f in faces {
+            let a = self.faces[f as usize].axis;
+            v.set(a, -v.get(a));
+        }
+        v
+    }
+
+    /// `x` reflected across `faces` (indices into [`Exterior::faces`]).
+    pub fn reflect(&self, mut x: V, faces: &[u8]) -> V {
+        for &f in faces {
+            let face = self.faces[f as usize];
+            x.set(
+                face.axis,
+                2.0 * face.offset(&self.domain) - x.get(face.axis),
+            );
+        }
+        x
     }
 
     /// Whether the box has no faces (periodic on every axis).
@@ -137,6 +220,7 @@ impl<V: Vector> Exterior<V> {
                 self.images.push(Image {
                     y,
                     w: p.volumes[j],
+                    source: j as u32,
                     faces,
                     count: chosen.len() as u8,
                 });
@@ -184,8 +268,13 @@ impl<V: Vector> Exterior<V> {
     }
 
     /// Visits the images within the support of particle `i`: `visit(w_k ∇ζ(x_i − y_k),
-    /// y_k − x_i, faces)`, with the faces (indices into [`Exterior::faces`]) `y_k` lies beyond.
-    fn for_each_point(&self, p: &Particles<'_, V>, i: usize, mut visit: impl FnMut(V, V, &[u8])) {
+    /// y_k − x_i, image)`.
+    fn for_each_point(
+        &self,
+        p: &Particles<'_, V>,
+        i: usize,
+        mut visit: impl FnMut(V, V, &Image<V>),
+    ) {
         if self.offsets.len() != p.len() + 1 {
             return;
         }
@@ -199,7 +288,7 @@ impl<V: Vector> Exterior<V> {
             let d = r.norm();
             if d < radius {
                 let g = r * (p.kernel.gradient_factor_widened(d, s) * m.w);
-                visit(g, -r, &m.faces[..m.count as usize]);
+                visit(g, -r, m);
             }
         }
     }
@@ -214,11 +303,22 @@ impl<V: Vector> Exterior<V> {
     /// `Σ_k w_k ∇ζ(x_i − y_k)` per face (before `B_i`), shared equally among the faces an image
     /// lies beyond; faces the support does not reach are absent.
     pub fn gradients(&self, p: &Particles<'_, V>, i: usize) -> Vec<(usize, V)> {
+        self.gradients_outside(p, i, 0)
+    }
+
+    /// [`Exterior::gradients`] without the images that lie beyond faces of `mask` only, the
+    /// others shared among their faces outside `mask`.
+    fn gradients_outside(&self, p: &Particles<'_, V>, i: usize, mask: u8) -> Vec<(usize, V)> {
         let mut per = [V::ZERO; 2 * MAX_FACES];
         let mut seen = [false; 2 * MAX_FACES];
-        self.for_each_point(p, i, |g, _, faces| {
-            let share = g * (1.0 / faces.len() as f64);
-            for &f in faces {
+        self.for_each_point(p, i, |g, _, m| {
+            let faces = &m.faces[..m.count as usize];
+            let open = faces.iter().filter(|&&f| mask & (1 << f) == 0).count();
+            if open == 0 {
+                return;
+            }
+            let share = g * (1.0 / open as f64);
+            for &f in faces.iter().filter(|&&f| mask & (1 << f) == 0) {
                 per[f as usize] += share;
                 seen[f as usize] = true;
             }
@@ -230,47 +330,177 @@ impl<V: Vector> Exterior<V> {
     }
 }
 
-/// The boundary vectors of a particle set, grouped by particle (gather form).
+/// The boundary vectors of a particle set, grouped by particle (gather form); with a
+/// reconstruction ([`Exterior::with_neighbour_faces`]) also the images that are neighbours of
+/// their own, the boundary vectors of the other faces and the gradient matrices.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct BoundaryVectors<V: Vector> {
     offsets: Vec<usize>,
     entries: Vec<BoundaryVector<V>>,
+    /// With a reconstruction: per particle (CSR over `offsets`' particles) the brackets of the
+    /// faces outside the mask and the images that are neighbours.
+    bracket_offsets: Vec<usize>,
+    brackets: Vec<BoundaryVector<V>>,
+    image_offsets: Vec<usize>,
+    images: Vec<ImageVector<V>>,
+    gradients: Vec<GradientMatrices<V>>,
+}
+
+/// What [`BoundaryVectors::compute`] finds at one particle.
+struct AtParticle<V: Vector> {
+    entries: Vec<BoundaryVector<V>>,
+    brackets: Vec<BoundaryVector<V>>,
+    images: Vec<ImageVector<V>>,
+    gradients: Option<GradientMatrices<V>>,
+}
+
+/// `R B R` for the reflection `R` across the axes of `faces`.
+fn reflected<V: Vector>(b: &V::Matrix, exterior: &Exterior<V>, faces: &[u8]) -> V::Matrix {
+    let mut sign = [1.0; 3];
+    for &f in faces {
+        sign[exterior.faces[f as usize].axis] = -1.0;
+    }
+    V::Matrix::from_fn(|r, c| sign[r] * sign[c] * b.get(r, c))
 }
 
 impl<V: Vector> BoundaryVectors<V> {
     /// The boundary vectors `b_i = B_i Σ_k w_k ∇ζ(x_i − y_k)` per face, with the
     /// renormalization `b` of the same particles (computed with the same exterior:
-    /// [`Renormalization::compute_with_exterior`]).
+    /// [`Renormalization::compute_with_exterior`]); with a reconstruction also the image
+    /// neighbours, the brackets of the other faces and the gradient matrices
+    /// ([`Exterior::with_neighbour_faces`]).
     pub fn compute(p: &Particles<'_, V>, b: &Renormalization<V>, exterior: &Exterior<V>) -> Self {
-        let per: Vec<Vec<BoundaryVector<V>>> = (0..p.len())
+        let to_vectors = |i: usize, list: Vec<(usize, V)>| -> Vec<BoundaryVector<V>> {
+            let bi = b.matrix(i);
+            let x = p.positions[i];
+            list.into_iter()
+                .map(|(face, g)| {
+                    let v = bi.mul_vec(g);
+                    BoundaryVector {
+                        face,
+                        b: v,
+                        len: v.norm(),
+                        point: exterior.faces[face].foot(&exterior.domain, x),
+                    }
+                })
+                .collect()
+        };
+        let per: Vec<AtParticle<V>> = (0..p.len())
             .into_par_iter()
             .with_min_len(MIN_LEN)
             .map(|i| {
+                let entries = to_vectors(i, exterior.gradients(p, i));
+                let Some((mask, valued)) = exterior.neighbour_faces else {
+                    return AtParticle {
+                        entries,
+                        brackets: Vec::new(),
+                        images: Vec::new(),
+                        gradients: None,
+                    };
+                };
+                let brackets = to_vectors(i, exterior.gradients_outside(p, i, mask));
                 let bi = b.matrix(i);
-                let x = p.positions[i];
-                exterior
-                    .gradients(p, i)
-                    .into_iter()
-                    .map(|(face, g)| {
-                        let v = bi.mul_vec(g);
-                        BoundaryVector {
-                            face,
-                            b: v,
-                            len: v.norm(),
-                            point: exterior.faces[face].foot(&exterior.domain, x),
+                let mut images = Vec::new();
+                let mut open = V::Matrix::ZERO;
+                let (mut any, mut any_open) = (false, false);
+                exterior.for_each_point(p, i, |g, d, m| {
+                    any = true;
+                    let faces = &m.faces[..m.count as usize];
+                    if !faces.iter().all(|&f| valued & (1 << f) != 0) {
+                        any_open = true;
+                        open += g.outer(d);
+                    }
+                    if faces.iter().all(|&f| mask & (1 << f) != 0) {
+                        let k = m.source as usize;
+                        let grad = g * (1.0 / m.w);
+                        let bk = reflected(&b.matrix(k), exterior, faces);
+                        let a = (bi + bk).mul_vec(grad) * 0.5;
+                        images.push(ImageVector {
+                            source: m.source,
+                            r: -d,
+                            gradient: grad,
+                            a,
+                            len: a.norm(),
+                            faces: m.faces,
+                            count: m.count,
+                        });
+                    }
+                });
+                let gradients = any.then(|| {
+                    if any_open {
+                        let e = bi.inverse();
+                        let u = (e + open * -1.0).inverse();
+                        let t = V::Matrix::from_fn(|r, c| {
+                            (0..V::DIM).map(|k| u.get(r, k) * e.get(k, c)).sum()
+                        });
+                        GradientMatrices {
+                            particle: i as u32,
+                            t,
+                            u,
                         }
-                    })
-                    .collect()
+                    } else {
+                        GradientMatrices {
+                            particle: i as u32,
+                            t: V::Matrix::IDENTITY,
+                            u: bi,
+                        }
+                    }
+                });
+                AtParticle {
+                    entries,
+                    brackets,
+                    images,
+                    gradients,
+                }
             })
             .collect();
-        let mut offsets = Vec::with_capacity(per.len() + 1);
-        offsets.push(0);
-        let mut entries = Vec::with_capacity(per.iter().map(Vec::len).sum());
-        for e in per {
-            entries.extend(e);
-            offsets.push(entries.len());
+        let mut out = Self::default();
+        let with_images = exterior.neighbour_faces.is_some();
+        out.offsets.push(0);
+        if with_images {
+            out.bracket_offsets.push(0);
+            out.image_offsets.push(0);
         }
-        Self { offsets, entries }
+        for a in per {
+            out.entries.extend(a.entries);
+            out.offsets.push(out.entries.len());
+            if with_images {
+                out.brackets.extend(a.brackets);
+                out.bracket_offsets.push(out.brackets.len());
+                out.images.extend(a.images);
+                out.image_offsets.push(out.images.len());
+                out.gradients.extend(a.gradients);
+            }
+        }
+        out
+    }
+
+    /// With a reconstruction, the boundary vectors of particle `i` for the faces whose images
+    /// are not neighbours ([`Exterior::with_neighbour_faces`]); without, those of every face
+    /// ([`BoundaryVectors::of`]).
+    #[inline]
+    pub fn brackets_of(&self, i: usize) -> &[BoundaryVector<V>] {
+        if self.bracket_offsets.is_empty() {
+            self.of(i)
+        } else {
+            &self.brackets[self.bracket_offsets[i]..self.bracket_offsets[i + 1]]
+        }
+    }
+
+    /// With a reconstruction, the images that are neighbours of particle `i` (empty without).
+    #[inline]
+    pub fn images_of(&self, i: usize) -> &[ImageVector<V>] {
+        if self.image_offsets.is_empty() {
+            &[]
+        } else {
+            &self.images[self.image_offsets[i]..self.image_offsets[i + 1]]
+        }
+    }
+
+    /// With a reconstruction, the gradient matrices of every particle with images in its
+    /// support, in particle order (empty without).
+    pub fn gradients(&self) -> &[GradientMatrices<V>] {
+        &self.gradients
     }
 
     /// The boundary vectors of particle `i` (empty away from the faces).
@@ -309,8 +539,12 @@ impl<V: Vector> BoundaryVectors<V> {
 
     /// Heap memory in bytes.
     pub fn memory_bytes(&self) -> usize {
-        self.offsets.capacity() * std::mem::size_of::<usize>()
-            + self.entries.capacity() * std::mem::size_of::<BoundaryVector<V>>()
+        (self.offsets.capacity() + self.bracket_offsets.capacity() + self.image_offsets.capacity())
+            * std::mem::size_of::<usize>()
+            + (self.entries.capacity() + self.brackets.capacity())
+                * std::mem::size_of::<BoundaryVector<V>>()
+            + self.images.capacity() * std::mem::size_of::<ImageVector<V>>()
+            + self.gradients.capacity() * std::mem::size_of::<GradientMatrices<V>>()
     }
 }
 

@@ -41,7 +41,9 @@ mod pair;
 mod renormalization;
 mod volumes;
 
-pub use boundary::{BoundaryVector, BoundaryVectors, Exterior, face_integral};
+pub use boundary::{
+    BoundaryVector, BoundaryVectors, Exterior, GradientMatrices, ImageVector, face_integral,
+};
 pub use derivative::{adjoint, derivative, pair_derivative, sph_derivative, zero_order_defect};
 pub use field::Field;
 pub use pair::{BLOCK, MIN_LEN, PairBlock, Pairs, split_by_particle};

@@ -6,16 +6,17 @@
 //! `β_i = |b_i| [M(n_b)(u_i + ĝ_i) − |M(n_b)|(ĝ_i − u_i)]`,   `n_b = b_i/|b_i|`,
 //!
 //! is added to `R_i`, with `M` and `ĝ_i` at the foot of the perpendicular from `x_i` on the
-//! face, and `u_i` there (with MUSCL, `u_i + (x_b − x_i)·∇u_i`, bounded by the local range). Reflections (walls, PEC, traction free, …) reflect across `n_b`, which makes every
+//! face. Reflections (walls, PEC, traction free, …) reflect across `n_b`, which makes every
 //! entry dissipative and lets no mass through a wall even where `n_b` is not the face normal (at
-//! edges and corners).
+//! edges and corners). With MUSCL the mirror images are neighbours of their own instead, with
+//! states reconstructed at the pairs' midpoints (`docs/theory.md` §12, "With MUSCL").
 
 use crate::SolverError;
 use crate::muscl::Slopes;
 use rayon::prelude::*;
-use rsph_geometry::{Domain, Face, Vector};
+use rsph_geometry::{Domain, Face, Matrix, Vector};
 use rsph_models::{Condition, Model, State};
-use rsph_operators::{BoundaryVectors, MIN_LEN};
+use rsph_operators::{BoundaryVectors, Exterior, ImageVector, MIN_LEN};
 
 /// Boundary data `g(x, t)` of a characteristic condition.
 pub type BoundaryData<V, const P: usize> = Box<dyn Fn(V, f64) -> State<P> + Send + Sync>;
@@ -207,13 +208,148 @@ impl<V: Vector, const P: usize> Conditions<V, P> {
         }
     }
 
+    /// With MUSCL (`docs/theory.md` §12), the faces (bit `f` for face `f`) whose mirror images
+    /// are neighbours of their own — all of them — and those whose images have states for the
+    /// gradients: the faces with data and the reflecting ones (not outflow and absorbing).
+    pub(crate) fn neighbour_faces(&self) -> (u8, u8) {
+        let mask = |keep: fn(&Ghost<V, P>) -> bool| {
+            self.ghosts
+                .iter()
+                .enumerate()
+                .filter(|(_, g)| keep(g))
+                .fold(0, |m, (f, _)| m | (1 << f))
+        };
+        (
+            mask(|_| true),
+            mask(|g| match g {
+                Ghost::Data(_) => true,
+                Ghost::Zero => false,
+                Ghost::Model(c) => *c != Condition::Outflow,
+            }),
+        )
+    }
+
+    /// Whether the image lies beyond an outflow or absorbing face (the states continued).
+    #[inline]
+    fn is_outflow(&self, m: &ImageVector<V>) -> bool {
+        m.faces().iter().any(|&f| {
+            matches!(
+                self.ghosts[f as usize],
+                Ghost::Model(Condition::Outflow) | Ghost::Zero
+            )
+        })
+    }
+
+    /// Whether the image lies beyond a face with data.
+    #[inline]
+    fn has_data(&self, m: &ImageVector<V>) -> bool {
+        m.faces()
+            .iter()
+            .any(|&f| matches!(self.ghosts[f as usize], Ghost::Data(_)))
+    }
+
+    /// The state of the image `m` (beyond the faces `m.faces()`) at `y`: the data there if one
+    /// of its faces has data, else `u` (the source's state) reflected across each face.
+    #[inline]
+    fn image_state<M: Model<V, P>>(
+        &self,
+        model: &M,
+        exterior: &Exterior<V>,
+        m: &ImageVector<V>,
+        y: V,
+        t: f64,
+        u: &State<P>,
+    ) -> State<P> {
+        for &f in m.faces() {
+            if let Ghost::Data(g) = &self.ghosts[f as usize] {
+                return g(y, t);
+            }
+        }
+        self.reflect(model, exterior, m, u)
+    }
+
+    /// `u` reflected across the faces of `m` by their conditions (for images of reflecting
+    /// faces only).
+    #[inline]
+    fn reflect<M: Model<V, P>>(
+        &self,
+        model: &M,
+        exterior: &Exterior<V>,
+        m: &ImageVector<V>,
+        u: &State<P>,
+    ) -> State<P> {
+        let mut v = *u;
+        for &f in m.faces() {
+            let n = exterior.faces()[f as usize].normal::<V>();
+            if let Ghost::Model(c) = &self.ghosts[f as usize] {
+                v = model
+                    .ghost_state(*c, n, &v)
+                    .expect("condition checked at setup");
+            }
+        }
+        v
+    }
+
+    /// With MUSCL: the gradients of the particles next to a face with their mirror images
+    /// (`∇u_i = T_i ∇u_i^int + U_i Σ_k w_k (û_k − u_i) ∇ζ(x_i − y_k)`,
+    /// `rsph_operators::GradientMatrices`), and their ranges widened by the images' states.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn reconstruct<M: Model<V, P>>(
+        &self,
+        model: &M,
+        exterior: &Exterior<V>,
+        vectors: &BoundaryVectors<V>,
+        slopes: &mut Slopes<V, P>,
+        t: f64,
+        (positions, volumes): (&[V], &[f64]),
+        u: &[State<P>],
+    ) {
+        let s = &*slopes;
+        let new: Vec<([V; P], State<P>, State<P>)> = vectors
+            .gradients()
+            .par_iter()
+            .with_min_len(MIN_LEN / 8)
+            .map(|g| {
+                let i = g.particle as usize;
+                let ui = u[i];
+                let (mut lo, mut hi) = (ui, ui);
+                let mut ext = [V::ZERO; P];
+                for m in vectors.images_of(i) {
+                    if !self.has_data(m) && self.is_outflow(m) {
+                        continue;
+                    }
+                    let k = m.source as usize;
+                    let y = positions[i] - m.r;
+                    let v = self.image_state(model, exterior, m, y, t, &u[k]);
+                    let w = volumes[k];
+                    for c in 0..P {
+                        ext[c] += m.gradient * (w * (v[c] - ui[c]));
+                        lo[c] = lo[c].min(v[c]);
+                        hi[c] = hi[c].max(v[c]);
+                    }
+                }
+                let interior = s.gradient(i);
+                let grad = std::array::from_fn(|c| g.t.mul_vec(interior[c]) + g.u.mul_vec(ext[c]));
+                (grad, lo, hi)
+            })
+            .collect();
+        for (g, (grad, lo, hi)) in vectors.gradients().iter().zip(new) {
+            let i = g.particle as usize;
+            slopes.set(i, grad, &u[i], &lo, &hi);
+        }
+    }
+
     /// `out_i −= β_i` for every particle next to a face, and the totals of this evaluation
     /// (parallel over the boundary particles, summed in particle order: the same bits for any
-    /// thread count).
+    /// thread count). With MUSCL the images are neighbours of their own (`docs/theory.md`
+    /// §12): pair states reconstructed at the pair's midpoint, the image's side the data, or
+    /// the source's state reflected, or (outflow, absorbing) the state of `i` continued; an
+    /// absorbing face adds `−2|b_i| M⁻(n_b) u_b`.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn apply<M: Model<V, P>>(
         &mut self,
         model: &M,
+        exterior: &Exterior<V>,
         vectors: &BoundaryVectors<V>,
         slopes: Option<&Slopes<V, P>>,
         t: f64,
@@ -223,23 +359,26 @@ impl<V: Vector, const P: usize> Conditions<V, P> {
     ) -> BoundaryFlux<P> {
         if self.scratch.is_empty() {
             self.scratch = (0..vectors.len())
-                .filter(|&i| !vectors.of(i).is_empty())
+                .filter(|&i| !vectors.brackets_of(i).is_empty() || !vectors.images_of(i).is_empty())
                 .map(|i| (i, [0.0; P]))
                 .collect();
         }
         let mut scratch = std::mem::take(&mut self.scratch);
         let this = &*self;
+        let constant = model.constant_flux();
         scratch
             .par_iter_mut()
             .with_min_len(MIN_LEN / 8)
             .for_each(|(i, beta)| {
+                let i = *i;
                 *beta = [0.0; P];
-                for e in vectors.of(*i) {
+                let (xi, ui) = (positions[i], u[i]);
+                for e in vectors.brackets_of(i) {
                     // The interior state at the boundary point: u_i, or its MUSCL
                     // reconstruction there.
                     let ui = match slopes {
-                        None => u[*i],
-                        Some(s) => s.at_point(*i, e.point - positions[*i], &u[*i]),
+                        None => ui,
+                        Some(s) => s.at_point(i, e.point - xi, &ui),
                     };
                     let n = e.b * (1.0 / e.len);
                     let g = this.ghost(model, e.face, e.point, t, n, &ui);
@@ -250,13 +389,70 @@ impl<V: Vector, const P: usize> Conditions<V, P> {
                         beta[k] += f[k];
                     }
                 }
+                let Some(s) = slopes else { return };
+                // Absorbing faces: the images carry the continued state (below), and the
+                // bracket keeps the condition, |b| (|M(n_b)| − M(n_b)) u_b = −2|b| M⁻(n_b) u_b.
+                for e in vectors.of(i) {
+                    if matches!(this.ghosts[e.face], Ghost::Zero) {
+                        let ub = s.at_point(i, e.point - xi, &ui);
+                        let minus: State<P> = std::array::from_fn(|k| -ub[k]);
+                        let f =
+                            model.pair_flux(e.point, t, e.b, e.len, 1.0 / e.len, &minus, &minus);
+                        for k in 0..P {
+                            beta[k] += f[k];
+                        }
+                    }
+                }
+                for m in vectors.images_of(i) {
+                    if m.len == 0.0 {
+                        continue;
+                    }
+                    let k = m.source as usize;
+                    let mid = xi - m.r * 0.5;
+                    let (x, ul, ur) = if this.has_data(m) {
+                        let y = xi - m.r;
+                        let g = this.image_state(model, exterior, m, y, t, &u[k]);
+                        let ul = s.toward(i, -m.r, &ui, &g);
+                        let ur = this.image_state(model, exterior, m, mid, t, &u[k]);
+                        (mid, ul, ur)
+                    } else if this.is_outflow(m) {
+                        // Outflow: the interior state continued to the midpoint on both sides
+                        // (ĝ = u; only the outgoing part of the flux remains).
+                        let ul = s.at_point(i, -m.r * 0.5, &ui);
+                        (mid, ul, ul)
+                    } else {
+                        // The pair seen from k, towards the image of i, reflected back.
+                        let mirrored = this.reflect(model, exterior, m, &ui);
+                        let source = this.reflect(model, exterior, m, &u[k]);
+                        let ul = s.toward(i, -m.r, &ui, &source);
+                        let towards = exterior.mirror(m.r, m.faces());
+                        let rk = s.toward(k, towards, &u[k], &mirrored);
+                        let x = if constant {
+                            xi
+                        } else {
+                            exterior.reflect(mid, m.faces())
+                        };
+                        (x, ul, this.reflect(model, exterior, m, &rk))
+                    };
+                    let sum: State<P> = std::array::from_fn(|c| ul[c] + ur[c]);
+                    let jump: State<P> = std::array::from_fn(|c| ur[c] - ul[c]);
+                    let f = model.pair_flux(x, t, m.a, m.len, 1.0 / m.len, &sum, &jump);
+                    let w = volumes[k];
+                    for c in 0..P {
+                        beta[c] += w * f[c];
+                    }
+                }
             });
         let mut total = BoundaryFlux::default();
         for (i, beta) in &scratch {
             let (i, w, ui) = (*i, volumes[*i], u[*i]);
             let mut centred = 0.0;
-            for e in vectors.of(i) {
+            for e in vectors.brackets_of(i) {
                 let mu = model.normal_flux(e.point, t, e.b, &ui);
+                centred += (0..P).map(|k| ui[k] * mu[k]).sum::<f64>();
+            }
+            for m in vectors.images_of(i) {
+                let mu = model.normal_flux(positions[i], t, m.a * volumes[m.source as usize], &ui);
                 centred += (0..P).map(|k| ui[k] * mu[k]).sum::<f64>();
             }
             for k in 0..P {
@@ -281,14 +477,29 @@ pub(crate) fn cfl_share<V: Vector, M: Model<V, P>, const P: usize>(
     vectors: &BoundaryVectors<V>,
     model: &M,
     t: f64,
+    (positions, volumes): (&[V], &[f64]),
     i: usize,
 ) -> (f64, f64) {
-    vectors.of(i).iter().fold((0.0, 0.0f64), |(l, s), e| {
-        (
-            l + e.len,
-            s.max(model.max_speed(e.point, t, e.b * (1.0 / e.len))),
-        )
-    })
+    let brackets = vectors
+        .brackets_of(i)
+        .iter()
+        .fold((0.0, 0.0f64), |(l, s), e| {
+            (
+                l + e.len,
+                s.max(model.max_speed(e.point, t, e.b * (1.0 / e.len))),
+            )
+        });
+    vectors
+        .images_of(i)
+        .iter()
+        .filter(|m| m.len > 0.0)
+        .fold(brackets, |(l, s), m| {
+            let x = positions[i] - m.r * 0.5;
+            (
+                l + volumes[m.source as usize] * m.len,
+                s.max(model.max_speed(x, t, m.a * (1.0 / m.len))),
+            )
+        })
 }
 
 /// The boundary points of a run, flattened for output (`docs/io.md`): one entry per (particle,

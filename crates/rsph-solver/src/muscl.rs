@@ -214,6 +214,55 @@ impl<V: Vector, const P: usize> Slopes<V, P> {
     }
 }
 
+impl<V: Vector, const P: usize> Slopes<V, P> {
+    /// The state of particle `i` towards a mirror image at `x_i + e` whose state is `uj`
+    /// (`docs/theory.md` §12): `u_i + ½ φ(e·∇u_i, uj − u_i)`, the side `i` of a pair of
+    /// [`PairStates::states`] (clipped to the local range when bounded).
+    #[inline]
+    pub(crate) fn toward(&self, i: usize, e: V, ui: &State<P>, uj: &State<P>) -> State<P> {
+        let s = &self.slopes[i];
+        let half_phi: fn(f64, f64) -> f64 = match self.limiter {
+            Limiter::Unlimited => |a, _| 0.5 * a,
+            Limiter::Minmod => half_minmod,
+            Limiter::VanLeer => half_van_leer,
+            Limiter::Mc => half_mc,
+        };
+        std::array::from_fn(|k| {
+            let mut d = half_phi(s.grad[k].dot(e), uj[k] - ui[k]);
+            if self.bounded {
+                d = lesser(greater(d, s.room[k][0]), s.room[k][1]);
+            }
+            ui[k] + d
+        })
+    }
+
+    /// `∇u_i` per component.
+    #[inline]
+    pub(crate) fn gradient(&self, i: usize) -> &[V; P] {
+        &self.slopes[i].grad
+    }
+
+    /// Replaces `∇u_i` and widens the range of particle `i` to `[lo, hi]` (values of the
+    /// mirror images next to a face, `docs/theory.md` §12).
+    pub(crate) fn set(
+        &mut self,
+        i: usize,
+        grad: [V; P],
+        ui: &State<P>,
+        lo: &State<P>,
+        hi: &State<P>,
+    ) {
+        let s = &mut self.slopes[i];
+        s.grad = grad;
+        for k in 0..P {
+            s.room[k] = [
+                lesser(s.room[k][0], ui[k] - hi[k]),
+                greater(s.room[k][1], ui[k] - lo[k]),
+            ];
+        }
+    }
+}
+
 impl<V: Vector, const P: usize> PairStates<V, P> for Slopes<V, P> {
     const LINEAR: bool = true;
     /// `u_i→ij = u_i + ½ φ((x_j − x_i)·∇u_i, u_j − u_i)` and `u_j→ij` likewise; when bounded,

@@ -500,8 +500,9 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             .particles(&self.domain, &self.kernel, &self.state);
         let (model, t) = (&self.model, self.time);
         let boundary = self.geometry.boundary.as_ref().map(|(_, v)| v);
+        let particles = (&self.state.x[..], &self.state.w[..]);
         scheme::cfl_quantities(&self.geometry.pairs(p), model, t, |i| {
-            boundary.map_or((0.0, 0.0), |v| cfl_share(v, model, t, i))
+            boundary.map_or((0.0, 0.0), |v| cfl_share(v, model, t, particles, i))
         })
     }
 

@@ -233,3 +233,116 @@ fn image_sums_converge_to_the_face_integral() {
     // Measured 6.4e-2, 1.2e-2, 2.6e-3 (ε/h = 3, 6, 12).
     assert!(errors[2] < 4e-3, "{errors:?}");
 }
+
+/// A jittered 24² set in the closed unit box with its exterior for a reconstruction:
+/// images of `neighbours` are neighbours, those of `valued` have states.
+fn jittered_with_images(
+    neighbours: u8,
+    valued: u8,
+    jitter: f64,
+) -> (
+    Domain<DVec2>,
+    ParticleSet<DVec2>,
+    Kernel,
+    NeighborList,
+    Exterior<DVec2>,
+) {
+    let d = Domain::new(DVec2::ZERO, DVec2::splat(1.0), [false; 3]).unwrap();
+    let set = Distribution::Jittered {
+        amplitude: jitter,
+        seed: 5,
+    }
+    .generate(&d, &[24, 24])
+    .unwrap();
+    let kernel = Kernel::new(KernelKind::WendlandC2, 2, 1.5 * set.spacing()).unwrap();
+    let nb = NeighborList::build(&d, set.positions(), kernel.support_radius()).unwrap();
+    let exterior = Exterior::new(&d).with_neighbour_faces(neighbours, valued);
+    (d, set, kernel, nb, exterior)
+}
+
+#[test]
+fn image_pairs_are_the_mirrors_of_their_sources_pairs() {
+    // The pair (i, image of k) and the pair (k, image of i) are mirror images of each other:
+    // A_ki' = −R A_ik', which makes the reflecting faces conservative and dissipative
+    // (docs/theory.md §12). On a lattice the image vectors sum to the boundary vectors.
+    for (jitter, what) in [(0.3, "jittered"), (0.0, "lattice")] {
+        let (d, set, kernel, nb, mut exterior) = jittered_with_images(0b1111, 0b1111, jitter);
+        let p = Particles::new(&d, set.positions(), set.volumes(), &nb, &kernel);
+        exterior.rebuild(&p).unwrap();
+        let b = Renormalization::compute_with_exterior(&p, Default::default(), Some(&exterior))
+            .unwrap();
+        let bv = BoundaryVectors::compute(&p, &b, &exterior);
+        let mut pairs = 0;
+        for i in 0..set.len() {
+            let mut sum = DVec2::ZERO;
+            for m in bv.images_of(i) {
+                sum += m.a * set.volumes()[m.source as usize];
+                let back = bv
+                    .images_of(m.source as usize)
+                    .iter()
+                    .find(|n| n.source as usize == i && n.faces() == m.faces())
+                    .expect("the mirrored pair exists");
+                let mirrored = -exterior.mirror(m.a, m.faces());
+                assert!(
+                    (back.a - mirrored).length() < 1e-12 * m.len.max(1.0),
+                    "{what} {i}: {:?} vs {mirrored:?}",
+                    back.a
+                );
+                pairs += 1;
+            }
+            if jitter == 0.0 {
+                let bi = bv.sum(i);
+                assert!(
+                    (sum - bi).length() < 1e-12 * bi.length().max(1.0),
+                    "{i}: {sum:?} vs {bi:?}"
+                );
+            }
+            // Every image is a neighbour: no face keeps a bracket.
+            assert!(bv.brackets_of(i).is_empty());
+        }
+        assert!(pairs > 1000, "{what}: {pairs} image pairs");
+    }
+}
+
+#[test]
+fn gradients_next_to_faces_are_exact_for_linear_data() {
+    // x− and y− have states at their images (the linear function there), x+ and y+ have none
+    // (open faces): T_i B_i Σ_j w_j (f_j − f_i)∇ζ_ij + U_i Σ_k w_k (f(y_k) − f_i)∇ζ(x_i − y_k)
+    // is the gradient of f = 0.3 + g·x to round-off at every particle, corners included.
+    let (d, set, kernel, nb, mut exterior) = jittered_with_images(0b1111, 0b0101, 0.3);
+    let faces = exterior.faces().to_vec();
+    assert_eq!(faces[0].to_string(), "x-");
+    assert_eq!(faces[2].to_string(), "y-");
+    let p = Particles::new(&d, set.positions(), set.volumes(), &nb, &kernel);
+    exterior.rebuild(&p).unwrap();
+    let b =
+        Renormalization::compute_with_exterior(&p, Default::default(), Some(&exterior)).unwrap();
+    let bv = BoundaryVectors::compute(&p, &b, &exterior);
+    let g = DVec2::new(1.7, -0.6);
+    let f = |x: DVec2| 0.3 + g.dot(x);
+    let values: Vec<f64> = set.positions().iter().map(|&x| f(x)).collect();
+    let pairs = Pairs::new(p, &b);
+    let mut scratch = crate::PairBlock::default();
+    let mut open = 0;
+    for m in bv.gradients() {
+        let i = m.particle as usize;
+        let x = set.positions()[i];
+        let interior: DVec2 = pairs.gradient_at(i, &values, &mut scratch, |_| {});
+        let mut ext = DVec2::ZERO;
+        for img in bv.images_of(i) {
+            if img.faces().iter().all(|&f| f == 0 || f == 2) {
+                let y = x - img.r;
+                ext += img.gradient * (set.volumes()[img.source as usize] * (f(y) - values[i]));
+            }
+        }
+        let grad = m.t.mul_vec(interior) + m.u.mul_vec(ext);
+        assert!(
+            (grad - g).length() < 1e-10,
+            "particle {i} at {x:?}: {grad:?}"
+        );
+        if m.t != <DVec2 as Vector>::Matrix::IDENTITY {
+            open += 1;
+        }
+    }
+    assert!(open > 50, "{open} particles next to open faces");
+}

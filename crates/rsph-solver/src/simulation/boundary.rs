@@ -30,7 +30,11 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             });
         }
         let conditions = Conditions::new(boundary, &self.domain, &self.model)?;
-        let exterior = Exterior::new(&self.domain);
+        let mut exterior = Exterior::new(&self.domain);
+        if self.slopes.is_some() {
+            let (neighbours, valued) = conditions.neighbour_faces();
+            exterior = exterior.with_neighbour_faces(neighbours, valued);
+        }
         self.geometry.boundary = Some((exterior, BoundaryVectors::default()));
         self.renormalize()?;
         if self.moving {

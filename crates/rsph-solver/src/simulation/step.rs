@@ -134,6 +134,12 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         let (model, out) = (&self.model, &mut self.rhs);
         if let Some(slopes) = &mut self.slopes {
             slopes.compute(&fr, &from.u);
+            if let (Some(c), Some((exterior, vectors))) =
+                (&self.conditions, &self.geometry.boundary)
+            {
+                let particles = (&from.x[..], &from.w[..]);
+                c.reconstruct(model, exterior, vectors, slopes, t, particles, &from.u);
+            }
         }
         // The pair cache exists only for models without a closed form; the condition is a
         // constant, so the cache's loops are compiled for those models only.
@@ -151,7 +157,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             }
         }
         let flux = match (&mut self.conditions, &self.geometry.boundary) {
-            (Some(c), Some((_, vectors))) => {
+            (Some(c), Some((exterior, vectors))) => {
                 if self.moving {
                     // The boundary particles change with the boundary vectors.
                     c.invalidate();
@@ -160,6 +166,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
                 let particles = (&from.x[..], &from.w[..]);
                 Some(c.apply(
                     &self.model,
+                    exterior,
                     vectors,
                     slopes,
                     t,

@@ -393,27 +393,208 @@ fn muscl() -> SolverOptions {
     }
 }
 
-/// With MUSCL the boundary bracket is evaluated on the reconstructed state at the foot point,
-/// but one bracket per face stands for all the pairs the support loses there: for a linear field
-/// it differs from their sum by `Σ_k A_ik ⊗ (x_ik − x_b) ∇u = O(|b_i| h) = O(1)`, a truncation
-/// error of order 0 in a layer of width `κε`. The paper's scheme, first order inside, keeps its
-/// order with it (the tests above); MUSCL, second order inside, is brought down to first order
-/// in the rigid box (measured 1.02, 0.89 over 16–64²) and to 1.7–1.8 for advection with inflow
-/// (32–128). This test pins that state: MUSCL stays more accurate than the paper's scheme and at
-/// least first order. Second order at the faces needs the exterior points as ghost neighbours
-/// with states of their own (`docs/theory.md` §12, "What is not there yet").
+/// With MUSCL the mirror images of the reflecting faces and of the faces with data are
+/// neighbours of their own (`docs/theory.md` §12): on a lattice the rigid box is the periodic
+/// problem of the doubled box, and the scheme keeps its second order (measured: rigid box 2.06,
+/// 2.17 over 16–64²; advection with inflow and outflow 2.0 over 32–128, as on the periodic
+/// interval).
 #[test]
-fn muscl_in_bounded_boxes_is_first_order_at_the_faces() {
+fn muscl_in_bounded_boxes_is_second_order() {
     let ns = [16usize, 32, 64];
     let errors = rigid_box_errors(&ns, muscl());
     let p = orders(&ns, &errors);
     let ns1 = [32usize, 64, 128];
-    let q = orders(&ns1, &advection_errors(&ns1, muscl(), true));
-    // The paper's scheme on the same rigid box (rigid_box_mode_converges_at_first_order):
-    // 0.142, 0.0765, 0.0400.
-    assert!(errors[2] < 0.75 * 0.0400, "MUSCL {errors:?}");
+    let bounded = advection_errors(&ns1, muscl(), true);
+    let periodic = advection_errors(&ns1, muscl(), false);
+    let (q, q0) = (orders(&ns1, &bounded), orders(&ns1, &periodic));
+    eprintln!("rigid box {p:?}, advection {q:?} (periodic {q0:?})");
     assert!(
-        p[1] >= 0.85 && q[1] >= 1.6,
-        "rigid box {p:?}, advection {q:?}"
+        p[1] >= 1.8 && q[1] >= 1.8,
+        "rigid box {p:?} ({errors:?}), advection {q:?} ({bounded:?})"
     );
+    assert!(q[1] >= q0[1] - 0.1, "bounded {q:?}, periodic {q0:?}");
+}
+
+#[test]
+fn muscl_keeps_free_stream_and_accounts_for_mass() {
+    // The two properties of the first-order boundary with the images as neighbours: a constant
+    // with itself as data, and the rest state between rigid walls, stay constant to round-off;
+    // with absorbing faces on x and walls on y, Σ w u(t) + (what left) = Σ w u(0) to round-off.
+    let c = [0.8, 0.3, -0.5];
+    let d = unit_box();
+    let b = d.faces().into_iter().fold(Boundary::new(), |b, f| {
+        b.with(f, Condition::Characteristic, Some(Box::new(move |_, _| c)))
+    });
+    let mut sim = lattice(Acoustics::new(1.0).unwrap(), d, 24, |_| c, muscl())
+        .with_boundary(b)
+        .unwrap();
+    sim.advance_to(0.3, |_| {}).unwrap();
+    let worst = sim
+        .states()
+        .iter()
+        .flat_map(|u| (0..3).map(move |k| (u[k] - c[k]).abs()))
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-12, "free stream drifts by {worst:e}");
+
+    let mut sim = lattice(
+        Acoustics::new(1.0).unwrap(),
+        d,
+        24,
+        |_| [1.0, 0.0, 0.0],
+        muscl(),
+    )
+    .with_boundary(everywhere(&d, Condition::Wall))
+    .unwrap();
+    sim.advance_to(0.3, |_| {}).unwrap();
+    let worst = sim
+        .states()
+        .iter()
+        .map(|u| (u[0] - 1.0).abs().max(u[1].abs()).max(u[2].abs()))
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-12, "rest state drifts by {worst:e}");
+
+    // Walls everywhere: nothing leaves in the pressure component (the images' pairs cancel
+    // those of their sources), mass is constant to round-off.
+    let mut sim = lattice(Acoustics::new(1.0).unwrap(), d, 32, pulse, muscl())
+        .with_boundary(everywhere(&d, Condition::Wall))
+        .unwrap();
+    let m0 = sim.diagnostics().mass[0];
+    sim.advance_to(0.6, |_| {}).unwrap();
+    let (m, out) = (
+        sim.diagnostics().mass[0],
+        sim.boundary_flux().unwrap().mass[0],
+    );
+    assert!(
+        out.abs() < 1e-15 && (m - m0).abs() < 1e-15,
+        "{m0} → {m}, out {out:e}"
+    );
+
+    let b = Boundary::new()
+        .with(Face::parse("x-", 2).unwrap(), Condition::Absorbing, None)
+        .with(Face::parse("x+", 2).unwrap(), Condition::Absorbing, None)
+        .with(Face::parse("y-", 2).unwrap(), Condition::Wall, None)
+        .with(Face::parse("y+", 2).unwrap(), Condition::Wall, None);
+    let mut sim = lattice(Acoustics::new(1.0).unwrap(), d, 32, pulse, muscl())
+        .with_boundary(b)
+        .unwrap();
+    let m0 = sim.diagnostics().mass;
+    sim.advance_to(0.6, |_| {}).unwrap();
+    let (m, out) = (sim.diagnostics().mass, sim.boundary_flux().unwrap().mass);
+    assert!(out[0].abs() > 1e-3, "{out:?}");
+    for k in 0..3 {
+        let defect = m[k] + out[k] - m0[k];
+        assert!(defect.abs() < 1e-15, "component {k}: {defect:e}");
+    }
+}
+
+/// `|R|` of the absorbing face `x = 1` for the plane wave `q = cos(k·x − ωt)`, `v = k̂ q`
+/// meeting it at incidence `θ`, on `[0, 1] × [0, 1/4]` periodic in `y` with `n × n/4`
+/// particles and MUSCL: the incident wave fills the box at `t = 0` and enters through `x = 0`
+/// as characteristic data; at `T = 1.1/cos θ` the front reflected at `t = 0` has passed the
+/// window `x ∈ [0.4, 0.9]` and the front re-reflected at `x = 0` has not reached it, so the
+/// field there is `A₊ e^{iφ₊} (1, k̂) + A₋ e^{iφ₋} (1, k̂')`, `φ± = ±k_x x + k_y y − ωt`, `k̂'` the
+/// mirrored direction; the least-squares amplitudes from `q` and `v_x` give
+/// `|R| = |A₋|/|A₊|`. `k_y = 8π` (one wave per period), `k = (16π, 0)` at normal incidence.
+fn reflection(theta: f64, n: usize) -> f64 {
+    let ky = if theta == 0.0 { 0.0 } else { 8.0 * PI };
+    let kx = if theta == 0.0 {
+        16.0 * PI
+    } else {
+        ky / theta.tan()
+    };
+    let k = DVec2::new(kx, ky);
+    let (w, dir) = (k.length(), k.normalize());
+    let wave = move |x: DVec2, t: f64| {
+        let q = (k.dot(x) - w * t).cos();
+        [q, q * dir.x, q * dir.y]
+    };
+    let d = Domain::new(DVec2::ZERO, DVec2::new(1.0, 0.25), [false, true, true]).unwrap();
+    let set = Distribution::Lattice.generate(&d, &[n, n / 4]).unwrap();
+    let kernel = Kernel::new(KernelKind::WendlandC2, 2, 1.5 * set.spacing()).unwrap();
+    let b = Boundary::new()
+        .with(
+            Face::parse("x-", 2).unwrap(),
+            Condition::Characteristic,
+            Some(Box::new(wave)),
+        )
+        .with(Face::parse("x+", 2).unwrap(), Condition::Absorbing, None);
+    let mut sim = Simulation::new(
+        Acoustics::new(1.0).unwrap(),
+        d,
+        kernel,
+        set,
+        |x| wave(x, 0.0),
+        muscl(),
+    )
+    .unwrap()
+    .with_boundary(b)
+    .unwrap();
+    let t = 1.1 / theta.cos();
+    sim.advance_to(t, |_| {}).unwrap();
+    // Normal equations of the four amplitudes over the window, from the pressure and the
+    // normal velocity (`v_x = ± cos θ q` for the two waves: at normal incidence a snapshot of
+    // `q` alone cannot tell them apart).
+    let (mut m, mut r) = ([[0.0f64; 4]; 4], [0.0f64; 4]);
+    let c = theta.cos();
+    for (x, u) in sim.positions().iter().zip(sim.states()) {
+        if !(0.4..=0.9).contains(&x.x) {
+            continue;
+        }
+        let (p, q) = (kx * x.x + ky * x.y - w * t, -kx * x.x + ky * x.y - w * t);
+        let rows = [
+            ([p.cos(), p.sin(), q.cos(), q.sin()], u[0]),
+            ([c * p.cos(), c * p.sin(), -c * q.cos(), -c * q.sin()], u[1]),
+        ];
+        for (f, v) in rows {
+            for a in 0..4 {
+                r[a] += f[a] * v;
+                for b in 0..4 {
+                    m[a][b] += f[a] * f[b];
+                }
+            }
+        }
+    }
+    let z = solve4(m, r);
+    z[2].hypot(z[3]) / z[0].hypot(z[1])
+}
+
+/// `m z = r` by Gaussian elimination with partial pivoting.
+fn solve4(mut m: [[f64; 4]; 4], mut r: [f64; 4]) -> [f64; 4] {
+    for c in 0..4 {
+        let p = (c..4)
+            .max_by(|&a, &b| m[a][c].abs().total_cmp(&m[b][c].abs()))
+            .unwrap();
+        m.swap(c, p);
+        r.swap(c, p);
+        for row in c + 1..4 {
+            let f = m[row][c] / m[c][c];
+            for col in c..4 {
+                m[row][col] -= f * m[c][col];
+            }
+            r[row] -= f * r[c];
+        }
+    }
+    let mut z = [0.0; 4];
+    for c in (0..4).rev() {
+        z[c] = (r[c] - (c + 1..4).map(|k| m[c][k] * z[k]).sum::<f64>()) / m[c][c];
+    }
+    z
+}
+
+#[test]
+fn absorbing_faces_reflect_as_the_first_order_condition_does() {
+    // |R(θ)| = (1 − cos θ)/(1 + cos θ): 0, 0.0718, 0.1716, 1/3 at 0°, 30°, 45°, 60°; within
+    // 0.02 at 128 particles per unit length (λ/h = 16 at 30°, 28 at 60°; measured 0.0014,
+    // 0.0648, 0.1650, 0.3336; at 100: 0.0032, 0.0595, 0.1577, 0.3256; at 160: 0.0009, 0.0685,
+    // 0.1684, 0.3367).
+    for degrees in [0.0f64, 30.0, 45.0, 60.0] {
+        let theta = degrees.to_radians();
+        let expected = (1.0 - theta.cos()) / (1.0 + theta.cos());
+        let r = reflection(theta, 128);
+        eprintln!("θ = {degrees}°: |R| = {r:.4}, expected {expected:.4}");
+        assert!(
+            (r - expected).abs() < 0.02,
+            "θ = {degrees}°: {r} vs {expected}"
+        );
+    }
 }
