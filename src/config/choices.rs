@@ -19,7 +19,7 @@ pub enum DistributionName {
     Hexagonal,
     /// Smoothly mapped lattice with Jacobian volumes (`particles.amplitude`).
     Mapped,
-    /// Read from `particles.file` (`.csv` or `.vtu`).
+    /// Read from `particles.file` (`.csv`, `.vtu` or `.vtp`).
     File,
 }
 

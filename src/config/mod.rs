@@ -181,8 +181,8 @@ pub struct ParticlesConfig {
     /// Map amplitude in (−1, 1) (`mapped`; default 0.3).
     #[serde(default)]
     pub amplitude: Option<f64>,
-    /// The particle file (`file`): CSV with header `x[,y[,z]],volume`, or `.vtu` with a
-    /// `volume` point array. Relative paths are relative to the configuration file.
+    /// The particle file (`file`): CSV with header `x[,y[,z]],volume`, or `.vtu` / `.vtp`
+    /// with a `volume` point array. Relative paths are relative to the configuration file.
     #[serde(default)]
     pub file: Option<PathBuf>,
     /// The volumes `w_i` (default: those of the generator or the file).

@@ -101,6 +101,60 @@ impl CsvSeriesWriter {
         })
     }
 
+    /// Continues an existing series from a given row, e.g. when a run is restarted from a
+    /// checkpoint of step `last`: keeps the header and the rows up to the first one whose
+    /// value in the first column exceeds `last`, drops that row and every later one (rewriting
+    /// the file atomically), and opens the series to add rows after the kept ones. Creates the
+    /// file with the header when it does not exist.
+    ///
+    /// # Errors
+    /// As [`append`](Self::append); plus [`IoError::InvalidInput`] naming the line when a kept
+    /// row's first field is not a number or the file is not UTF-8 text.
+    pub fn resume<S: AsRef<str>>(path: impl AsRef<Path>, columns: &[S], last: f64) -> Result<Self> {
+        let path = path.as_ref();
+        let columns = Self::check_header(columns)?;
+        let header = columns.join(",");
+        let bytes = match std::fs::read(path) {
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                return Self::create(path, &columns);
+            }
+            Err(e) => return Err(IoError::io(path, "open", e)),
+            Ok(bytes) => bytes,
+        };
+        let what = || format!("CSV series {}", path.display());
+        let text = std::str::from_utf8(&bytes)
+            .map_err(|_| IoError::invalid(what(), "the file is not UTF-8 text"))?;
+        let mut lines = text.lines();
+        let found = lines.next().unwrap_or("");
+        if found != header {
+            return Err(IoError::invalid(
+                what(),
+                format!("existing header `{found}` differs from `{header}`"),
+            ));
+        }
+        let mut kept = String::with_capacity(text.len());
+        kept.push_str(&header);
+        kept.push('\n');
+        for (k, line) in lines.enumerate() {
+            if line.trim().is_empty() {
+                continue;
+            }
+            let first = line.split(',').next().unwrap_or("").trim();
+            let value: f64 = first.parse().map_err(|_| {
+                IoError::invalid(what(), format!("line {}: `{first}` is not a number", k + 2))
+            })?;
+            if !(value <= last) {
+                break;
+            }
+            kept.push_str(line);
+            kept.push('\n');
+        }
+        if kept.len() != text.len() {
+            write_atomically(path, true, |w| write_str(w, &kept))?;
+        }
+        Self::append(path, &columns)
+    }
+
     fn check_header<S: AsRef<str>>(columns: &[S]) -> Result<Vec<String>> {
         if columns.is_empty() {
             return Err(IoError::invalid("CSV header", "no columns"));

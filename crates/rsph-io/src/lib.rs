@@ -3,7 +3,7 @@
 //! * **VTK output** — [`write_vtu`] writes one frame (points as `VTK_VERTEX` cells plus named
 //!   point-data arrays, see [`PointData`]) as a VTK XML unstructured grid in one of three
 //!   [`Encoding`]s; [`PvdWriter`] keeps a ParaView `.pvd` collection of the frames with their
-//!   times; [`read_vtu`] reads points and arrays back.
+//!   times and [`read_pvd`] reads one back; [`read_vtu`] reads points and arrays back.
 //! * **CSV** — [`CsvSeriesWriter`] writes a diagnostics time series row by row (each row is
 //!   flushed), [`write_particles_csv`] writes particle data.
 //! * **Particle sets** — [`read_particles`], [`read_particles_csv`] and [`read_particles_vtu`]
@@ -61,7 +61,7 @@ pub use checkpoint::{CHECKPOINT_VERSION, Checkpoint};
 pub use csv::{CsvSeriesWriter, write_particles_csv};
 pub use error::{CheckpointProblem, CsvProblem, IoError, Result, VtuProblem};
 pub use particles::{ParticleData, read_particles, read_particles_csv, read_particles_vtu};
-pub use pvd::{PvdEntry, PvdWriter};
+pub use pvd::{PvdEntry, PvdWriter, read_pvd};
 pub use vtu::{
     ArrayValues, Encoding, PointArray, PointData, VtuArray, VtuData, read_vtu, write_vtu,
 };

@@ -48,7 +48,8 @@ fn check_dim(expected_dim: Option<usize>) -> Result<()> {
 }
 
 /// Reads a particle set from `path`, choosing the format by extension: `.csv` (see
-/// [`read_particles_csv`]) or `.vtu` (see [`read_particles_vtu`]), case-insensitively.
+/// [`read_particles_csv`]), or `.vtu` / `.vtp` (see [`read_particles_vtu`], which reads poly
+/// data too), case-insensitively.
 ///
 /// # Errors
 /// [`IoError::InvalidInput`] for another extension or an expected dimension outside 1..=3; the
@@ -61,10 +62,10 @@ pub fn read_particles(path: impl AsRef<Path>, expected_dim: Option<usize>) -> Re
         .map(str::to_ascii_lowercase);
     match ext.as_deref() {
         Some("csv") => read_particles_csv(path, expected_dim),
-        Some("vtu") => read_particles_vtu(path, expected_dim),
+        Some("vtu" | "vtp") => read_particles_vtu(path, expected_dim),
         _ => Err(IoError::invalid(
             format!("particle file {}", path.display()),
-            "unknown extension (expected .csv or .vtu)",
+            "unknown extension (expected .csv, .vtu or .vtp)",
         )),
     }
 }

@@ -125,6 +125,67 @@ impl PvdWriter {
     }
 }
 
+/// Reads the entries of a `.pvd` collection (as written by [`PvdWriter`], ParaView or pyvista):
+/// the `timestep` and `file` attributes of every `<DataSet>`, in file order.
+///
+/// ```
+/// let dir = std::env::temp_dir().join(format!("rsph-io-pvd-read-{}", std::process::id()));
+/// std::fs::create_dir_all(&dir)?;
+/// let mut pvd = rsph_io::PvdWriter::create(dir.join("run.pvd"))?;
+/// pvd.add(0.25, "frame_00001.vtu")?;
+/// let entries = rsph_io::read_pvd(dir.join("run.pvd"))?;
+/// assert_eq!(entries, pvd.entries());
+/// # std::fs::remove_dir_all(&dir)?;
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+///
+/// # Errors
+/// [`IoError::NotFound`] / [`IoError::Io`] if the file cannot be read; [`IoError::InvalidInput`]
+/// naming the file for XML that cannot be parsed, a `<DataSet>` without `timestep` or `file`,
+/// or a time that is not a finite number.
+pub fn read_pvd(path: impl AsRef<Path>) -> Result<Vec<PvdEntry>> {
+    use quick_xml::events::Event;
+    let path = path.as_ref();
+    let bytes = std::fs::read(path).map_err(|e| IoError::io(path, "open", e))?;
+    let bad = |reason: String| IoError::invalid(format!("collection {}", path.display()), reason);
+    let mut reader = quick_xml::Reader::from_reader(bytes.as_slice());
+    let mut entries = Vec::new();
+    loop {
+        let event = reader
+            .read_event()
+            .map_err(|e| bad(format!("{e} (at byte {})", reader.error_position())))?;
+        let element = match &event {
+            Event::Start(e) | Event::Empty(e) => e,
+            Event::Eof => break,
+            _ => continue,
+        };
+        if element.local_name().as_ref() != b"DataSet" {
+            continue;
+        }
+        let attribute = |key: &str| -> Result<String> {
+            element
+                .try_get_attribute(key)
+                .map_err(|e| bad(e.to_string()))?
+                .ok_or_else(|| bad(format!("a <DataSet> without `{key}`")))?
+                .unescape_value()
+                .map(|v| v.into_owned())
+                .map_err(|e| bad(e.to_string()))
+        };
+        let text = attribute("timestep")?;
+        let time: f64 = text
+            .trim()
+            .parse()
+            .ok()
+            .filter(|t: &f64| t.is_finite())
+            .ok_or_else(|| bad(format!("timestep `{text}` is not a finite number")))?;
+        entries.push(PvdEntry {
+            time,
+            file: attribute("file")?,
+        });
+    }
+    Ok(entries)
+}
+
 fn check_entry(time: f64, file: &str) -> Result<()> {
     if !time.is_finite() {
         return Err(IoError::invalid(

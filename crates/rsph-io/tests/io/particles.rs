@@ -315,6 +315,42 @@ fn vtu_particle_sets_from_vtk_lz4_appended_files() {
     }
 }
 
+/// A poly-data file as ParaView writes a point cloud (`.vtp`, vertex cells): read like a
+/// `.vtu`, by extension through `read_particles`.
+#[test]
+fn vtp_poly_data_particle_sets_are_read() {
+    let dir = scratch("vtp");
+    let text = r#"<?xml version="1.0"?>
+<VTKFile type="PolyData" version="1.0" byte_order="LittleEndian">
+  <PolyData>
+    <Piece NumberOfPoints="3" NumberOfVerts="3" NumberOfLines="0" NumberOfStrips="0" NumberOfPolys="0">
+      <PointData>
+        <DataArray type="Float64" Name="volume" format="ascii">0.25 0.5 0.25</DataArray>
+      </PointData>
+      <Points>
+        <DataArray type="Float64" NumberOfComponents="3" format="ascii">0 0 0 0.5 0 0 1 0 0</DataArray>
+      </Points>
+      <Verts>
+        <DataArray type="Int64" Name="connectivity" format="ascii">0 1 2</DataArray>
+        <DataArray type="Int64" Name="offsets" format="ascii">1 2 3</DataArray>
+      </Verts>
+    </Piece>
+  </PolyData>
+</VTKFile>
+"#;
+    for name in ["cloud.vtp", "CLOUD.VTP"] {
+        let path = write(&dir, name, text);
+        let set = read_particles(&path, Some(1)).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(set.dim, 1);
+        assert_eq!(set.volumes, [0.25, 0.5, 0.25]);
+        assert_eq!(set.positions[1], [0.5, 0.0, 0.0]);
+    }
+    // Other extensions are still refused, and the message lists the accepted ones.
+    let path = write(&dir, "cloud.vtk", text);
+    let e = read_particles(&path, None).unwrap_err().to_string();
+    assert!(e.contains("cloud.vtk") && e.contains(".vtp"), "{e}");
+}
+
 #[test]
 fn vtu_particle_sets_reject_bad_arrays() {
     let dir = scratch("vtu_bad");

@@ -3,7 +3,9 @@
 use std::path::{Path, PathBuf};
 
 use quick_xml::events::Event;
-use rsph_io::{CsvSeriesWriter, IoError, PointArray, PointData, PvdWriter, write_particles_csv};
+use rsph_io::{
+    CsvSeriesWriter, IoError, PointArray, PointData, PvdWriter, read_pvd, write_particles_csv,
+};
 
 fn scratch(name: &str) -> PathBuf {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
@@ -182,4 +184,95 @@ fn pvd_is_well_formed_after_every_frame_and_lists_the_times() {
     let restarted = PvdWriter::with_entries(&path, pvd.entries()[..2].to_vec()).unwrap();
     assert_eq!(parse_pvd(&path).len(), 2);
     assert_eq!(restarted.entries(), &pvd.entries()[..2]);
+}
+
+#[test]
+fn a_resumed_series_drops_the_rows_after_the_resumed_step() {
+    let path = scratch("resume").join("diagnostics.csv");
+    let mut w = CsvSeriesWriter::create(&path, &HEADER).unwrap();
+    // Steps 0..=8, then 5..=8 again (a series that was continued twice from step 4).
+    for step in (0..=8).chain(5..=8) {
+        let s = f64::from(step);
+        w.write_row(&[s, 0.1 * s, 0.1, 1.0, f64::NAN]).unwrap();
+    }
+    drop(w);
+    let mut w = CsvSeriesWriter::resume(&path, &HEADER, 4.0).unwrap();
+    w.write_row(&[5.0, 0.5, 0.1, 1.0, f64::NAN]).unwrap();
+    drop(w);
+    let text = std::fs::read_to_string(&path).unwrap();
+    let steps: Vec<&str> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap())
+        .collect();
+    assert_eq!(steps, ["0", "1", "2", "3", "4", "5"], "{text}");
+    // Nothing after the resumed step: nothing is dropped, the file is unchanged.
+    let before = std::fs::read_to_string(&path).unwrap();
+    drop(CsvSeriesWriter::resume(&path, &HEADER, 5.0).unwrap());
+    assert_eq!(std::fs::read_to_string(&path).unwrap(), before);
+    // Another header: refused, nothing is changed.
+    let err = CsvSeriesWriter::resume(&path, &["step", "time"], 2.0).unwrap_err();
+    assert!(err.to_string().contains("differs"), "{err}");
+    assert_eq!(std::fs::read_to_string(&path).unwrap(), before);
+    // A missing file is created with the header.
+    let fresh = scratch("resume").join("fresh.csv");
+    let _ = std::fs::remove_file(&fresh);
+    drop(CsvSeriesWriter::resume(&fresh, &HEADER, 3.0).unwrap());
+    assert_eq!(
+        std::fs::read_to_string(&fresh).unwrap(),
+        "step,time,dt,mass_q,l2_error\n"
+    );
+    // A row whose first field is not a number is reported with its line.
+    std::fs::write(
+        &fresh,
+        "step,time,dt,mass_q,l2_error\n0,0,0,1,NaN\nx,1,1,1,1\n",
+    )
+    .unwrap();
+    let err = CsvSeriesWriter::resume(&fresh, &HEADER, 3.0)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("line 3") && err.contains("fresh.csv"), "{err}");
+}
+
+#[test]
+fn a_collection_reads_back_as_written() {
+    let dir = scratch("pvd-read");
+    let path = dir.join("run.pvd");
+    let mut pvd = PvdWriter::create(&path).unwrap();
+    assert!(read_pvd(&path).unwrap().is_empty());
+    for (k, t) in [0.0, 0.1, 1.0 / 3.0, 2.5e-17].into_iter().enumerate() {
+        pvd.add(t, format!("a&b/frame_{k:05}.vtu")).unwrap();
+    }
+    let back = read_pvd(&path).unwrap();
+    assert_eq!(back, pvd.entries());
+    assert_eq!(back[2].time.to_bits(), (1.0f64 / 3.0).to_bits());
+    assert_eq!(back[1].file, "a&b/frame_00001.vtu");
+    // Damaged collections are errors naming the file.
+    for (name, text) in [
+        (
+            "no-time.pvd",
+            r#"<VTKFile><Collection><DataSet file="a.vtu"/></Collection></VTKFile>"#,
+        ),
+        (
+            "bad-time.pvd",
+            r#"<VTKFile><Collection><DataSet timestep="x" file="a.vtu"/></Collection></VTKFile>"#,
+        ),
+        (
+            "no-file.pvd",
+            r#"<VTKFile><Collection><DataSet timestep="1"/></Collection></VTKFile>"#,
+        ),
+        (
+            "broken.pvd",
+            r#"<VTKFile><Collection><DataSet timestep="1" file="a.vtu"/></Coll"#,
+        ),
+    ] {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        match read_pvd(&p) {
+            Err(e) => assert!(e.to_string().contains(name), "{name}: {e}"),
+            Ok(v) => panic!("{name}: read as {v:?}"),
+        }
+    }
+    let e = read_pvd(dir.join("missing.pvd")).unwrap_err();
+    assert!(matches!(e, IoError::NotFound { .. }), "{e}");
 }
