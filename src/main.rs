@@ -29,9 +29,14 @@ enum Command {
         /// Override a key, e.g. --set kernel.eta=2 --set particles.per_side=256.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         overrides: Vec<String>,
-        /// Continue from a checkpoint written by an earlier run of the same configuration.
+        /// Continue from a checkpoint written by an earlier run of the same configuration
+        /// (only time.final and the output.* keys may differ).
         #[arg(long)]
         restart: Option<PathBuf>,
+        /// Replace the files of another run found in the output directory (rsph's files only)
+        /// instead of refusing to run there.
+        #[arg(long, alias = "force")]
+        overwrite: bool,
         /// Stop after this many steps, writing a checkpoint (for restarts).
         #[arg(long, value_name = "N")]
         stop_after: Option<usize>,
@@ -63,6 +68,7 @@ fn real_main() -> Result<()> {
             threads,
             overrides,
             restart,
+            overwrite,
             stop_after,
         } => {
             if let Some(n) = threads {
@@ -79,6 +85,7 @@ fn real_main() -> Result<()> {
             let options = RunOptions {
                 out_dir: Some(out.clone()),
                 restart,
+                overwrite,
                 stop_after_steps: stop_after,
                 progress: true,
             };

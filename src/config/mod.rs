@@ -9,11 +9,13 @@
 //! `examples/*.toml` use them all.
 
 mod choices;
+mod restart;
 
 pub use choices::{
     Compression, CorrectionSolverChoice, DistributionName, PairCorrectionChoice,
     ReconstructionChoice, SingularChoice, SolutionChoice, VolumesChoice,
 };
+pub use restart::{KeyDifference, RESTART_MAY_CHANGE, restart_may_change};
 pub use rsph_kernels::KernelKind;
 pub use rsph_models::ParameterValue;
 pub use rsph_solver::{Integrator, KernelWidth, Limiter};

@@ -1,16 +1,18 @@
 //! Checkpoints of a run (`checkpoint.rsphck`, and `last_good.rsphck` when a step fails): the
 //! solver's snapshot and the configuration in the typed fields of the `rsph-io` format, and the
-//! restore from one.
+//! restore from one after checking that this run may continue it.
 
 use super::observer::Observer;
-use anyhow::{Context, Result};
+use crate::config::RunConfig;
+use anyhow::{Context, Result, anyhow, bail};
+use rsph_io::Checkpoint;
 use rsph_solver::{DynSimulation, FlatSnapshot};
 use std::path::{Path, PathBuf};
 
 /// Writes `dir/<stem>.rsphck` from the state of `sim` and the configuration text.
 pub(crate) fn write(dir: &Path, stem: &str, sim: &dyn DynSimulation, config: &str) -> Result<()> {
     let s = sim.snapshot();
-    let ck = rsph_io::Checkpoint {
+    let ck = Checkpoint {
         dim: s.dimension,
         components: s.components,
         step: s.step as u64,
@@ -28,14 +30,79 @@ pub(crate) fn write(dir: &Path, stem: &str, sim: &dyn DynSimulation, config: &st
         .with_context(|| format!("writing {}", path.display()))
 }
 
-/// Continues `sim` from the checkpoint at `path`.
+/// Largest step number a checkpoint may hold: step numbers are written exactly in
+/// `diagnostics.csv` up to 2^53.
+pub(crate) const MAX_STEP: u64 = 1 << 53;
+
+/// Reads the checkpoint at `path` for a restart of the run `config`, and checks that this run
+/// may continue it: the configuration stored in it differs from `config` only in the keys a
+/// restart may change ([`crate::config::RESTART_MAY_CHANGE`]), its time is finite,
+/// non-negative and before `time.final`, and its step is plausible.
 ///
 /// # Errors
-/// A file that cannot be read or is not a checkpoint of this format, or a checkpoint of another
-/// dimension, state size or particle count.
-pub(crate) fn restore(sim: &mut dyn DynSimulation, path: &Path) -> Result<()> {
-    let ck = rsph_io::Checkpoint::read(path)
-        .with_context(|| format!("reading checkpoint {}", path.display()))?;
+/// A file that cannot be read or is not a checkpoint; a checkpoint without a configuration, of
+/// another configuration (with the list of the differing keys), at or past the final time, or
+/// with an impossible time or step.
+pub(crate) fn open_for_restart(path: &Path, config: &RunConfig) -> Result<Checkpoint> {
+    let ck =
+        Checkpoint::read(path).with_context(|| format!("reading checkpoint {}", path.display()))?;
+    let at = || format!("checkpoint {}", path.display());
+    if ck.configuration.trim().is_empty() {
+        bail!(
+            "{}: holds no run configuration, so it cannot be checked against this run's; \
+             only checkpoints written by `rsph run` can be restarted",
+            at()
+        );
+    }
+    let differences = config
+        .restart_differences(&ck.configuration)
+        .map_err(|e| anyhow!("{}: the stored configuration is not valid TOML: {e}", at()))?;
+    if !differences.is_empty() {
+        let list: Vec<String> = differences.iter().map(ToString::to_string).collect();
+        bail!(
+            "{}: written by a run of another configuration; a restart may change only \
+             time.final and the output.* keys, but {} differ: {}",
+            at(),
+            if list.len() == 1 {
+                "this key".to_owned()
+            } else {
+                format!("these {} keys", list.len())
+            },
+            list.join(", ")
+        );
+    }
+    if !(ck.time.is_finite() && ck.time >= 0.0) {
+        bail!("{}: time {} is not a finite time ≥ 0", at(), ck.time);
+    }
+    if ck.step > MAX_STEP {
+        bail!("{}: step {} is beyond 2^53", at(), ck.step);
+    }
+    if (ck.step == 0) != (ck.time == 0.0) {
+        bail!(
+            "{}: step {} at time {} (a run is at step 0 exactly at t = 0)",
+            at(),
+            ck.step,
+            ck.time
+        );
+    }
+    let t_end = config.time.final_time;
+    if ck.time >= t_end {
+        bail!(
+            "{}: at t = {} (step {}), at or past time.final = {t_end}: there is nothing to \
+             continue (raise time.final to run further)",
+            at(),
+            ck.time,
+            ck.step
+        );
+    }
+    Ok(ck)
+}
+
+/// Continues `sim` from the checkpoint `ck` read from `path`.
+///
+/// # Errors
+/// A checkpoint of another dimension, state size or particle count, or with non-finite values.
+pub(crate) fn restore(sim: &mut dyn DynSimulation, ck: Checkpoint, path: &Path) -> Result<()> {
     let step = usize::try_from(ck.step)
         .with_context(|| format!("checkpoint {}: step {}", path.display(), ck.step))?;
     sim.restore(FlatSnapshot {
@@ -125,7 +192,7 @@ pub(crate) mod tests {
         assert_eq!(stored.configuration, "[model]\nname = \"acoustics\"\n");
         assert_eq!(stored.step, 7);
         let mut b = acoustics(50);
-        restore(&mut *b, &path).unwrap();
+        restore(&mut *b, Checkpoint::read(&path).unwrap(), &path).unwrap();
         assert_eq!(a.snapshot(), b.snapshot());
         for s in [&mut a, &mut b] {
             s.advance_steps(1.0, 5, &mut |_| {}).unwrap();
@@ -134,7 +201,10 @@ pub(crate) mod tests {
         assert_eq!(a.steps(), 12);
         // Another particle count: refused, naming the file.
         let mut c = acoustics(40);
-        let e = format!("{:#}", restore(&mut *c, &path).unwrap_err());
+        let e = format!(
+            "{:#}",
+            restore(&mut *c, Checkpoint::read(&path).unwrap(), &path).unwrap_err()
+        );
         assert!(
             e.contains("checkpoint.rsphck") && e.contains("50 particles"),
             "{e}"

@@ -3,6 +3,7 @@
 //! the volumes, the kernel widths and the particle ids.
 
 use super::observer::{FrameTimes, Observer};
+use super::outdir::numbered;
 use crate::config::{Compression, RunConfig};
 use anyhow::{Context, Result};
 use rsph_models::{Variable, VariableKind};
@@ -16,6 +17,8 @@ pub(crate) struct Frames {
     encoding: rsph_io::Encoding,
     csv_particles: bool,
     variables: Vec<Variable>,
+    /// The number of the next frame.
+    next: usize,
 }
 
 /// The name of frame `k` (0 for the initial state).
@@ -23,33 +26,57 @@ pub(crate) fn frame_name(k: usize) -> String {
     format!("frame_{k:05}.vtu")
 }
 
+/// Where a restart continues the frames: at time `time`, in a directory that holds the frames
+/// of the run it continues (`continued`) or none.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Resume {
+    pub time: f64,
+    pub continued: bool,
+}
+
 impl Frames {
-    /// The frame writer of `c` in `dir`. A restarted run keeps the frames already written in
-    /// the collection.
+    /// The frame writer of `c` in `dir`. Frame `k` is the state at the `k`-th output time of
+    /// `schedule` (0 the initial state). A restart continues the collection: it keeps the
+    /// frames up to the checkpoint's time, removes the later ones (their files too) and numbers
+    /// the next frames after the kept ones.
+    ///
+    /// # Errors
+    /// The collection of the continued run cannot be read, or a file cannot be written or
+    /// removed.
     pub(crate) fn open(
         c: &RunConfig,
         dir: &Path,
         schedule: &FrameTimes,
         variables: Vec<Variable>,
-        restart: bool,
+        resume: Option<Resume>,
     ) -> Result<Self> {
+        let path = dir.join("frames.pvd");
+        let mut kept = Vec::new();
+        let mut next = 0;
+        if let Some(r) = resume {
+            // The first output time after the checkpoint's, numbered as in the schedule.
+            next = 1 + schedule.iter().take_while(|&t| t <= r.time).count();
+            if r.continued && path.exists() {
+                kept = rsph_io::read_pvd(&path)
+                    .with_context(|| format!("reading {} to continue it", path.display()))?;
+                kept.retain(|e| e.time <= r.time);
+                kept.sort_by(|a, b| a.time.total_cmp(&b.time));
+                if let Some(last) = kept.iter().filter_map(|e| numbered(&e.file)).max() {
+                    next = next.max(last + 1);
+                }
+            }
+            if r.continued {
+                remove_frames_from(dir, next)?;
+            }
+            if !c.output.vtu && path.exists() {
+                // Frames are no longer written: the collection keeps those before the restart.
+                rsph_io::PvdWriter::with_entries(&path, kept.clone())
+                    .with_context(|| format!("writing {}", path.display()))?;
+            }
+        }
         let pvd = if c.output.vtu {
-            let path = dir.join("frames.pvd");
-            let mut entries: Vec<rsph_io::PvdEntry> = if restart {
-                std::iter::once((0, 0.0))
-                    .chain(schedule.iter().enumerate().map(|(k, t)| (k + 1, t)))
-                    .filter(|(k, _)| dir.join(frame_name(*k)).exists())
-                    .map(|(k, t)| rsph_io::PvdEntry {
-                        time: t,
-                        file: frame_name(k),
-                    })
-                    .collect()
-            } else {
-                Vec::new()
-            };
-            entries.sort_by(|a, b| a.time.total_cmp(&b.time));
             Some(
-                rsph_io::PvdWriter::with_entries(&path, entries)
+                rsph_io::PvdWriter::with_entries(&path, kept)
                     .with_context(|| format!("writing {}", path.display()))?,
             )
         } else {
@@ -64,7 +91,16 @@ impl Frames {
             },
             csv_particles: c.output.csv_particles,
             variables,
+            next,
         })
+    }
+
+    /// Writes the next frame.
+    fn write_next(&mut self, sim: &dyn DynSimulation) -> Result<()> {
+        let k = self.next;
+        self.write(sim, k)?;
+        self.next = k + 1;
+        Ok(())
     }
 
     fn write(&mut self, sim: &dyn DynSimulation, k: usize) -> Result<()> {
@@ -169,15 +205,27 @@ fn columns(
         .collect()
 }
 
+/// Removes the frame files (`frame_<k>.vtu`, `particles_<k>.csv`) numbered `first` or more
+/// from `dir`: those of a continued run after its checkpoint.
+fn remove_frames_from(dir: &Path, first: usize) -> Result<()> {
+    for name in super::outdir::owned_files(dir)? {
+        if numbered(&name).is_some_and(|k| k >= first) {
+            let path = dir.join(&name);
+            std::fs::remove_file(&path).with_context(|| format!("removing {}", path.display()))?;
+        }
+    }
+    Ok(())
+}
+
 impl Observer for Frames {
     fn start(&mut self, sim: &dyn DynSimulation, restarted: bool) -> Result<()> {
         if restarted {
             return Ok(());
         }
-        self.write(sim, 0)
+        self.write_next(sim)
     }
-    fn frame(&mut self, sim: &dyn DynSimulation, k: usize, _last: bool) -> Result<()> {
-        self.write(sim, k)
+    fn frame(&mut self, sim: &dyn DynSimulation, _k: usize, _last: bool) -> Result<()> {
+        self.write_next(sim)
     }
 }
 

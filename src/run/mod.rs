@@ -14,6 +14,7 @@ mod checkpoint;
 mod frames;
 mod initial;
 mod observer;
+mod outdir;
 mod registry;
 mod series;
 mod setup;
@@ -32,8 +33,12 @@ use std::time::Instant;
 pub struct RunOptions {
     /// Output directory; `None` writes nothing (studies, tests).
     pub out_dir: Option<PathBuf>,
-    /// Continue from this checkpoint.
+    /// Continue from this checkpoint (written by a run whose configuration differs from this
+    /// one at most in the keys of [`crate::config::RESTART_MAY_CHANGE`]).
     pub restart: Option<PathBuf>,
+    /// Remove the files of another run found in the output directory instead of refusing to
+    /// run there (files that rsph does not write are never removed).
+    pub overwrite: bool,
     /// Stop after this many steps (writes a checkpoint if the output asks for one), for tests of
     /// restart and for partial runs.
     pub stop_after_steps: Option<usize>,
@@ -63,18 +68,23 @@ pub struct RunResult {
 /// step or particle at fault.
 pub fn run(config: &RunConfig, options: &RunOptions) -> Result<RunResult> {
     let schedule = FrameTimes::new(config.output.interval, config.time.final_time)?;
+    // The checkpoint is checked against the configuration before anything is built.
+    let checkpoint = match &options.restart {
+        Some(path) => Some((checkpoint::open_for_restart(path, config)?, path)),
+        None => None,
+    };
     let registry::Built {
         mut sim,
         h,
         abs_mass,
     } = registry::build(config)?;
-    if let Some(path) = &options.restart {
-        checkpoint::restore(sim.as_mut(), path)?;
+    let restarted = checkpoint.is_some();
+    if let Some((ck, path)) = checkpoint {
+        checkpoint::restore(sim.as_mut(), ck, path)?;
     }
-    let restarted = options.restart.is_some();
     let first_dt = sim.stable_time_step();
     let mut outputs = match &options.out_dir {
-        Some(dir) => Some(Outputs::open(config, dir, &schedule, &*sim, restarted)?),
+        Some(dir) => Some(Outputs::open(config, dir, &schedule, &*sim, options)?),
         None => None,
     };
     let mut history = ErrorHistory::default();
@@ -157,15 +167,20 @@ struct Outputs {
 }
 
 impl Outputs {
+    /// Prepares `dir` (see [`outdir`]) and opens the files of the run; `sim` is at its first
+    /// state (the initial one, or the checkpoint's for a restart).
     fn open(
         c: &RunConfig,
         dir: &Path,
         schedule: &FrameTimes,
         sim: &dyn rsph_solver::DynSimulation,
-        restart: bool,
+        options: &RunOptions,
     ) -> Result<Self> {
-        std::fs::create_dir_all(dir)
-            .with_context(|| format!("creating output directory {}", dir.display()))?;
+        let prepared = outdir::prepare(dir, c, options.restart.as_deref(), options.overwrite)?;
+        let resume = options.restart.as_ref().map(|_| frames::Resume {
+            time: sim.time(),
+            continued: prepared == outdir::Prepared::Continued,
+        });
         let text = c.to_toml();
         std::fs::write(dir.join("config.toml"), &text)
             .with_context(|| format!("writing {}/config.toml", dir.display()))?;
@@ -175,8 +190,8 @@ impl Outputs {
         }
         Ok(Self {
             dir: dir.to_owned(),
-            series: series::Series::open(dir, sim, &variables, restart)?,
-            frames: frames::Frames::open(c, dir, schedule, variables, restart)?,
+            series: series::Series::open(dir, sim, &variables, resume.map(|_| sim.steps()))?,
+            frames: frames::Frames::open(c, dir, schedule, variables, resume)?,
             checkpoints: checkpoint::Checkpoints::new(dir, text, c.output.checkpoint),
         })
     }

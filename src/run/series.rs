@@ -16,20 +16,21 @@ pub(crate) struct Series {
 }
 
 impl Series {
-    /// Creates `diagnostics.csv` in `dir`, or appends to it when the run is restarted.
+    /// Creates `diagnostics.csv` in `dir`, or, when `continue_after` gives the step of the
+    /// checkpoint a restart continues, keeps its rows up to that step and drops the later ones
+    /// (a restart rewrites what followed the checkpoint).
     pub(crate) fn open(
         dir: &Path,
         sim: &dyn DynSimulation,
         variables: &[Variable],
-        restart: bool,
+        continue_after: Option<usize>,
     ) -> Result<Self> {
         let path = dir.join("diagnostics.csv");
         let outflow = sim.boundary_flux();
         let columns = columns(variables, outflow.is_some());
-        let writer = if restart {
-            rsph_io::CsvSeriesWriter::append(&path, &columns)
-        } else {
-            rsph_io::CsvSeriesWriter::create(&path, &columns)
+        let writer = match continue_after {
+            Some(step) => rsph_io::CsvSeriesWriter::resume(&path, &columns, step as f64),
+            None => rsph_io::CsvSeriesWriter::create(&path, &columns),
         }
         .with_context(|| format!("opening {}", path.display()))?;
         Ok(Self { writer, outflow })
