@@ -23,8 +23,8 @@ enum Command {
         /// Output directory (default: out/<config name>/).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Number of threads (default: all cores).
-        #[arg(long)]
+        /// Number of threads, from 1 to 4 per core (default: one per core).
+        #[arg(long, value_name = "N")]
         threads: Option<usize>,
         /// Override a key, e.g. --set kernel.eta=2 --set particles.per_side=256.
         #[arg(long = "set", value_name = "KEY=VALUE")]
@@ -72,6 +72,8 @@ fn real_main() -> Result<()> {
             stop_after,
         } => {
             if let Some(n) = threads {
+                let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+                let n = run::check_threads(n, cores)?;
                 rayon::ThreadPoolBuilder::new()
                     .num_threads(n)
                     .build_global()

@@ -16,10 +16,12 @@ mod initial;
 mod observer;
 mod outdir;
 mod registry;
+mod resources;
 mod series;
 mod setup;
 mod summary;
 
+pub use resources::{MemoryEstimate, THREADS_PER_CORE, available_memory, check_threads};
 pub use summary::{BoundaryOutflow, CorrectionSummary, RunSummary};
 
 use crate::config::RunConfig;
@@ -73,19 +75,36 @@ pub fn run(config: &RunConfig, options: &RunOptions) -> Result<RunResult> {
         Some(path) => Some((checkpoint::open_for_restart(path, config)?, path)),
         None => None,
     };
+    // The output directory is checked (and, with `overwrite`, cleared) before the build too.
+    let prepared = match &options.out_dir {
+        Some(dir) => Some(outdir::prepare(
+            dir,
+            config,
+            options.restart.as_deref(),
+            options.overwrite,
+        )?),
+        None => None,
+    };
     let registry::Built {
         mut sim,
         h,
         abs_mass,
+        ..
     } = registry::build(config)?;
     let restarted = checkpoint.is_some();
     if let Some((ck, path)) = checkpoint {
         checkpoint::restore(sim.as_mut(), ck, path)?;
     }
     let first_dt = sim.stable_time_step();
-    let mut outputs = match &options.out_dir {
-        Some(dir) => Some(Outputs::open(config, dir, &schedule, &*sim, options)?),
-        None => None,
+    let mut outputs = match (&options.out_dir, prepared) {
+        (Some(dir), Some(prepared)) => Some(Outputs::open(
+            config,
+            dir,
+            &schedule,
+            &*sim,
+            restarted.then_some(prepared),
+        )?),
+        _ => None,
     };
     let mut history = ErrorHistory::default();
     let mut progress = Progress::new(options.progress, config.time.final_time);
@@ -155,7 +174,20 @@ pub fn run(config: &RunConfig, options: &RunOptions) -> Result<RunResult> {
 pub fn check(config: &RunConfig) -> Result<String> {
     FrameTimes::new(config.output.interval, config.time.final_time)?;
     let built = registry::build(config)?;
-    Ok(summary::describe(&*built.sim, built.h))
+    let memory = format!(
+        "memory: estimated {} before the build ({:.0} bytes per particle), {} measured after it, \
+         {} available",
+        resources::Bytes(built.memory.bytes()),
+        built.memory.bytes_per_particle,
+        resources::Bytes(built.sim.memory_bytes() as f64),
+        built
+            .available
+            .map_or_else(|| "unknown".to_owned(), |a| resources::Bytes(a).to_string())
+    );
+    Ok(format!(
+        "{}\n{memory}",
+        summary::describe(&*built.sim, built.h)
+    ))
 }
 
 /// The files of a run in its output directory, as observers.
@@ -167,17 +199,17 @@ struct Outputs {
 }
 
 impl Outputs {
-    /// Prepares `dir` (see [`outdir`]) and opens the files of the run; `sim` is at its first
-    /// state (the initial one, or the checkpoint's for a restart).
+    /// Opens the files of the run in `dir`, prepared by [`outdir::prepare`]; `sim` is at its
+    /// first state (the initial one, or the checkpoint's for a restart, which `restart` says
+    /// how `dir` was prepared for).
     fn open(
         c: &RunConfig,
         dir: &Path,
         schedule: &FrameTimes,
         sim: &dyn rsph_solver::DynSimulation,
-        options: &RunOptions,
+        restart: Option<outdir::Prepared>,
     ) -> Result<Self> {
-        let prepared = outdir::prepare(dir, c, options.restart.as_deref(), options.overwrite)?;
-        let resume = options.restart.as_ref().map(|_| frames::Resume {
+        let resume = restart.map(|prepared| frames::Resume {
             time: sim.time(),
             continued: prepared == outdir::Prepared::Continued,
         });

@@ -53,7 +53,7 @@ impl FrameTimes {
             }
             if t_end / dt > MAX_FRAMES {
                 bail!(
-                    "key `output.interval`: {dt} up to time.final = {t_end} asks for {:.3e} \
+                    "key `output.interval`: {dt:e} up to time.final = {t_end} asks for {:.3e} \
                      output times, more than {MAX_FRAMES:e}",
                     t_end / dt
                 );

@@ -6,13 +6,14 @@
 
 use super::boundary::boundary;
 use super::initial::initial;
+use super::resources::{MemoryEstimate, Shape, available_memory};
 use super::setup::{setup, with_key};
-use crate::config::{RunConfig, SolutionChoice};
+use crate::config::{PairCorrectionChoice, ReconstructionChoice, RunConfig, SolutionChoice};
 use anyhow::{Context, Result};
 use rsph_geometry::Vector;
 use rsph_models::registry::Builder;
 use rsph_models::{Model, ModelError, Waves};
-use rsph_solver::{DynSimulation, ExactSolutionFn, Simulation};
+use rsph_solver::{DynSimulation, ExactSolutionFn, Integrator, Simulation};
 
 /// A simulation ready to step, with what the summary needs from its setup.
 pub(crate) struct Built {
@@ -21,6 +22,10 @@ pub(crate) struct Built {
     pub h: f64,
     /// `Σ_i w_i Σ_c |u_ic(0)|`, the scale of the mass drift.
     pub abs_mass: f64,
+    /// The memory estimated before the build.
+    pub memory: MemoryEstimate,
+    /// The memory available when the build started (`None` where it cannot be read).
+    pub available: Option<f64>,
 }
 
 /// Builds the simulation of a configuration.
@@ -72,8 +77,27 @@ impl Builder for SimulationBuilder<'_> {
         manufactured: Option<Waves<P>>,
     ) -> Result<Built> {
         let c = self.c;
+        // The memory of the particle set is checked before it is made.
+        let shape = Shape {
+            dim: V::DIM,
+            components: P,
+            support: c.kernel.name.support() * c.kernel.eta,
+            moving: model.has_transport(),
+            skin: c.scheme.skin,
+            two_stages: c.time.integrator != Integrator::Euler,
+            pair_matrices: model.constant_flux() && !M::CLOSED_FORM && !model.has_transport(),
+            slopes: c.scheme.reconstruction != ReconstructionChoice::None,
+            consistent: c.scheme.pair_correction != PairCorrectionChoice::None,
+        };
+        let available = available_memory();
+        let estimate = std::cell::Cell::new(MemoryEstimate::new(0.0, shape));
+        let admit = |n: f64, key: &str| {
+            let e = MemoryEstimate::new(n, shape);
+            estimate.set(e);
+            e.check(available, key)
+        };
         // The box first: the initial condition reads its lengths.
-        let s = setup::<V>(c)?;
+        let s = setup::<V>(c, &admit)?;
         let init = initial(c, &model, manufactured)?;
         let h = s.particles.spacing();
         let bounded = boundary::<V, P>(c, &s.domain, init.exact.as_ref())?;
@@ -109,6 +133,8 @@ impl Builder for SimulationBuilder<'_> {
             sim: Box::new(sim),
             h,
             abs_mass,
+            memory: estimate.get(),
+            available,
         })
     }
 }
@@ -152,5 +178,31 @@ mod tests {
             })
             .starts_with("key `model`: ")
         );
+    }
+
+    /// The estimate made before the build bounds what the built simulation holds, within a
+    /// factor that leaves room for what exists only while it is built (the peak resident
+    /// memory of `rsph check` is 0.9–1.5 times the estimate on 1e5–2e6 particles).
+    #[test]
+    fn the_memory_estimate_bounds_what_every_example_holds() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples");
+        let mut files: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+            .collect();
+        files.sort();
+        assert!(files.len() > 10);
+        for file in files {
+            let c = RunConfig::from_file(&file, &[]).unwrap();
+            let built = build(&c).unwrap();
+            let measured = built.sim.memory_bytes() as f64;
+            let estimate = built.memory.bytes();
+            assert_eq!(built.memory.particles, built.sim.len() as f64, "{file:?}");
+            assert!(
+                estimate >= measured && estimate <= 2.5 * measured,
+                "{file:?}: estimated {estimate}, measured {measured}"
+            );
+        }
     }
 }

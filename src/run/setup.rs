@@ -23,11 +23,16 @@ pub(crate) struct Setup<V: Vector> {
 }
 
 /// The box, the particles (with the volumes of `particles.volumes`), the kernel and the solver
-/// options of a configuration.
+/// options of a configuration. `admit(n, key)` is asked before a set of `n` particles is made
+/// (for a file: once it is read), with the key that sets the count; its error stops the setup.
 ///
 /// # Errors
-/// Geometry, file and kernel errors, under the key that set the value at fault.
-pub(crate) fn setup<V: Vector>(c: &RunConfig) -> Result<Setup<V>> {
+/// Geometry, file and kernel errors, under the key that set the value at fault; the error of
+/// `admit`.
+pub(crate) fn setup<V: Vector>(
+    c: &RunConfig,
+    admit: &dyn Fn(f64, &str) -> Result<()>,
+) -> Result<Setup<V>> {
     let lower = c.domain.lower();
     let length = c.domain.length();
     let domain = Domain::new(
@@ -36,7 +41,7 @@ pub(crate) fn setup<V: Vector>(c: &RunConfig) -> Result<Setup<V>> {
         c.domain.periodic(),
     )
     .context("key `domain`")?;
-    let particles = particle_set(c, &domain)?;
+    let particles = particle_set(c, &domain, admit)?;
     let eps = c.kernel.eta * particles.spacing();
     let kernel = Kernel::new(c.kernel.name, V::DIM, eps).context("key `kernel.eta`")?;
     let particles = volumes(c, &domain, &kernel, particles)?;
@@ -48,8 +53,33 @@ pub(crate) fn setup<V: Vector>(c: &RunConfig) -> Result<Setup<V>> {
     })
 }
 
-fn particle_set<V: Vector>(c: &RunConfig, domain: &Domain<V>) -> Result<ParticleSet<V>> {
+/// The number of particles a generated set of `c` will have (`None` for a file).
+pub(crate) fn generated_count(c: &RunConfig) -> Option<f64> {
+    let n = c.particles.per_side.unwrap_or(0) as f64;
+    let d = c.domain.dimension as i32;
+    match c.particles.distribution {
+        DistributionName::File => None,
+        DistributionName::Hexagonal => {
+            // As the generator: rows of spacing a √3/2, an even number of them.
+            let l = c.domain.length();
+            let (lx, ly) = (l[0], l.get(1).copied().unwrap_or(l[0]));
+            let a = lx / n;
+            let rows = ((ly / (a * 3f64.sqrt() / 2.0) / 2.0).round()).max(1.0) * 2.0;
+            Some(n * rows)
+        }
+        _ => Some(n.powi(d)),
+    }
+}
+
+fn particle_set<V: Vector>(
+    c: &RunConfig,
+    domain: &Domain<V>,
+    admit: &dyn Fn(f64, &str) -> Result<()>,
+) -> Result<ParticleSet<V>> {
     let p = &c.particles;
+    if let Some(count) = generated_count(c) {
+        admit(count, "particles.per_side")?;
+    }
     let n = p.per_side.unwrap_or(0);
     let per_axis = vec![n; V::DIM];
     let seed = p.seed.unwrap_or(1);
@@ -92,6 +122,7 @@ fn particle_set<V: Vector>(c: &RunConfig, domain: &Domain<V>) -> Result<Particle
                 .ok_or_else(|| anyhow!("key `particles.file` is required"))?;
             let data = rsph_io::read_particles(path, Some(V::DIM))
                 .with_context(|| format!("key `particles.file`: reading {}", path.display()))?;
+            admit(data.len() as f64, "particles.file")?;
             let x = data
                 .positions
                 .iter()
@@ -340,7 +371,7 @@ mod tests {
             "particles.distribution=jittered",
             "particles.volumes=voronoi",
         ]);
-        let s = setup::<rsph_geometry::DVec2>(&c).unwrap();
+        let s = setup::<rsph_geometry::DVec2>(&c, &|_, _| Ok(())).unwrap();
         let total: f64 = s.particles.volumes().iter().sum();
         // Voronoi cells partition the unit box: their areas sum to 1 up to round-off.
         assert!((total - 1.0).abs() < 1e-12, "{total}");
@@ -350,9 +381,12 @@ mod tests {
                 .iter()
                 .any(|&w| (w - 1.0 / 256.0).abs() > 1e-6)
         );
-        let e = setup::<rsph_geometry::DVec2>(&config(&["particles.per_side=1", "kernel.eta=-2"]))
-            .err()
-            .unwrap();
+        let e = setup::<rsph_geometry::DVec2>(
+            &config(&["particles.per_side=1", "kernel.eta=-2"]),
+            &|_, _| Ok(()),
+        )
+        .err()
+        .unwrap();
         assert!(format!("{e:#}").starts_with("key `kernel.eta`"), "{e:#}");
     }
 }
