@@ -79,8 +79,15 @@ pub(crate) fn initial<V: Vector, M: Model<V, P>, const P: usize>(
         SolutionChoice::PlaneWave => {
             let modes = i.modes.clone().unwrap_or_else(|| vec![1; V::DIM]);
             let k = box_wave_vector(lengths, &modes).context("key `initial.modes`")?;
-            if k.norm() == 0.0 {
+            if modes.iter().all(|&m| m == 0) {
                 bail!("key `initial.modes`: all zero, the plane wave has no direction");
+            }
+            if !(k.norm().is_finite() && k.norm() > 0.0) {
+                bail!(
+                    "key `domain.length`: the wave vector 2π m / L of initial.modes = {modes:?} \
+                     has the length {:e} in this box",
+                    k.norm()
+                );
             }
             plane_wave(model, k, eigen, amplitude, i.phase.unwrap_or(0.0))
                 .context("key `initial`")?

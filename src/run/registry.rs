@@ -41,9 +41,23 @@ pub(crate) fn build(c: &RunConfig) -> Result<Built> {
 
 /// A model error under its key: `model.name`, `model.<parameter>` or `model`.
 fn model_error(e: ModelError) -> anyhow::Error {
+    // The general model's matrices: `F^k` / `F̃^k` (and their rows, the list of them) are
+    // set by `model.flux`, `A0` by `model.symmetriser`.
+    let matrix_key = |m: &str| {
+        if m.starts_with("A0") {
+            "model.symmetriser".to_owned()
+        } else if m.starts_with('F') || m.contains("flux") {
+            "model.flux".to_owned()
+        } else {
+            "model".to_owned()
+        }
+    };
     let key = match &e {
         ModelError::UnknownModel { .. } | ModelError::Dimension { .. } => "model.name".to_owned(),
         ModelError::Unsupported(_) => "initial.solution".to_owned(),
+        ModelError::NonSymmetric { matrix, .. }
+        | ModelError::NotPositiveDefinite { matrix, .. } => matrix_key(matrix),
+        ModelError::WrongSize { what, .. } => matrix_key(what),
         _ => e
             .parameter()
             .map_or_else(|| "model".to_owned(), |p| format!("model.{p}")),
@@ -175,6 +189,22 @@ mod tests {
                 col: 1,
                 upper: 1.0,
                 lower: 2.0,
+            })
+            .starts_with("key `model.flux`: ")
+        );
+        assert!(
+            key(ModelError::NotPositiveDefinite {
+                matrix: "A0".into(),
+                min_eigenvalue: -1.0,
+                max_eigenvalue: 1.0,
+            })
+            .starts_with("key `model.symmetriser`: ")
+        );
+        assert!(
+            key(ModelError::WrongSize {
+                what: "scaled stress".into(),
+                expected: 3,
+                got: 2,
             })
             .starts_with("key `model`: ")
         );

@@ -41,6 +41,14 @@ pub(crate) fn setup<V: Vector>(
         c.domain.periodic(),
     )
     .context("key `domain`")?;
+    // The volumes and wave numbers of the box must stay finite and non-zero.
+    let volume: f64 = length.iter().product();
+    if !(volume.is_finite() && volume >= f64::MIN_POSITIVE) {
+        bail!(
+            "key `domain.length`: the box {length:?} has a volume of {volume:e}, which is not a \
+             finite positive number"
+        );
+    }
     let particles = particle_set(c, &domain, admit)?;
     let eps = c.kernel.eta * particles.spacing();
     let kernel = Kernel::new(c.kernel.name, V::DIM, eps).context("key `kernel.eta`")?;

@@ -1,6 +1,7 @@
 //! Where runs meet: restarts from checkpoints, output directories that already hold a run, and
 //! the limits a configuration is checked against before anything is allocated.
 
+mod keys;
 mod limits;
 mod outdir;
 mod restart;

@@ -121,6 +121,31 @@ mod serde_impl {
     }
 }
 
+/// Largest magnitude of a model parameter: the models square their coefficients (eigenvalues,
+/// energies) and multiply them by wave numbers and time steps, which must stay finite.
+pub const MAX_MAGNITUDE: f64 = 1e100;
+
+/// Checks every number of `value` (named `name`, with `[k]` indices inside lists) against
+/// [`MAX_MAGNITUDE`].
+fn check_magnitudes(name: &str, value: &ParameterValue) -> Result<(), ModelError> {
+    match value {
+        ParameterValue::Number(x) if x.is_finite() && x.abs() > MAX_MAGNITUDE => {
+            Err(ModelError::Parameter {
+                name: name.to_owned(),
+                message: format!(
+                    "{x:e} is out of range: magnitudes above {MAX_MAGNITUDE:e} overflow in the \
+                     products the scheme forms"
+                ),
+            })
+        }
+        ParameterValue::List(items) => items
+            .iter()
+            .enumerate()
+            .try_for_each(|(k, v)| check_magnitudes(&format!("{name}[{k}]"), v)),
+        _ => Ok(()),
+    }
+}
+
 /// The parameters of one model: the values given by name, checked against the model's
 /// [`ModelInfo`], with the described defaults for the others.
 #[derive(Clone, Copy, Debug)]
@@ -133,7 +158,9 @@ impl<'a> Parameters<'a> {
     /// The given `values` of the model described by `info`.
     ///
     /// # Errors
-    /// [`ModelError::UnknownParameter`] for a name the model does not have.
+    /// [`ModelError::UnknownParameter`] for a name the model does not have;
+    /// [`ModelError::Parameter`] naming the entry (`flux[0][1][0]`) for a number whose
+    /// magnitude exceeds [`MAX_MAGNITUDE`].
     pub fn new(
         info: &'static ModelInfo,
         values: &'a BTreeMap<String, ParameterValue>,
@@ -147,6 +174,9 @@ impl<'a> Parameters<'a> {
                 name: name.clone(),
                 known: info.parameters.iter().map(|p| p.name).collect(),
             });
+        }
+        for (name, value) in values {
+            check_magnitudes(name, value)?;
         }
         Ok(Self { info, values })
     }

@@ -293,6 +293,15 @@ fn the_registry_reads_parameters_against_the_description() {
     assert!(e.to_string().contains("list of matrices"), "{e}");
     let e = run("nope", 1, &[]).unwrap_err();
     assert!(e.to_string().contains("known: advection"), "{e}");
+    // Numbers too large to compute with are refused, naming the entry.
+    let e = run("acoustics", 2, &[("c0", Number(1e308))]).unwrap_err();
+    assert_eq!(e.parameter(), Some("c0"));
+    assert!(e.to_string().contains("1e308 is out of range"), "{e}");
+    let row = |a: f64, b: f64| List(vec![Number(a), Number(b)]);
+    let flux = List(vec![List(vec![row(0.0, 1.0), row(1.0, -2e200)])]);
+    let e = run("general", 1, &[("flux", flux)]).unwrap_err();
+    assert_eq!(e.parameter(), Some("flux[0][1][1]"));
+    assert!(run("acoustics", 2, &[("c0", Number(1e100))]).is_ok());
     let e = build(
         "acoustics",
         &Default::default(),
