@@ -81,7 +81,8 @@ pub(crate) enum Prepared {
 
 /// Makes `dir` ready for the run `config`: creates it, and deals with the files of an earlier
 /// run as the module documentation says. `restart` is the checkpoint a restart reads (never
-/// removed); `overwrite` allows removing another run's files.
+/// removed, nor is the run's `particles.file`); `overwrite` allows removing another run's
+/// files.
 ///
 /// # Errors
 /// The directory holds another run's files and `overwrite` is not set (the message lists
@@ -98,11 +99,15 @@ pub(crate) fn prepare(
     if owned.is_empty() {
         return Ok(Prepared::Fresh);
     }
-    let keep = restart.and_then(|p| std::fs::canonicalize(p).ok());
-    let is_kept = |name: &str| {
-        keep.as_ref()
-            .is_some_and(|k| std::fs::canonicalize(dir.join(name)).ok().as_ref() == Some(k))
-    };
+    // The checkpoint a restart reads and the particle file the run reads stay, whatever their
+    // names.
+    let keep: Vec<PathBuf> = [restart, config.particles.file.as_deref()]
+        .into_iter()
+        .flatten()
+        .filter_map(|p| std::fs::canonicalize(p).ok())
+        .collect();
+    let is_kept =
+        |name: &str| std::fs::canonicalize(dir.join(name)).is_ok_and(|p| keep.contains(&p));
     if restart.is_some() {
         match same_run(dir, config) {
             Ok(()) => {

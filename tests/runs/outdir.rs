@@ -170,3 +170,52 @@ fn a_directory_of_foreign_files_only_is_used_as_it_is() {
         "results go here"
     );
 }
+
+#[test]
+fn overwrite_keeps_the_particle_file_the_run_reads() {
+    let dir = scratch("outdir-particles");
+    run_into(
+        &example("advection-1d", &["output.csv_particles=true"]),
+        &dir,
+        How::default(),
+    )
+    .unwrap();
+    // The particles of the first run's last frame, as the particle file of the next run.
+    let file = dir.join("particles_00004.csv");
+    let text = std::fs::read_to_string(&file).unwrap();
+    let volume = text
+        .lines()
+        .next()
+        .unwrap()
+        .split(',')
+        .position(|c| c == "volume")
+        .unwrap();
+    let set: String = text
+        .lines()
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            format!("{},{}\n", f[0], f[volume])
+        })
+        .collect();
+    assert!(set.starts_with("x,volume\n"), "{set}");
+    std::fs::write(&file, set).unwrap();
+    let cfg = example(
+        "advection-1d",
+        &[
+            "particles.distribution=file",
+            &format!("particles.file={:?}", file.to_str().unwrap()),
+            "particles.per_side=1",
+        ],
+    );
+    run_into(
+        &cfg,
+        &dir,
+        How {
+            overwrite: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert!(file.exists());
+    assert!(dir.join("summary.json").exists());
+}
