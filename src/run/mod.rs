@@ -213,6 +213,8 @@ impl Outputs {
             time: sim.time(),
             continued: prepared == outdir::Prepared::Continued,
         });
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("creating output directory {}", dir.display()))?;
         let text = c.to_toml();
         std::fs::write(dir.join("config.toml"), &text)
             .with_context(|| format!("writing {}/config.toml", dir.display()))?;

@@ -79,8 +79,8 @@ pub(crate) enum Prepared {
     Continued,
 }
 
-/// Makes `dir` ready for the run `config`: creates it, and deals with the files of an earlier
-/// run as the module documentation says. `restart` is the checkpoint a restart reads (never
+/// Makes `dir` ready for the run `config`: deals with the files of an earlier run as the
+/// module documentation says (the directory itself is created when the run opens its files). `restart` is the checkpoint a restart reads (never
 /// removed, nor is the run's `particles.file`); `overwrite` allows removing another run's
 /// files.
 ///
@@ -93,8 +93,6 @@ pub(crate) fn prepare(
     restart: Option<&Path>,
     overwrite: bool,
 ) -> Result<Prepared> {
-    std::fs::create_dir_all(dir)
-        .with_context(|| format!("creating output directory {}", dir.display()))?;
     let owned = owned_files(dir)?;
     if owned.is_empty() {
         return Ok(Prepared::Fresh);

@@ -78,9 +78,10 @@ fn a_particle_set_larger_than_the_memory_is_refused_with_the_estimate() {
                 && e.contains("of memory available"),
             "{name}: {e}"
         );
-        let dir = scratch("limits-memory");
+        let dir = scratch("limits-memory").join("out");
         let e = failure(run_into(&cfg, &dir, How::default()));
         assert!(e.contains("particles need an estimated"), "{name}: {e}");
+        assert!(!dir.exists(), "a refused run creates no directory");
         assert!(
             start.elapsed() < Duration::from_secs(2),
             "refused before allocating"
