@@ -35,13 +35,14 @@ enum Command {
         restart: Option<PathBuf>,
         /// Replace the files of another run found in the output directory (rsph's files only)
         /// instead of refusing to run there.
-        #[arg(long, alias = "force")]
+        #[arg(long, visible_alias = "force")]
         overwrite: bool,
         /// Stop after this many steps, writing a checkpoint (for restarts).
         #[arg(long, value_name = "N")]
         stop_after: Option<usize>,
     },
-    /// Validate a configuration and build its particles, neighbours and model without running.
+    /// Validate a configuration and build its particles, neighbours and model without running;
+    /// prints what was built and the memory estimate.
     Check {
         /// The TOML configuration.
         config: PathBuf,

@@ -3,31 +3,7 @@
 
 use super::*;
 use rsph::run::{available_memory, check};
-use std::process::Command;
 use std::time::{Duration, Instant};
-
-/// Runs the `rsph` binary with `args`: (exit code, stdout, stderr, seconds).
-fn rsph(args: &[&str]) -> (Option<i32>, String, String, Duration) {
-    let start = Instant::now();
-    let out = Command::new(env!("CARGO_BIN_EXE_rsph"))
-        .args(args)
-        .output()
-        .expect("rsph runs");
-    (
-        out.status.code(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-        start.elapsed(),
-    )
-}
-
-fn example_path(name: &str) -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("examples")
-        .join(format!("{name}.toml"))
-        .to_string_lossy()
-        .into_owned()
-}
 
 #[test]
 fn too_many_output_times_are_refused_by_check_and_run() {

@@ -9,6 +9,8 @@ mod restart;
 use rsph::config::RunConfig;
 use rsph::run::{RunOptions, RunResult, run};
 use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
 
 /// An example configuration with overrides.
 fn example(name: &str, overrides: &[&str]) -> RunConfig {
@@ -88,4 +90,27 @@ fn steps(dir: &Path) -> Vec<u64> {
         .skip(1)
         .map(|l| l.split(',').next().unwrap().parse().unwrap())
         .collect()
+}
+
+/// Runs the `rsph` binary with `args`: (exit code, stdout, stderr, seconds).
+fn rsph(args: &[&str]) -> (Option<i32>, String, String, Duration) {
+    let start = Instant::now();
+    let out = Command::new(env!("CARGO_BIN_EXE_rsph"))
+        .args(args)
+        .output()
+        .expect("rsph runs");
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+        start.elapsed(),
+    )
+}
+
+fn example_path(name: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("examples")
+        .join(format!("{name}.toml"))
+        .to_string_lossy()
+        .into_owned()
 }

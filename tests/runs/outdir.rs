@@ -219,3 +219,20 @@ fn overwrite_keeps_the_particle_file_the_run_reads() {
     assert!(file.exists());
     assert!(dir.join("summary.json").exists());
 }
+
+#[test]
+fn the_command_line_refuses_and_overwrites_as_the_library_does() {
+    let dir = scratch("outdir-cli");
+    let out = dir.join("run");
+    let out = out.to_str().unwrap();
+    let file = example_path("advection-1d");
+    let (code, _, err, _) = rsph(&["run", &file, "--out", out]);
+    assert_eq!(code, Some(0), "{err}");
+    let (code, _, err, _) = rsph(&["run", &file, "--out", out]);
+    assert_eq!(code, Some(1));
+    assert!(err.contains("--overwrite"), "{err}");
+    for flag in ["--overwrite", "--force"] {
+        let (code, _, err, _) = rsph(&["run", &file, "--out", out, flag]);
+        assert_eq!(code, Some(0), "{flag}: {err}");
+    }
+}
