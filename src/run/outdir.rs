@@ -93,12 +93,8 @@ pub(crate) fn prepare(
     restart: Option<&Path>,
     overwrite: bool,
 ) -> Result<Prepared> {
-    let owned = owned_files(dir)?;
-    if owned.is_empty() {
-        return Ok(Prepared::Fresh);
-    }
     // The checkpoint a restart reads and the particle file the run reads stay, whatever their
-    // names.
+    // names, and do not make the directory another run's.
     let keep: Vec<PathBuf> = [restart, config.particles.file.as_deref()]
         .into_iter()
         .flatten()
@@ -106,11 +102,16 @@ pub(crate) fn prepare(
         .collect();
     let is_kept =
         |name: &str| std::fs::canonicalize(dir.join(name)).is_ok_and(|p| keep.contains(&p));
+    let mut owned = owned_files(dir)?;
+    owned.retain(|name| !is_kept(name));
+    if owned.is_empty() {
+        return Ok(Prepared::Fresh);
+    }
     if restart.is_some() {
         match same_run(dir, config) {
             Ok(()) => {
                 for name in ["summary.json", "last_good.rsphck"] {
-                    if owned.iter().any(|n| n == name) && !is_kept(name) {
+                    if owned.iter().any(|n| n == name) {
                         remove(&dir.join(name))?;
                     }
                 }
@@ -131,7 +132,7 @@ pub(crate) fn prepare(
             listing(&owned)
         );
     }
-    for name in owned.iter().filter(|n| !is_kept(n)) {
+    for name in &owned {
         remove(&dir.join(name))?;
     }
     Ok(Prepared::Fresh)

@@ -212,3 +212,38 @@ fn a_checkpoint_at_the_final_time_or_with_an_impossible_time_or_step_is_refused(
     assert_eq!(times.len(), 7, "{times:?}");
     assert!(times.windows(2).all(|w| w[0] < w[1]), "{times:?}");
 }
+
+#[test]
+fn a_checkpoint_copied_into_an_empty_directory_is_restarted_there() {
+    let a = scratch("restart-copied-a");
+    let cfg = example("acoustics-2d", &[]);
+    run_into(
+        &cfg,
+        &a,
+        How {
+            stop_after: Some(5),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let b = scratch("restart-copied-b");
+    std::fs::copy(a.join("checkpoint.rsphck"), b.join("checkpoint.rsphck")).unwrap();
+    let r = run_into(
+        &cfg,
+        &b,
+        How {
+            restart: Some(&b.join("checkpoint.rsphck")),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    // The series starts after the checkpoint's step; the frames after its time.
+    assert_eq!(steps(&b), (6..=r.summary.steps as u64).collect::<Vec<_>>());
+    let files: Vec<String> = rsph::io::read_pvd(b.join("frames.pvd"))
+        .unwrap()
+        .into_iter()
+        .map(|e| e.file)
+        .collect();
+    assert_eq!(files[0], "frame_00001.vtu");
+    assert_eq!(files.len(), 5);
+}
