@@ -23,20 +23,26 @@ enum Command {
         /// Output directory (default: out/<config name>/).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Number of threads (default: all cores).
-        #[arg(long)]
+        /// Number of threads, from 1 to 4 per core (default: one per core).
+        #[arg(long, value_name = "N")]
         threads: Option<usize>,
         /// Override a key, e.g. --set kernel.eta=2 --set particles.per_side=256.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         overrides: Vec<String>,
-        /// Continue from a checkpoint written by an earlier run of the same configuration.
+        /// Continue from a checkpoint written by an earlier run of the same configuration
+        /// (only time.final and the output.* keys may differ).
         #[arg(long)]
         restart: Option<PathBuf>,
+        /// Replace the files of another run found in the output directory (rsph's files only)
+        /// instead of refusing to run there.
+        #[arg(long, visible_alias = "force")]
+        overwrite: bool,
         /// Stop after this many steps, writing a checkpoint (for restarts).
         #[arg(long, value_name = "N")]
         stop_after: Option<usize>,
     },
-    /// Validate a configuration and build its particles, neighbours and model without running.
+    /// Validate a configuration and build its particles, neighbours and model without running;
+    /// prints what was built and the memory estimate.
     Check {
         /// The TOML configuration.
         config: PathBuf,
@@ -63,9 +69,12 @@ fn real_main() -> Result<()> {
             threads,
             overrides,
             restart,
+            overwrite,
             stop_after,
         } => {
             if let Some(n) = threads {
+                let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+                let n = run::check_threads(n, cores)?;
                 rayon::ThreadPoolBuilder::new()
                     .num_threads(n)
                     .build_global()
@@ -79,6 +88,7 @@ fn real_main() -> Result<()> {
             let options = RunOptions {
                 out_dir: Some(out.clone()),
                 restart,
+                overwrite,
                 stop_after_steps: stop_after,
                 progress: true,
             };

@@ -9,11 +9,13 @@
 //! `examples/*.toml` use them all.
 
 mod choices;
+mod restart;
 
 pub use choices::{
     Compression, CorrectionSolverChoice, DistributionName, PairCorrectionChoice,
     ReconstructionChoice, SingularChoice, SolutionChoice, VolumesChoice,
 };
+pub use restart::{KeyDifference, RESTART_MAY_CHANGE, restart_may_change};
 pub use rsph_kernels::KernelKind;
 pub use rsph_models::ParameterValue;
 pub use rsph_solver::{Integrator, KernelWidth, Limiter};
@@ -181,8 +183,8 @@ pub struct ParticlesConfig {
     /// Map amplitude in (−1, 1) (`mapped`; default 0.3).
     #[serde(default)]
     pub amplitude: Option<f64>,
-    /// The particle file (`file`): CSV with header `x[,y[,z]],volume`, or `.vtu` with a
-    /// `volume` point array. Relative paths are relative to the configuration file.
+    /// The particle file (`file`): CSV with header `x[,y[,z]],volume`, or `.vtu` / `.vtp`
+    /// with a `volume` point array. Relative paths are relative to the configuration file.
     #[serde(default)]
     pub file: Option<PathBuf>,
     /// The volumes `w_i` (default: those of the generator or the file).

@@ -14,11 +14,14 @@ mod checkpoint;
 mod frames;
 mod initial;
 mod observer;
+mod outdir;
 mod registry;
+mod resources;
 mod series;
 mod setup;
 mod summary;
 
+pub use resources::{MemoryEstimate, THREADS_PER_CORE, available_memory, check_threads};
 pub use summary::{BoundaryOutflow, CorrectionSummary, RunSummary};
 
 use crate::config::RunConfig;
@@ -32,8 +35,12 @@ use std::time::Instant;
 pub struct RunOptions {
     /// Output directory; `None` writes nothing (studies, tests).
     pub out_dir: Option<PathBuf>,
-    /// Continue from this checkpoint.
+    /// Continue from this checkpoint (written by a run whose configuration differs from this
+    /// one at most in the keys of [`crate::config::RESTART_MAY_CHANGE`]).
     pub restart: Option<PathBuf>,
+    /// Remove the files of another run found in the output directory instead of refusing to
+    /// run there (files that rsph does not write are never removed).
+    pub overwrite: bool,
     /// Stop after this many steps (writes a checkpoint if the output asks for one), for tests of
     /// restart and for partial runs.
     pub stop_after_steps: Option<usize>,
@@ -63,19 +70,41 @@ pub struct RunResult {
 /// step or particle at fault.
 pub fn run(config: &RunConfig, options: &RunOptions) -> Result<RunResult> {
     let schedule = FrameTimes::new(config.output.interval, config.time.final_time)?;
+    // The checkpoint is checked against the configuration before anything is built.
+    let checkpoint = match &options.restart {
+        Some(path) => Some((checkpoint::open_for_restart(path, config)?, path)),
+        None => None,
+    };
+    // The output directory is checked (and, with `overwrite`, cleared) before the build too.
+    let prepared = match &options.out_dir {
+        Some(dir) => Some(outdir::prepare(
+            dir,
+            config,
+            options.restart.as_deref(),
+            options.overwrite,
+        )?),
+        None => None,
+    };
     let registry::Built {
         mut sim,
         h,
         abs_mass,
+        ..
     } = registry::build(config)?;
-    if let Some(path) = &options.restart {
-        checkpoint::restore(sim.as_mut(), path)?;
+    let restarted = checkpoint.is_some();
+    if let Some((ck, path)) = checkpoint {
+        checkpoint::restore(sim.as_mut(), ck, path)?;
     }
-    let restarted = options.restart.is_some();
     let first_dt = sim.stable_time_step();
-    let mut outputs = match &options.out_dir {
-        Some(dir) => Some(Outputs::open(config, dir, &schedule, &*sim, restarted)?),
-        None => None,
+    let mut outputs = match (&options.out_dir, prepared) {
+        (Some(dir), Some(prepared)) => Some(Outputs::open(
+            config,
+            dir,
+            &schedule,
+            &*sim,
+            restarted.then_some(prepared),
+        )?),
+        _ => None,
     };
     let mut history = ErrorHistory::default();
     let mut progress = Progress::new(options.progress, config.time.final_time);
@@ -145,7 +174,20 @@ pub fn run(config: &RunConfig, options: &RunOptions) -> Result<RunResult> {
 pub fn check(config: &RunConfig) -> Result<String> {
     FrameTimes::new(config.output.interval, config.time.final_time)?;
     let built = registry::build(config)?;
-    Ok(summary::describe(&*built.sim, built.h))
+    let memory = format!(
+        "memory: estimated {} before the build ({:.0} bytes per particle), {} measured after it, \
+         {} available",
+        resources::Bytes(built.memory.bytes()),
+        built.memory.bytes_per_particle,
+        resources::Bytes(built.sim.memory_bytes() as f64),
+        built
+            .available
+            .map_or_else(|| "unknown".to_owned(), |a| resources::Bytes(a).to_string())
+    );
+    Ok(format!(
+        "{}\n{memory}",
+        summary::describe(&*built.sim, built.h)
+    ))
 }
 
 /// The files of a run in its output directory, as observers.
@@ -157,13 +199,20 @@ struct Outputs {
 }
 
 impl Outputs {
+    /// Opens the files of the run in `dir`, prepared by [`outdir::prepare`]; `sim` is at its
+    /// first state (the initial one, or the checkpoint's for a restart, which `restart` says
+    /// how `dir` was prepared for).
     fn open(
         c: &RunConfig,
         dir: &Path,
         schedule: &FrameTimes,
         sim: &dyn rsph_solver::DynSimulation,
-        restart: bool,
+        restart: Option<outdir::Prepared>,
     ) -> Result<Self> {
+        let resume = restart.map(|prepared| frames::Resume {
+            time: sim.time(),
+            continued: prepared == outdir::Prepared::Continued,
+        });
         std::fs::create_dir_all(dir)
             .with_context(|| format!("creating output directory {}", dir.display()))?;
         let text = c.to_toml();
@@ -175,8 +224,8 @@ impl Outputs {
         }
         Ok(Self {
             dir: dir.to_owned(),
-            series: series::Series::open(dir, sim, &variables, restart)?,
-            frames: frames::Frames::open(c, dir, schedule, variables, restart)?,
+            series: series::Series::open(dir, sim, &variables, resume.map(|_| sim.steps()))?,
+            frames: frames::Frames::open(c, dir, schedule, variables, resume)?,
             checkpoints: checkpoint::Checkpoints::new(dir, text, c.output.checkpoint),
         })
     }
