@@ -36,55 +36,43 @@ fn unit_box() -> Domain<DVec2> {
     Domain::new(DVec2::ZERO, DVec2::ONE, [false; 3]).unwrap()
 }
 
+/// The drifts after 200 steps on a 24² lattice of the unit box: of a constant state with itself
+/// as characteristic data on every face, and of the resting constant pressure between rigid
+/// walls.
+fn free_stream_drifts(options: SolverOptions) -> (f64, f64) {
+    let run = |c: [f64; 3], b: Boundary<DVec2, 3>| {
+        let mut sim = lattice(Acoustics::new(1.0).unwrap(), unit_box(), 24, |_| c, options)
+            .with_boundary(b)
+            .unwrap();
+        let dt = sim.stable_time_step();
+        for _ in 0..200 {
+            sim.step(dt).unwrap();
+        }
+        sim.states()
+            .iter()
+            .flat_map(|u| (0..3).map(move |k| (u[k] - c[k]).abs()))
+            .fold(0.0, f64::max)
+    };
+    let c = [0.8, 0.3, -0.5];
+    let data = unit_box()
+        .faces()
+        .into_iter()
+        .fold(Boundary::new(), |b, f| {
+            b.with(f, Condition::Characteristic, Some(Box::new(move |_, _| c)))
+        });
+    (
+        run(c, data),
+        run([1.0, 0.0, 0.0], everywhere(&unit_box(), Condition::Wall)),
+    )
+}
+
 #[test]
 fn free_stream_is_kept_to_round_off_on_lattices() {
-    // A constant state with the same state as data on every face (characteristic), and the
-    // resting constant pressure with rigid walls: 200 steps change nothing beyond round-off.
-    let c = [0.8, 0.3, -0.5];
-    let d = unit_box();
-    let b = d.faces().into_iter().fold(Boundary::new(), |b, f| {
-        b.with(f, Condition::Characteristic, Some(Box::new(move |_, _| c)))
-    });
-    let mut sim = lattice(
-        Acoustics::new(1.0).unwrap(),
-        d,
-        24,
-        |_| c,
-        SolverOptions::default(),
-    )
-    .with_boundary(b)
-    .unwrap();
-    let dt = sim.stable_time_step();
-    for _ in 0..200 {
-        sim.step(dt).unwrap();
-    }
-    let worst = sim
-        .states()
-        .iter()
-        .flat_map(|u| (0..3).map(move |k| (u[k] - c[k]).abs()))
-        .fold(0.0, f64::max);
-    assert!(worst < 1e-12, "free stream drifts by {worst:e}");
-
-    let mut sim = lattice(
-        Acoustics::new(1.0).unwrap(),
-        d,
-        24,
-        |_| [1.0, 0.0, 0.0],
-        SolverOptions::default(),
-    )
-    .with_boundary(everywhere(&d, Condition::Wall))
-    .unwrap();
-    for _ in 0..200 {
-        sim.step(dt).unwrap();
-    }
-    let worst = sim
-        .states()
-        .iter()
-        .map(|u| (u[0] - 1.0).abs().max(u[1].abs()).max(u[2].abs()))
-        .fold(0.0, f64::max);
+    let (data, walls) = free_stream_drifts(SolverOptions::default());
+    assert!(data < 1e-12, "free stream drifts by {data:e}");
     assert!(
-        worst < 1e-12,
-        "rest state in a rigid box drifts by {worst:e}"
+        walls < 1e-12,
+        "rest state in a rigid box drifts by {walls:e}"
     );
 }
 
@@ -417,41 +405,13 @@ fn muscl_in_bounded_boxes_is_second_order() {
 
 #[test]
 fn muscl_keeps_free_stream_and_accounts_for_mass() {
-    // The two properties of the first-order boundary with the images as neighbours: a constant
-    // with itself as data, and the rest state between rigid walls, stay constant to round-off;
-    // with absorbing faces on x and walls on y, Σ w u(t) + (what left) = Σ w u(0) to round-off.
-    let c = [0.8, 0.3, -0.5];
+    // The properties of the first-order boundary with the images as neighbours: free stream
+    // to round-off (free_stream_drifts); with absorbing faces on x and walls on y,
+    // Σ w u(t) + (what left) = Σ w u(0) to round-off.
+    let (data, walls) = free_stream_drifts(muscl());
+    assert!(data < 1e-12, "free stream drifts by {data:e}");
+    assert!(walls < 1e-12, "rest state drifts by {walls:e}");
     let d = unit_box();
-    let b = d.faces().into_iter().fold(Boundary::new(), |b, f| {
-        b.with(f, Condition::Characteristic, Some(Box::new(move |_, _| c)))
-    });
-    let mut sim = lattice(Acoustics::new(1.0).unwrap(), d, 24, |_| c, muscl())
-        .with_boundary(b)
-        .unwrap();
-    sim.advance_to(0.3, |_| {}).unwrap();
-    let worst = sim
-        .states()
-        .iter()
-        .flat_map(|u| (0..3).map(move |k| (u[k] - c[k]).abs()))
-        .fold(0.0, f64::max);
-    assert!(worst < 1e-12, "free stream drifts by {worst:e}");
-
-    let mut sim = lattice(
-        Acoustics::new(1.0).unwrap(),
-        d,
-        24,
-        |_| [1.0, 0.0, 0.0],
-        muscl(),
-    )
-    .with_boundary(everywhere(&d, Condition::Wall))
-    .unwrap();
-    sim.advance_to(0.3, |_| {}).unwrap();
-    let worst = sim
-        .states()
-        .iter()
-        .map(|u| (u[0] - 1.0).abs().max(u[1].abs()).max(u[2].abs()))
-        .fold(0.0, f64::max);
-    assert!(worst < 1e-12, "rest state drifts by {worst:e}");
 
     // Walls everywhere: nothing leaves in the pressure component (the images' pairs cancel
     // those of their sources), mass is constant to round-off.
