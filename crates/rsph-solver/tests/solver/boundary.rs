@@ -86,13 +86,19 @@ fn pulse(x: DVec2) -> [f64; 3] {
 #[test]
 fn mass_is_accounted_to_round_off() {
     // Absorbing faces on x, rigid walls on y: Σ w u(t) + (what left) = Σ w u(0), for every
-    // integrator, to round-off of the sums (|Σ w u| ≈ 0.06, 1e-15 absolute).
+    // integrator and with MUSCL, to round-off of the sums (|Σ w u| ≈ 0.06, 1e-15 absolute).
     let d = unit_box();
-    for integrator in [Integrator::Euler, Integrator::SspRk2, Integrator::SspRk3] {
-        let options = SolverOptions {
-            integrator,
-            ..SolverOptions::default()
-        };
+    let plain = |integrator| SolverOptions {
+        integrator,
+        ..SolverOptions::default()
+    };
+    for options in [
+        plain(Integrator::Euler),
+        plain(Integrator::SspRk2),
+        plain(Integrator::SspRk3),
+        muscl(),
+    ] {
+        let what = format!("{:?} {:?}", options.integrator, options.reconstruction);
         let b = Boundary::new()
             .with(Face::parse("x-", 2).unwrap(), Condition::Absorbing, None)
             .with(Face::parse("x+", 2).unwrap(), Condition::Absorbing, None)
@@ -108,10 +114,7 @@ fn mass_is_accounted_to_round_off() {
         assert!(out[0].abs() > 1e-3, "{out:?}");
         for k in 0..3 {
             let defect = m[k] + out[k] - m0[k];
-            assert!(
-                defect.abs() < 1e-15,
-                "{integrator:?} component {k}: {defect:e}"
-            );
+            assert!(defect.abs() < 1e-15, "{what} component {k}: {defect:e}");
         }
     }
 }
@@ -404,10 +407,10 @@ fn muscl_in_bounded_boxes_is_second_order() {
 }
 
 #[test]
-fn muscl_keeps_free_stream_and_accounts_for_mass() {
+fn muscl_keeps_free_stream_and_lets_no_pressure_through_walls() {
     // The properties of the first-order boundary with the images as neighbours: free stream
-    // to round-off (free_stream_drifts); with absorbing faces on x and walls on y,
-    // Σ w u(t) + (what left) = Σ w u(0) to round-off.
+    // to round-off (free_stream_drifts), no pressure through walls (and mass accounting in
+    // mass_is_accounted_to_round_off).
     let (data, walls) = free_stream_drifts(muscl());
     assert!(data < 1e-12, "free stream drifts by {data:e}");
     assert!(walls < 1e-12, "rest state drifts by {walls:e}");
@@ -428,23 +431,6 @@ fn muscl_keeps_free_stream_and_accounts_for_mass() {
         out.abs() < 1e-15 && (m - m0).abs() < 1e-15,
         "{m0} → {m}, out {out:e}"
     );
-
-    let b = Boundary::new()
-        .with(Face::parse("x-", 2).unwrap(), Condition::Absorbing, None)
-        .with(Face::parse("x+", 2).unwrap(), Condition::Absorbing, None)
-        .with(Face::parse("y-", 2).unwrap(), Condition::Wall, None)
-        .with(Face::parse("y+", 2).unwrap(), Condition::Wall, None);
-    let mut sim = lattice(Acoustics::new(1.0).unwrap(), d, 32, pulse, muscl())
-        .with_boundary(b)
-        .unwrap();
-    let m0 = sim.diagnostics().mass;
-    sim.advance_to(0.6, |_| {}).unwrap();
-    let (m, out) = (sim.diagnostics().mass, sim.boundary_flux().unwrap().mass);
-    assert!(out[0].abs() > 1e-3, "{out:?}");
-    for k in 0..3 {
-        let defect = m[k] + out[k] - m0[k];
-        assert!(defect.abs() < 1e-15, "component {k}: {defect:e}");
-    }
 }
 
 /// `|R|` of the absorbing face `x = 1` for the plane wave `q = cos(k·x − ωt)`, `v = k̂ q`
