@@ -105,9 +105,9 @@ pub struct GradientMatrices<V: Vector> {
 pub struct Exterior<V: Vector> {
     domain: Domain<V>,
     faces: Vec<Face>,
-    /// With MUSCL, the faces (bit `f` for face `f`) whose images are neighbours of their own,
-    /// and those whose images have states for gradients.
-    neighbour_faces: Option<(u8, u8)>,
+    /// With MUSCL (images as neighbours of their own), the faces (bit `f` for face `f`) whose
+    /// images have states for gradients.
+    valued_faces: Option<u8>,
     images: Vec<Image<V>>,
     /// Per particle, the images within its search radius (CSR).
     offsets: Vec<usize>,
@@ -120,7 +120,7 @@ impl<V: Vector> Exterior<V> {
         Self {
             domain: *domain,
             faces: domain.faces(),
-            neighbour_faces: None,
+            valued_faces: None,
             images: Vec::new(),
             offsets: Vec::new(),
             near: Vec::new(),
@@ -132,14 +132,12 @@ impl<V: Vector> Exterior<V> {
         &self.faces
     }
 
-    /// For a reconstruction (MUSCL, `docs/theory.md` §12): the images that lie beyond faces
-    /// of `neighbours` only (bit `f` for face `f`) become neighbours of their own
-    /// ([`BoundaryVectors::images_of`]), the others keep the boundary vectors of their faces
-    /// outside `neighbours` ([`BoundaryVectors::brackets_of`]); the images beyond faces of
-    /// `valued` only (a subset of `neighbours`) have states that gradients use, and
-    /// [`BoundaryVectors::gradients`] lists the matrices of the gradients next to the faces.
-    pub fn with_neighbour_faces(mut self, neighbours: u8, valued: u8) -> Self {
-        self.neighbour_faces = Some((neighbours, valued & neighbours));
+    /// For a reconstruction (MUSCL, `docs/theory.md` §12): every image becomes a neighbour of
+    /// its own ([`BoundaryVectors::images_of`]); the images beyond faces of `valued` only (bit
+    /// `f` for face `f`) have states that gradients use, and [`BoundaryVectors::gradients`]
+    /// lists the matrices of the gradients next to the faces.
+    pub fn with_image_neighbours(mut self, valued: u8) -> Self {
+        self.valued_faces = Some(valued);
         self
     }
 
@@ -303,22 +301,12 @@ impl<V: Vector> Exterior<V> {
     /// `Σ_k w_k ∇ζ(x_i − y_k)` per face (before `B_i`), shared equally among the faces an image
     /// lies beyond; faces the support does not reach are absent.
     pub fn gradients(&self, p: &Particles<'_, V>, i: usize) -> Vec<(usize, V)> {
-        self.gradients_outside(p, i, 0)
-    }
-
-    /// [`Exterior::gradients`] without the images that lie beyond faces of `mask` only, the
-    /// others shared among their faces outside `mask`.
-    fn gradients_outside(&self, p: &Particles<'_, V>, i: usize, mask: u8) -> Vec<(usize, V)> {
         let mut per = [V::ZERO; 2 * MAX_FACES];
         let mut seen = [false; 2 * MAX_FACES];
         self.for_each_point(p, i, |g, _, m| {
             let faces = &m.faces[..m.count as usize];
-            let open = faces.iter().filter(|&&f| mask & (1 << f) == 0).count();
-            if open == 0 {
-                return;
-            }
-            let share = g * (1.0 / open as f64);
-            for &f in faces.iter().filter(|&&f| mask & (1 << f) == 0) {
+            let share = g * (1.0 / faces.len() as f64);
+            for &f in faces {
                 per[f as usize] += share;
                 seen[f as usize] = true;
             }
@@ -331,16 +319,13 @@ impl<V: Vector> Exterior<V> {
 }
 
 /// The boundary vectors of a particle set, grouped by particle (gather form); with a
-/// reconstruction ([`Exterior::with_neighbour_faces`]) also the images that are neighbours of
-/// their own, the boundary vectors of the other faces and the gradient matrices.
+/// reconstruction ([`Exterior::with_image_neighbours`]) also the images as neighbours of their
+/// own and the gradient matrices.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct BoundaryVectors<V: Vector> {
     offsets: Vec<usize>,
     entries: Vec<BoundaryVector<V>>,
-    /// With a reconstruction: per particle (CSR over `offsets`' particles) the brackets of the
-    /// faces outside the mask and the images that are neighbours.
-    bracket_offsets: Vec<usize>,
-    brackets: Vec<BoundaryVector<V>>,
+    /// With a reconstruction: per particle (CSR) the images as neighbours.
     image_offsets: Vec<usize>,
     images: Vec<ImageVector<V>>,
     gradients: Vec<GradientMatrices<V>>,
@@ -349,7 +334,6 @@ pub struct BoundaryVectors<V: Vector> {
 /// What [`BoundaryVectors::compute`] finds at one particle.
 struct AtParticle<V: Vector> {
     entries: Vec<BoundaryVector<V>>,
-    brackets: Vec<BoundaryVector<V>>,
     images: Vec<ImageVector<V>>,
     gradients: Option<GradientMatrices<V>>,
 }
@@ -367,8 +351,7 @@ impl<V: Vector> BoundaryVectors<V> {
     /// The boundary vectors `b_i = B_i Σ_k w_k ∇ζ(x_i − y_k)` per face, with the
     /// renormalization `b` of the same particles (computed with the same exterior:
     /// [`Renormalization::compute_with_exterior`]); with a reconstruction also the image
-    /// neighbours, the brackets of the other faces and the gradient matrices
-    /// ([`Exterior::with_neighbour_faces`]).
+    /// neighbours and the gradient matrices ([`Exterior::with_image_neighbours`]).
     pub fn compute(p: &Particles<'_, V>, b: &Renormalization<V>, exterior: &Exterior<V>) -> Self {
         let to_vectors = |i: usize, list: Vec<(usize, V)>| -> Vec<BoundaryVector<V>> {
             let bi = b.matrix(i);
@@ -390,15 +373,13 @@ impl<V: Vector> BoundaryVectors<V> {
             .with_min_len(MIN_LEN)
             .map(|i| {
                 let entries = to_vectors(i, exterior.gradients(p, i));
-                let Some((mask, valued)) = exterior.neighbour_faces else {
+                let Some(valued) = exterior.valued_faces else {
                     return AtParticle {
                         entries,
-                        brackets: Vec::new(),
                         images: Vec::new(),
                         gradients: None,
                     };
                 };
-                let brackets = to_vectors(i, exterior.gradients_outside(p, i, mask));
                 let bi = b.matrix(i);
                 let mut images = Vec::new();
                 let mut open = V::Matrix::ZERO;
@@ -410,21 +391,19 @@ impl<V: Vector> BoundaryVectors<V> {
                         any_open = true;
                         open += g.outer(d);
                     }
-                    if faces.iter().all(|&f| mask & (1 << f) != 0) {
-                        let k = m.source as usize;
-                        let grad = g * (1.0 / m.w);
-                        let bk = reflected(&b.matrix(k), exterior, faces);
-                        let a = (bi + bk).mul_vec(grad) * 0.5;
-                        images.push(ImageVector {
-                            source: m.source,
-                            r: -d,
-                            gradient: grad,
-                            a,
-                            len: a.norm(),
-                            faces: m.faces,
-                            count: m.count,
-                        });
-                    }
+                    let k = m.source as usize;
+                    let grad = g * (1.0 / m.w);
+                    let bk = reflected(&b.matrix(k), exterior, faces);
+                    let a = (bi + bk).mul_vec(grad) * 0.5;
+                    images.push(ImageVector {
+                        source: m.source,
+                        r: -d,
+                        gradient: grad,
+                        a,
+                        len: a.norm(),
+                        faces: m.faces,
+                        count: m.count,
+                    });
                 });
                 let gradients = any.then(|| {
                     if any_open {
@@ -448,25 +427,21 @@ impl<V: Vector> BoundaryVectors<V> {
                 });
                 AtParticle {
                     entries,
-                    brackets,
                     images,
                     gradients,
                 }
             })
             .collect();
         let mut out = Self::default();
-        let with_images = exterior.neighbour_faces.is_some();
+        let with_images = exterior.valued_faces.is_some();
         out.offsets.push(0);
         if with_images {
-            out.bracket_offsets.push(0);
             out.image_offsets.push(0);
         }
         for a in per {
             out.entries.extend(a.entries);
             out.offsets.push(out.entries.len());
             if with_images {
-                out.brackets.extend(a.brackets);
-                out.bracket_offsets.push(out.brackets.len());
                 out.images.extend(a.images);
                 out.image_offsets.push(out.images.len());
                 out.gradients.extend(a.gradients);
@@ -475,16 +450,10 @@ impl<V: Vector> BoundaryVectors<V> {
         out
     }
 
-    /// With a reconstruction, the boundary vectors of particle `i` for the faces whose images
-    /// are not neighbours ([`Exterior::with_neighbour_faces`]); without, those of every face
-    /// ([`BoundaryVectors::of`]).
-    #[inline]
-    pub fn brackets_of(&self, i: usize) -> &[BoundaryVector<V>] {
-        if self.bracket_offsets.is_empty() {
-            self.of(i)
-        } else {
-            &self.brackets[self.bracket_offsets[i]..self.bracket_offsets[i + 1]]
-        }
+    /// Whether the images are neighbours of their own (a reconstruction,
+    /// [`Exterior::with_image_neighbours`]): then the faces have no brackets.
+    pub fn with_images(&self) -> bool {
+        !self.image_offsets.is_empty()
     }
 
     /// With a reconstruction, the images that are neighbours of particle `i` (empty without).
@@ -539,10 +508,8 @@ impl<V: Vector> BoundaryVectors<V> {
 
     /// Heap memory in bytes.
     pub fn memory_bytes(&self) -> usize {
-        (self.offsets.capacity() + self.bracket_offsets.capacity() + self.image_offsets.capacity())
-            * std::mem::size_of::<usize>()
-            + (self.entries.capacity() + self.brackets.capacity())
-                * std::mem::size_of::<BoundaryVector<V>>()
+        (self.offsets.capacity() + self.image_offsets.capacity()) * std::mem::size_of::<usize>()
+            + self.entries.capacity() * std::mem::size_of::<BoundaryVector<V>>()
             + self.images.capacity() * std::mem::size_of::<ImageVector<V>>()
             + self.gradients.capacity() * std::mem::size_of::<GradientMatrices<V>>()
     }

@@ -209,24 +209,18 @@ impl<V: Vector, const P: usize> Conditions<V, P> {
     }
 
     /// With MUSCL (`docs/theory.md` §12), the faces (bit `f` for face `f`) whose mirror images
-    /// are neighbours of their own — all of them — and those whose images have states for the
-    /// gradients: the faces with data and the reflecting ones (not outflow and absorbing).
-    pub(crate) fn neighbour_faces(&self) -> (u8, u8) {
-        let mask = |keep: fn(&Ghost<V, P>) -> bool| {
-            self.ghosts
-                .iter()
-                .enumerate()
-                .filter(|(_, g)| keep(g))
-                .fold(0, |m, (f, _)| m | (1 << f))
-        };
-        (
-            mask(|_| true),
-            mask(|g| match g {
+    /// have states for the gradients: the faces with data and the reflecting ones (not outflow
+    /// and absorbing, whose images carry the continued state of the particle).
+    pub(crate) fn valued_faces(&self) -> u8 {
+        self.ghosts
+            .iter()
+            .enumerate()
+            .filter(|(_, g)| match g {
                 Ghost::Data(_) => true,
                 Ghost::Zero => false,
                 Ghost::Model(c) => *c != Condition::Outflow,
-            }),
-        )
+            })
+            .fold(0, |m, (f, _)| m | (1 << f))
     }
 
     /// Whether the image lies beyond an outflow or absorbing face (the states continued).
@@ -359,7 +353,7 @@ impl<V: Vector, const P: usize> Conditions<V, P> {
     ) -> BoundaryFlux<P> {
         if self.scratch.is_empty() {
             self.scratch = (0..vectors.len())
-                .filter(|&i| !vectors.brackets_of(i).is_empty() || !vectors.images_of(i).is_empty())
+                .filter(|&i| !vectors.of(i).is_empty() || !vectors.images_of(i).is_empty())
                 .map(|i| (i, [0.0; P]))
                 .collect();
         }
@@ -373,23 +367,20 @@ impl<V: Vector, const P: usize> Conditions<V, P> {
                 let i = *i;
                 *beta = [0.0; P];
                 let (xi, ui) = (positions[i], u[i]);
-                for e in vectors.brackets_of(i) {
-                    // The interior state at the boundary point: u_i, or its MUSCL
-                    // reconstruction there.
-                    let ui = match slopes {
-                        None => ui,
-                        Some(s) => s.at_point(i, e.point - xi, &ui),
-                    };
-                    let n = e.b * (1.0 / e.len);
-                    let g = this.ghost(model, e.face, e.point, t, n, &ui);
-                    let sum: State<P> = std::array::from_fn(|k| ui[k] + g[k]);
-                    let jump: State<P> = std::array::from_fn(|k| g[k] - ui[k]);
-                    let f = model.pair_flux(e.point, t, e.b, e.len, 1.0 / e.len, &sum, &jump);
-                    for k in 0..P {
-                        beta[k] += f[k];
+                let Some(s) = slopes else {
+                    // The paper's scheme: one bracket per face.
+                    for e in vectors.of(i) {
+                        let n = e.b * (1.0 / e.len);
+                        let g = this.ghost(model, e.face, e.point, t, n, &ui);
+                        let sum: State<P> = std::array::from_fn(|k| ui[k] + g[k]);
+                        let jump: State<P> = std::array::from_fn(|k| g[k] - ui[k]);
+                        let f = model.pair_flux(e.point, t, e.b, e.len, 1.0 / e.len, &sum, &jump);
+                        for k in 0..P {
+                            beta[k] += f[k];
+                        }
                     }
-                }
-                let Some(s) = slopes else { return };
+                    return;
+                };
                 // Absorbing faces: the images carry the continued state (below), and the
                 // bracket keeps the condition, |b| (|M(n_b)| − M(n_b)) u_b = −2|b| M⁻(n_b) u_b.
                 for e in vectors.of(i) {
@@ -447,7 +438,9 @@ impl<V: Vector, const P: usize> Conditions<V, P> {
         for (i, beta) in &scratch {
             let (i, w, ui) = (*i, volumes[*i], u[*i]);
             let mut centred = 0.0;
-            for e in vectors.brackets_of(i) {
+            // The brackets' centred part with one bracket per face, the images' with MUSCL
+            // (which add up to it, `docs/theory.md` §12).
+            for e in vectors.of(i).iter().filter(|_| !vectors.with_images()) {
                 let mu = model.normal_flux(e.point, t, e.b, &ui);
                 centred += (0..P).map(|k| ui[k] * mu[k]).sum::<f64>();
             }
@@ -481,8 +474,9 @@ pub(crate) fn cfl_share<V: Vector, M: Model<V, P>, const P: usize>(
     i: usize,
 ) -> (f64, f64) {
     let brackets = vectors
-        .brackets_of(i)
+        .of(i)
         .iter()
+        .filter(|_| !vectors.with_images())
         .fold((0.0, 0.0f64), |(l, s), e| {
             (
                 l + e.len,

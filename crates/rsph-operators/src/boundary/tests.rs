@@ -235,9 +235,8 @@ fn image_sums_converge_to_the_face_integral() {
 }
 
 /// A jittered 24² set in the closed unit box with its exterior for a reconstruction:
-/// images of `neighbours` are neighbours, those of `valued` have states.
+/// the images are neighbours, those of `valued` have states.
 fn jittered_with_images(
-    neighbours: u8,
     valued: u8,
     jitter: f64,
 ) -> (
@@ -256,7 +255,7 @@ fn jittered_with_images(
     .unwrap();
     let kernel = Kernel::new(KernelKind::WendlandC2, 2, 1.5 * set.spacing()).unwrap();
     let nb = NeighborList::build(&d, set.positions(), kernel.support_radius()).unwrap();
-    let exterior = Exterior::new(&d).with_neighbour_faces(neighbours, valued);
+    let exterior = Exterior::new(&d).with_image_neighbours(valued);
     (d, set, kernel, nb, exterior)
 }
 
@@ -266,7 +265,7 @@ fn image_pairs_are_the_mirrors_of_their_sources_pairs() {
     // A_ki' = −R A_ik', which makes the reflecting faces conservative and dissipative
     // (docs/theory.md §12). On a lattice the image vectors sum to the boundary vectors.
     for (jitter, what) in [(0.3, "jittered"), (0.0, "lattice")] {
-        let (d, set, kernel, nb, mut exterior) = jittered_with_images(0b1111, 0b1111, jitter);
+        let (d, set, kernel, nb, mut exterior) = jittered_with_images(0b1111, jitter);
         let p = Particles::new(&d, set.positions(), set.volumes(), &nb, &kernel);
         exterior.rebuild(&p).unwrap();
         let b = Renormalization::compute_with_exterior(&p, Default::default(), Some(&exterior))
@@ -297,10 +296,11 @@ fn image_pairs_are_the_mirrors_of_their_sources_pairs() {
                     "{i}: {sum:?} vs {bi:?}"
                 );
             }
-            // Every image is a neighbour: no face keeps a bracket.
-            assert!(bv.brackets_of(i).is_empty());
         }
-        assert!(pairs > 1000, "{what}: {pairs} image pairs");
+        assert!(
+            bv.with_images() && pairs > 1000,
+            "{what}: {pairs} image pairs"
+        );
     }
 }
 
@@ -309,7 +309,7 @@ fn gradients_next_to_faces_are_exact_for_linear_data() {
     // x− and y− have states at their images (the linear function there), x+ and y+ have none
     // (open faces): T_i B_i Σ_j w_j (f_j − f_i)∇ζ_ij + U_i Σ_k w_k (f(y_k) − f_i)∇ζ(x_i − y_k)
     // is the gradient of f = 0.3 + g·x to round-off at every particle, corners included.
-    let (d, set, kernel, nb, mut exterior) = jittered_with_images(0b1111, 0b0101, 0.3);
+    let (d, set, kernel, nb, mut exterior) = jittered_with_images(0b0101, 0.3);
     let faces = exterior.faces().to_vec();
     assert_eq!(faces[0].to_string(), "x-");
     assert_eq!(faces[2].to_string(), "y-");

@@ -32,8 +32,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         let conditions = Conditions::new(boundary, &self.domain, &self.model)?;
         let mut exterior = Exterior::new(&self.domain);
         if self.slopes.is_some() {
-            let (neighbours, valued) = conditions.neighbour_faces();
-            exterior = exterior.with_neighbour_faces(neighbours, valued);
+            exterior = exterior.with_image_neighbours(conditions.valued_faces());
         }
         self.geometry.boundary = Some((exterior, BoundaryVectors::default()));
         self.renormalize()?;
