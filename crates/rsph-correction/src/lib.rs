@@ -60,6 +60,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+mod bounded;
 mod cg;
 #[cfg(feature = "sparse-cholesky")]
 mod cholesky;
@@ -71,6 +72,7 @@ mod system;
 #[cfg(test)]
 mod testing;
 
+pub use bounded::{ImagePair, ImagePairs};
 pub use error::CorrectionError;
 
 use rsph_geometry::Vector;

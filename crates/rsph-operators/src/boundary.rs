@@ -5,13 +5,13 @@
 //! across a face within the support radius of it, with its weight `w_k` (and, beyond an edge or
 //! a corner, the reflections across two or three faces). It gives
 //!
-//! - the boundary vectors `b_i = B_i Σ_{images} w_k ∇ζ^{ε_i}(x_i − y_k)`, one per face (an image
+//! - the boundary vectors `b_i = B_i Σ_{images} w_k ∇ζ^{ε_ik}(x_i − y_k)`, one per face (an image
 //!   beyond several faces is shared equally among them), each carried by the foot of the
 //!   perpendicular from `x_i` on its face: the discrete counterpart of
 //!   `B_i ν ∫_face ζ^ε(x_i − y) dS(y)` ([`face_integral`]), to which it converges as
 //!   `h/ε → 0`;
 //! - the exterior part of the renormalization matrix,
-//!   `E_i ← E_i + Σ_{images} w_k ∇ζ^{ε_i}(x_i − y_k) ⊗ (y_k − x_i)`, so that `B_i` stays the
+//!   `E_i ← E_i + Σ_{images} w_k ∇ζ^{ε_ik}(x_i − y_k) ⊗ (y_k − x_i)`, so that `B_i` stays the
 //!   interior one next to a face.
 //!
 //! On a lattice the images are the lattice's cells outside the box: they complete the particles
@@ -64,7 +64,7 @@ pub struct ImageVector<V: Vector> {
     pub source: u32,
     /// `x_i − y_k`.
     pub r: V,
-    /// `∇ζ^{ε_i}(x_i − y_k)` (without `B` and without `w_k`), for gradients.
+    /// `∇ζ^{ε_ik}(x_i − y_k)` (without `B` and without `w_k`), for gradients.
     pub gradient: V,
     /// `A_ik` (without `w_k`).
     pub a: V,
@@ -74,6 +74,15 @@ pub struct ImageVector<V: Vector> {
     pub faces: [u8; MAX_FACES],
     /// The number of faces in `faces`.
     pub count: u8,
+}
+
+impl<V: Vector> Image<V> {
+    /// The faces it lies beyond as a mask (bit `f` for face `f`).
+    fn mask(&self) -> u8 {
+        self.faces[..self.count as usize]
+            .iter()
+            .fold(0, |m, &f| m | (1 << f))
+    }
 }
 
 impl<V: Vector> ImageVector<V> {
@@ -277,14 +286,14 @@ impl<V: Vector> Exterior<V> {
             return;
         }
         let x = p.positions[i];
-        let s = p.widths.map_or(1.0, |w| w[i]);
-        let radius = p.kernel.support_radius() * s;
         for &k in &self.near[self.offsets[i]..self.offsets[i + 1]] {
             let m = &self.images[k as usize];
+            // The pair's width, max(s_i, s_k), as for the particle k itself.
+            let s = p.pair_width(i, m.source as usize);
             // r = x_i − y_k, with the minimum image on the periodic axes.
             let r = self.domain.displacement(x, m.y);
             let d = r.norm();
-            if d < radius {
+            if d < p.kernel.support_radius() * s {
                 let g = r * (p.kernel.gradient_factor_widened(d, s) * m.w);
                 visit(g, -r, m);
             }
@@ -301,11 +310,22 @@ impl<V: Vector> Exterior<V> {
     /// `Σ_k w_k ∇ζ(x_i − y_k)` per face (before `B_i`), shared equally among the faces an image
     /// lies beyond; faces the support does not reach are absent.
     pub fn gradients(&self, p: &Particles<'_, V>, i: usize) -> Vec<(usize, V)> {
+        self.per_face(p, i, |g, _| g)
+    }
+
+    /// `Σ_k v(w_k ∇ζ(x_i − y_k), image)` per face over the images in the support of `i`,
+    /// shared equally among the faces an image lies beyond.
+    fn per_face(
+        &self,
+        p: &Particles<'_, V>,
+        i: usize,
+        mut v: impl FnMut(V, &Image<V>) -> V,
+    ) -> Vec<(usize, V)> {
         let mut per = [V::ZERO; 2 * MAX_FACES];
         let mut seen = [false; 2 * MAX_FACES];
         self.for_each_point(p, i, |g, _, m| {
             let faces = &m.faces[..m.count as usize];
-            let share = g * (1.0 / faces.len() as f64);
+            let share = v(g, m) * (1.0 / faces.len() as f64);
             for &f in faces {
                 per[f as usize] += share;
                 seen[f as usize] = true;
@@ -353,12 +373,27 @@ impl<V: Vector> BoundaryVectors<V> {
     /// [`Renormalization::compute_with_exterior`]); with a reconstruction also the image
     /// neighbours and the gradient matrices ([`Exterior::with_image_neighbours`]).
     pub fn compute(p: &Particles<'_, V>, b: &Renormalization<V>, exterior: &Exterior<V>) -> Self {
+        Self::compute_with_pairs(p, b, exterior, None)
+    }
+
+    /// As [`BoundaryVectors::compute`], with the pair vectors of the images given by `pairs`:
+    /// `pairs(i, k, faces)` is `Ã_ik` for the image of particle `k` beyond the faces of the
+    /// mask `faces` (bit `f` for face `f`) seen from particle `i` — the consistent pair vectors
+    /// of a bounded box (`docs/theory.md` §12, "Consistent pair coefficients"). Then
+    /// `b_i = Σ_k w_k Ã_ik` per face (shared as in [`BoundaryVectors::compute`]) and the image
+    /// neighbours carry `Ã_ik`; `None` gives the paper's vectors.
+    pub fn compute_with_pairs(
+        p: &Particles<'_, V>,
+        b: &Renormalization<V>,
+        exterior: &Exterior<V>,
+        pairs: Option<&(dyn Fn(usize, u32, u8) -> V + Sync)>,
+    ) -> Self {
         let to_vectors = |i: usize, list: Vec<(usize, V)>| -> Vec<BoundaryVector<V>> {
             let bi = b.matrix(i);
             let x = p.positions[i];
             list.into_iter()
                 .map(|(face, g)| {
-                    let v = bi.mul_vec(g);
+                    let v = if pairs.is_some() { g } else { bi.mul_vec(g) };
                     BoundaryVector {
                         face,
                         b: v,
@@ -372,7 +407,11 @@ impl<V: Vector> BoundaryVectors<V> {
             .into_par_iter()
             .with_min_len(MIN_LEN)
             .map(|i| {
-                let entries = to_vectors(i, exterior.gradients(p, i));
+                let per_face = match pairs {
+                    None => exterior.gradients(p, i),
+                    Some(a) => exterior.per_face(p, i, |_, m| a(i, m.source, m.mask()) * m.w),
+                };
+                let entries = to_vectors(i, per_face);
                 let Some(valued) = exterior.valued_faces else {
                     return AtParticle {
                         entries,
@@ -393,8 +432,13 @@ impl<V: Vector> BoundaryVectors<V> {
                     }
                     let k = m.source as usize;
                     let grad = g * (1.0 / m.w);
-                    let bk = reflected(&b.matrix(k), exterior, faces);
-                    let a = (bi + bk).mul_vec(grad) * 0.5;
+                    let a = match pairs {
+                        None => {
+                            let bk = reflected(&b.matrix(k), exterior, faces);
+                            (bi + bk).mul_vec(grad) * 0.5
+                        }
+                        Some(a) => a(i, m.source, m.mask()),
+                    };
                     images.push(ImageVector {
                         source: m.source,
                         r: -d,

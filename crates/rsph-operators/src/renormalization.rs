@@ -221,6 +221,19 @@ impl<V: Vector> Renormalization<V> {
         }
     }
 
+    /// Given matrices `B_i` (for instance those of a set and of its mirror images), with an
+    /// empty report.
+    pub fn from_matrices(b: Vec<V::Matrix>) -> Self {
+        Self {
+            b,
+            report: RenormalizationReport {
+                corrected: 0,
+                min_rcond: 1.0,
+                worst_particle: 0,
+            },
+        }
+    }
+
     /// `B_i` of every particle.
     pub fn matrices(&self) -> &[V::Matrix] {
         &self.b

@@ -627,15 +627,41 @@ fn update_renormalization<V: Vector>(
     } else {
         g.renorm = Renormalization::identity(x.len());
     }
-    if let Some((exterior, vectors)) = &mut g.boundary {
-        *vectors = BoundaryVectors::compute(&p, &g.renorm, exterior);
-    }
-    if let PairCorrection::Consistent(c) = options.pair_correction {
-        match &mut g.pairs {
-            // Moving particles: warm started from the previous multipliers.
+    let consistent = match options.pair_correction {
+        PairCorrection::Consistent(c) => Some(c),
+        PairCorrection::Paper => None,
+    };
+    match (&mut g.boundary, consistent) {
+        // The consistent vectors of a bounded box: the interior pairs and the images from the
+        // unfolded box (docs/theory.md §12, "Consistent pair coefficients").
+        (Some((exterior, vectors)), Some(c)) => {
+            let images = match &mut g.pairs {
+                // Moving particles: warm started from the previous multipliers.
+                Some((pairs, report)) => {
+                    let (images, r) = pairs.rebuild_bounded(&p, &g.renorm, &c)?;
+                    *report = r;
+                    images
+                }
+                None => {
+                    let (pairs, images, r) = ConsistentPairs::build_bounded(&p, &g.renorm, &c)?;
+                    g.pairs = Some((pairs, r));
+                    images
+                }
+            };
+            let a = |i: usize, k: u32, faces: u8| images.get(i, k, faces).unwrap_or(V::ZERO);
+            *vectors = BoundaryVectors::compute_with_pairs(&p, &g.renorm, exterior, Some(&a));
+        }
+        (Some((exterior, vectors)), None) => {
+            *vectors = BoundaryVectors::compute(&p, &g.renorm, exterior);
+        }
+        // A bounded box without conditions yet: the consistent vectors wait for them
+        // (`Simulation::with_boundary`); stepping without them is refused.
+        (None, Some(_)) if (0..V::DIM).any(|a| !domain.is_periodic(a)) => g.pairs = None,
+        (None, Some(c)) => match &mut g.pairs {
             Some((pairs, report)) => *report = pairs.rebuild(&p, &g.renorm, &c)?,
             None => g.pairs = Some(ConsistentPairs::build(&p, &g.renorm, &c)?),
-        }
+        },
+        (None, None) => {}
     }
     Ok(())
 }

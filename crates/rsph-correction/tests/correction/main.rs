@@ -215,6 +215,7 @@ fn consistency_errors<V: Vector>(fx: &Fixture<V>, pairs: &ConsistentPairs<V>) ->
     (zero, lin)
 }
 
+mod bounded;
 mod exactness;
 mod solvers;
 mod usage;

@@ -2,8 +2,8 @@
 //! of the box, and what the run reports of them.
 
 use super::Simulation;
+use crate::SolverError;
 use crate::boundary::{Boundary, BoundaryFlux, Conditions};
-use crate::{PairCorrection, SolverError};
 use rsph_geometry::Vector;
 use rsph_models::Model;
 use rsph_operators::{BoundaryVectors, Exterior};
@@ -22,13 +22,6 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
     /// face, or the consistent pair coefficients (not available with boundaries yet);
     /// renormalization errors.
     pub fn with_boundary(mut self, boundary: Boundary<V, P>) -> Result<Self, SolverError> {
-        if matches!(self.options.pair_correction, PairCorrection::Consistent(_)) {
-            return Err(SolverError::BadOption {
-                option: "boundary",
-                message: "the consistent pair coefficients are not available with boundary                           conditions yet: use the paper's pair vectors on a bounded box"
-                    .to_owned(),
-            });
-        }
         let conditions = Conditions::new(boundary, &self.domain, &self.model)?;
         let mut exterior = Exterior::new(&self.domain);
         if self.slopes.is_some() {

@@ -4,7 +4,7 @@
 
 use super::{Simulation, Stage, refresh_geometry};
 use crate::boundary::BoundaryFlux;
-use crate::{Integrator, SolverError, scheme};
+use crate::{Integrator, PairCorrection, SolverError, scheme};
 use rayon::prelude::*;
 use rsph_geometry::{Domain, Vector};
 use rsph_models::Model;
@@ -78,6 +78,20 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             return Err(SolverError::InvalidOption(format!(
                 "time step {dt} is not finite and positive"
             )));
+        }
+        if matches!(self.options.pair_correction, PairCorrection::Consistent(_))
+            && self.geometry.pairs.is_none()
+        {
+            let axis = (0..V::DIM)
+                .find(|&a| !self.domain.is_periodic(a))
+                .unwrap_or(0);
+            return Err(SolverError::BadOption {
+                option: "pair_correction",
+                message: format!(
+                    "the consistent pair coefficients of a box whose axis {axis} is not \
+                     periodic need the conditions on its faces (Simulation::with_boundary)"
+                ),
+            });
         }
         let t = self.time;
         let err2_now = self.last.l2_error_squared;

@@ -3,10 +3,13 @@
 //! not grow with dissipative conditions, convergence to exact solutions of bounded problems
 //! (a rigid-box acoustic mode, 1D advection with inflow), and clear errors for bad input.
 
+use rsph_correction::{CorrectionOptions, CorrectionSolver};
 use rsph_geometry::{DVec2, Distribution, Domain, Face, Vector};
 use rsph_kernels::{Kernel, KernelKind};
 use rsph_models::{Acoustics, Advection, Condition, Elastodynamics, MaxwellTe, Model, State};
-use rsph_solver::{Boundary, Integrator, Simulation, SolverError, SolverOptions};
+use rsph_solver::{
+    Boundary, Integrator, KernelWidth, PairCorrection, Simulation, SolverError, SolverOptions,
+};
 use std::f64::consts::{PI, TAU};
 
 /// A lattice of `n^d` particles on `domain` with ε = 1.5h.
@@ -36,14 +39,24 @@ fn unit_box() -> Domain<DVec2> {
     Domain::new(DVec2::ZERO, DVec2::ONE, [false; 3]).unwrap()
 }
 
-/// The drifts after 200 steps on a 24² lattice of the unit box: of a constant state with itself
-/// as characteristic data on every face, and of the resting constant pressure between rigid
-/// walls.
-fn free_stream_drifts(options: SolverOptions) -> (f64, f64) {
+/// The drifts after 200 steps on a 24² set of `dist` in the unit box: of a constant state with
+/// itself as characteristic data on every face, and of the resting constant pressure between
+/// rigid walls.
+fn free_stream_drifts(dist: Distribution, options: SolverOptions) -> (f64, f64) {
     let run = |c: [f64; 3], b: Boundary<DVec2, 3>| {
-        let mut sim = lattice(Acoustics::new(1.0).unwrap(), unit_box(), 24, |_| c, options)
-            .with_boundary(b)
-            .unwrap();
+        let set = dist.generate(&unit_box(), &[24, 24]).unwrap();
+        let kernel = Kernel::new(KernelKind::WendlandC2, 2, 1.5 * set.spacing()).unwrap();
+        let mut sim = Simulation::new(
+            Acoustics::new(1.0).unwrap(),
+            unit_box(),
+            kernel,
+            set,
+            |_| c,
+            options,
+        )
+        .unwrap()
+        .with_boundary(b)
+        .unwrap();
         let dt = sim.stable_time_step();
         for _ in 0..200 {
             sim.step(dt).unwrap();
@@ -68,12 +81,58 @@ fn free_stream_drifts(options: SolverOptions) -> (f64, f64) {
 
 #[test]
 fn free_stream_is_kept_to_round_off_on_lattices() {
-    let (data, walls) = free_stream_drifts(SolverOptions::default());
+    let (data, walls) = free_stream_drifts(Distribution::Lattice, SolverOptions::default());
     assert!(data < 1e-12, "free stream drifts by {data:e}");
     assert!(
         walls < 1e-12,
         "rest state in a rigid box drifts by {walls:e}"
     );
+}
+
+#[test]
+fn free_stream_is_kept_to_round_off_on_any_set_with_the_consistent_coefficients() {
+    // With the consistent coefficients of the bounded box (interior pairs and images exact for
+    // constants, docs/theory.md §12) a constant state stays constant on jittered and random
+    // sets, with the paper's scheme and with MUSCL, up to the constraint residual the solver
+    // reached: tolerance 1e-12 relative to Σ_j |C_ij| (≈ 30/h), times Δt ≈ h/4 per stage, is
+    // ≲ 1e-11 per step, 2e-9 over 200 steps at most (measured ≤ 3e-11 with the two-level
+    // solver). The paper's vectors on the same jittered set drift by 0.9 (data) and 0.86 (walls).
+    let consistent = SolverOptions {
+        pair_correction: PairCorrection::Consistent(CorrectionOptions {
+            solver: CorrectionSolver::TwoLevel {
+                tolerance: 1e-12,
+                max_iterations: 1000,
+            },
+            ..CorrectionOptions::default()
+        }),
+        ..SolverOptions::default()
+    };
+    let jittered = Distribution::Jittered {
+        amplitude: 0.3,
+        seed: 2,
+    };
+    let (data, walls) = free_stream_drifts(jittered, SolverOptions::default());
+    assert!(data > 0.1 && walls > 0.1, "{data:e} {walls:e}");
+    for (dist, kernel_width) in [
+        (jittered, KernelWidth::Uniform),
+        (Distribution::Random { seed: 4 }, KernelWidth::Voronoi),
+    ] {
+        for base in [SolverOptions::default(), muscl()] {
+            let options = SolverOptions {
+                kernel_width,
+                reconstruction: base.reconstruction,
+                integrator: base.integrator,
+                ..consistent
+            };
+            let (data, walls) = free_stream_drifts(dist, options);
+            let what = format!("{dist:?} {:?}", options.reconstruction);
+            assert!(data < 2e-9, "{what}: free stream drifts by {data:e}");
+            assert!(
+                walls < 2e-9,
+                "{what}: rest between walls drifts by {walls:e}"
+            );
+        }
+    }
 }
 
 /// A smooth pulse that reaches the faces.
@@ -411,7 +470,7 @@ fn muscl_keeps_free_stream_and_lets_no_pressure_through_walls() {
     // The properties of the first-order boundary with the images as neighbours: free stream
     // to round-off (free_stream_drifts), no pressure through walls (and mass accounting in
     // mass_is_accounted_to_round_off).
-    let (data, walls) = free_stream_drifts(muscl());
+    let (data, walls) = free_stream_drifts(Distribution::Lattice, muscl());
     assert!(data < 1e-12, "free stream drifts by {data:e}");
     assert!(walls < 1e-12, "rest state drifts by {walls:e}");
     let d = unit_box();

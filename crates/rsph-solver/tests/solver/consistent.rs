@@ -191,11 +191,13 @@ fn on_a_lattice_consistent_pairs_are_the_papers_scheme_bitwise() {
 }
 
 #[test]
-fn a_closed_box_is_refused_with_the_axis_named() {
+fn a_closed_box_without_conditions_is_refused_with_the_axis_named() {
+    // The consistent coefficients of a bounded box need its faces' conditions (the images of
+    // docs/theory.md §12): without `with_boundary` the first step is refused.
     let domain = Domain::new(DVec2::ZERO, DVec2::ONE, [true, false, false]).unwrap();
     let s = Distribution::Lattice.generate(&domain, &[8, 8]).unwrap();
     let kernel = Kernel::new(KernelKind::WendlandC2, 2, 1.5 * s.spacing()).unwrap();
-    let err = Simulation::new(
+    let mut sim = Simulation::new(
         Acoustics::new(1.0).unwrap(),
         domain,
         kernel,
@@ -203,10 +205,11 @@ fn a_closed_box_is_refused_with_the_axis_named() {
         |_| [0.0; 3],
         options(true),
     )
-    .err()
-    .expect("a closed axis must be refused");
-    assert!(matches!(err, SolverError::Correction(_)), "{err}");
-    assert!(err.to_string().contains("axis 1"), "{err}");
+    .unwrap();
+    let err = sim.step(1e-3).unwrap_err();
+    assert!(matches!(err, SolverError::BadOption { .. }), "{err}");
+    let e = err.to_string();
+    assert!(e.contains("axis 1") && e.contains("with_boundary"), "{e}");
 }
 
 #[test]
