@@ -7,8 +7,10 @@
 //! Σ_j C̃_ij = 0,        Σ_j C̃_ij ⊗ (x_j − x_i) = w_i I        (every particle i).
 //! ```
 //!
-//! The box must be periodic on every axis: in a closed box the two constraints contradict each
-//! other (§11, "Why the box must be periodic"). With the weight `ω_ij = |C_ij|` the minimiser of
+//! On a periodic box ([`ConsistentPairs::build`]); in a closed box the two constraints contradict
+//! each other (§11, "Why the box must be periodic") unless the mirror images of the faces join
+//! the sums ([`ConsistentPairs::build_bounded`], [`ImagePairs`]; `docs/theory.md` §12,
+//! "Consistent pair coefficients"). With the weight `ω_ij = |C_ij|` the minimiser of
 //! `Σ_{pairs} |δ_ij|² / ω_ij` is, per space direction α,
 //!
 //! ```text

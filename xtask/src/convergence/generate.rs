@@ -41,11 +41,19 @@ pub fn points(g: &Generator, config: &RunConfig, n: usize) -> Result<(Vec<f64>, 
     // Offsets from the lattice in units of h; |offset| < ½ keeps the order of the points.
     let offset: Vec<f64> = (0..n).map(|_| jitter * (2.0 * rng.unit() - 1.0)).collect();
     let u = |k: usize| (k as f64 + 0.5 + offset[k]) * h;
+    // Beyond the ends: the neighbour across the seam on a periodic axis, the mirror image
+    // across the face on a bounded one (the cell ends at the face).
+    let periodic = config.domain.periodic()[0];
+    let (before, after) = if periodic {
+        (u(n - 1) - length, u(0) + length)
+    } else {
+        (-u(0), 2.0 * length - u(n - 1))
+    };
     let mut x = Vec::with_capacity(n);
     let mut w = Vec::with_capacity(n);
     for k in 0..n {
-        let right = if k + 1 == n { u(0) + length } else { u(k + 1) };
-        let left = if k == 0 { u(n - 1) - length } else { u(k - 1) };
+        let right = if k + 1 == n { after } else { u(k + 1) };
+        let left = if k == 0 { before } else { u(k - 1) };
         x.push(lower + u(k));
         w.push(0.5 * (right - left));
     }
@@ -83,6 +91,19 @@ mod tests {
         let (x, w) = points(&g, &c, 50).unwrap();
         assert_eq!(x.len(), 50);
         assert!((w.iter().sum::<f64>() - 2.0).abs() < 1e-12);
+        // In a closed box the end cells reach the faces: [−1, (x_0 + x_1)/2] at the lower one.
+        let closed = RunConfig::from_toml(
+            &text.replace("length = [2.0]", "length = [2.0]\nperiodic = [false]"),
+            "t",
+            &[],
+        )
+        .unwrap();
+        let (xc, wc) = points(&g, &closed, 50).unwrap();
+        assert_eq!(xc, x);
+        assert!((wc.iter().sum::<f64>() - 2.0).abs() < 1e-12);
+        assert!((wc[0] - (0.5 * (x[0] + x[1]) + 1.0)).abs() < 1e-14);
+        assert!((wc[49] - (1.0 - 0.5 * (x[48] + x[49]))).abs() < 1e-14);
+        assert_eq!(wc[1..49], w[1..49]);
         assert!(w.iter().all(|&w| w > 0.2 * 2.0 / 50.0));
         assert!(x.windows(2).all(|p| p[0] < p[1]));
         assert!(x[0] > -1.0 && x[49] < 1.0);
