@@ -7,7 +7,8 @@
 /// unintended change of the numerics shows here; an intended one updates this table in the same
 /// commit and says why. Tolerance `1e-12 |ref| + 1e-15`: 1e-12 relative, with an absolute floor
 /// for the Lagrangian example, whose error is round-off (1.2e-15). The six bounded examples
-/// (`[[boundary]]`) were added with the boundary conditions and pinned from their first runs.
+/// (`[[boundary]]`) were added with the boundary conditions and pinned from their first runs, as
+/// was `acoustics-2d-rigid-box-jittered` with the consistent coefficients of bounded boxes.
 pub const REFERENCE: &[(&str, usize, Option<f64>, f64)] = &[
     (
         "acoustics-2d",
@@ -33,6 +34,12 @@ pub const REFERENCE: &[(&str, usize, Option<f64>, f64)] = &[
         66,
         Some(0.1081100513116083),
         0.6578239520480714,
+    ),
+    (
+        "acoustics-2d-rigid-box-jittered",
+        70,
+        Some(0.002829377261443755),
+        0.9969364335652163,
     ),
     ("acoustics-2d-room", 196, None, 0.10937556399201605),
     (

@@ -233,7 +233,13 @@ pub(crate) fn factorize(
         MemStack::new(&mut mem),
         Default::default(),
     )
-    .map_err(|e| fail(format!("numeric factorisation: {e:?}")))?;
+    .map_err(|e| {
+        fail(format!(
+            "numeric factorisation: {e:?} (the system is too ill-conditioned for a direct \
+             factorisation in double precision — its condition number grows like N^6 in 1D, \
+             docs/theory.md §11 — use the two-level solver)"
+        ))
+    })?;
     let bytes = nnz * 16 + sym.len_val() * 8 + mem.len();
     Ok(Factor {
         symbolic: sym,
