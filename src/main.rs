@@ -91,6 +91,7 @@ fn real_main() -> Result<()> {
                 overwrite,
                 stop_after_steps: stop_after,
                 progress: true,
+                warn: Some(print_warning),
             };
             let r = run::run(&cfg, &options)
                 .with_context(|| format!("running {}", config.display()))?;
@@ -119,12 +120,18 @@ fn real_main() -> Result<()> {
         }
         Command::Check { config, overrides } => {
             let cfg = RunConfig::from_file(&config, &overrides)?;
-            let msg = run::check(&cfg).with_context(|| format!("checking {}", config.display()))?;
+            let msg = run::check(&cfg, Some(print_warning))
+                .with_context(|| format!("checking {}", config.display()))?;
             println!("{}: ok\n{msg}", config.display());
         }
         Command::Models => print!("{}", models_text()),
     }
     Ok(())
+}
+
+/// Warnings go to standard error, one line each.
+fn print_warning(message: &str) {
+    eprintln!("warning: {message}");
 }
 
 fn models_text() -> String {

@@ -10,6 +10,7 @@
 
 mod choices;
 mod restart;
+mod warnings;
 
 pub use choices::{
     Compression, CorrectionSolverChoice, DistributionName, PairCorrectionChoice,
@@ -187,7 +188,9 @@ pub struct ParticlesConfig {
     /// with a `volume` point array. Relative paths are relative to the configuration file.
     #[serde(default)]
     pub file: Option<PathBuf>,
-    /// The volumes `w_i` (default: those of the generator or the file).
+    /// The volumes `w_i` (default: those of the generator or the file; with
+    /// `scheme.pair_correction = "consistent"`, Voronoi cells in 1D and 2D on sets other than
+    /// lattices).
     #[serde(default)]
     pub volumes: VolumesChoice,
 }
@@ -318,7 +321,8 @@ pub struct SchemeConfig {
     /// Pair vectors (default `none`, the paper's operator).
     #[serde(default)]
     pub pair_correction: PairCorrectionChoice,
-    /// Solver of `consistent` (default `cg`).
+    /// Solver of `consistent` (default `two-level` in the command line, which has the
+    /// `sparse-cholesky` feature; `cg` without it).
     #[serde(default)]
     pub correction_solver: CorrectionSolverChoice,
     /// Relative constraint residual at which `cg` and `two-level` stop (default 1e-12).
@@ -442,12 +446,23 @@ impl RunConfig {
     /// # Errors
     /// [`ConfigError`] naming the key.
     pub fn from_table(table: toml::Table, origin: &str) -> Result<Self, ConfigError> {
-        let config: RunConfig = serde_path_to_error::deserialize(toml::Value::Table(table))
+        let given = |section: &str, key: &str| {
+            table
+                .get(section)
+                .and_then(toml::Value::as_table)
+                .is_some_and(|t| t.contains_key(key))
+        };
+        let (volumes_set, solver_set) = (
+            given("particles", "volumes"),
+            given("scheme", "correction_solver"),
+        );
+        let mut config: RunConfig = serde_path_to_error::deserialize(toml::Value::Table(table))
             .map_err(|e| ConfigError::Key {
                 origin: origin.to_owned(),
                 key: e.path().to_string(),
                 message: e.into_inner().to_string(),
             })?;
+        config.resolve_dependent_defaults(volumes_set, solver_set);
         config.validate()?;
         Ok(config)
     }

@@ -6,8 +6,15 @@ use super::observer::Observer;
 use crate::config::RunConfig;
 use anyhow::{Context, Result, anyhow, bail};
 use rsph_io::Checkpoint;
-use rsph_solver::{DynSimulation, FlatSnapshot};
+use rsph_solver::{DynSimulation, FlatSnapshot, SolverError};
 use std::path::{Path, PathBuf};
+
+/// Whether the state a failed step leaves is worth `last_good.rsphck`: not after an
+/// instability ([`SolverError::Growth`]), whose last state has itself been growing for many
+/// steps.
+pub(crate) fn keeps_last_good(error: &SolverError) -> bool {
+    !matches!(error, SolverError::Growth { .. })
+}
 
 /// Writes `dir/<stem>.rsphck` from the state of `sim` and the configuration text.
 pub(crate) fn write(dir: &Path, stem: &str, sim: &dyn DynSimulation, config: &str) -> Result<()> {
@@ -150,7 +157,10 @@ impl Observer for Checkpoints {
     fn interrupted(&mut self, sim: &dyn DynSimulation) -> Result<()> {
         write(&self.dir, "checkpoint", sim, &self.config)
     }
-    fn failed(&mut self, sim: &dyn DynSimulation) {
+    fn failed(&mut self, sim: &dyn DynSimulation, error: &SolverError) {
+        if !keeps_last_good(error) {
+            return;
+        }
         // Best effort: the solver's error is the one to report.
         let _ = write(&self.dir, "last_good", sim, &self.config);
     }
@@ -173,6 +183,35 @@ pub(crate) mod tests {
         let options = SolverOptions::default();
         let model = Acoustics::new(1.0).unwrap();
         Box::new(Simulation::new(model, domain, kernel, set, u0, options).unwrap())
+    }
+
+    /// A failed step leaves `last_good.rsphck` only when the state it keeps is not the end of
+    /// a growth (issue 22, defect 9: it held values of 1e292).
+    #[test]
+    fn no_last_good_checkpoint_after_an_instability() {
+        let sim = acoustics(20);
+        let at = |step| SolverError::NonFinite {
+            step,
+            time: 0.0,
+            particle: 0,
+            position: "0".into(),
+            cause: String::new(),
+        };
+        let grown = SolverError::Growth {
+            step: 9,
+            time: 0.0,
+            particle: 0,
+            position: "0".into(),
+            magnitude: 1e9,
+            reference: 1.0,
+            cause: String::new(),
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let mut ck = Checkpoints::new(dir.path(), "[model]\n".into(), false);
+        ck.failed(&*sim, &grown);
+        assert!(!dir.path().join("last_good.rsphck").exists());
+        ck.failed(&*sim, &at(3));
+        assert!(dir.path().join("last_good.rsphck").exists());
     }
 
     #[test]

@@ -46,6 +46,42 @@ pub struct RunOptions {
     pub stop_after_steps: Option<usize>,
     /// Show a progress bar on a terminal.
     pub progress: bool,
+    /// Called with each warning as it arises (the command line prints them on standard
+    /// error); they are also collected in [`RunResult::warnings`].
+    pub warn: Option<fn(&str)>,
+}
+
+/// The warnings of a run or a check ([`RunConfig::warnings`], and those of the build: particles
+/// wrapped into the box, options the model does not use), passed on as they arise and kept.
+pub(crate) struct Warnings {
+    sink: Option<fn(&str)>,
+    list: std::cell::RefCell<Vec<String>>,
+}
+
+impl Warnings {
+    /// The configuration's own warnings, passed to `sink`.
+    pub(crate) fn new(config: &RunConfig, sink: Option<fn(&str)>) -> Self {
+        let w = Self {
+            sink,
+            list: Default::default(),
+        };
+        for m in config.warnings() {
+            w.warn(m);
+        }
+        w
+    }
+
+    /// One more warning.
+    pub(crate) fn warn(&self, message: String) {
+        if let Some(f) = self.sink {
+            f(&message);
+        }
+        self.list.borrow_mut().push(message);
+    }
+
+    fn into_list(self) -> Vec<String> {
+        self.list.into_inner()
+    }
 }
 
 /// The result of a run: the summary, plus the final states for callers that compare runs.
@@ -61,6 +97,8 @@ pub struct RunResult {
     pub errors: Vec<(f64, f64)>,
     /// The unknowns as `(name, offset, components)`, in state order.
     pub variables: Vec<(String, usize, usize)>,
+    /// The warnings of the run ([`RunOptions::warn`]).
+    pub warnings: Vec<String>,
 }
 
 /// Runs a configuration.
@@ -69,6 +107,7 @@ pub struct RunResult {
 /// Any configuration, setup, numerical or I/O problem, with context naming the key, file,
 /// step or particle at fault.
 pub fn run(config: &RunConfig, options: &RunOptions) -> Result<RunResult> {
+    let warnings = Warnings::new(config, options.warn);
     let schedule = FrameTimes::new(config.output.interval, config.time.final_time)?;
     // The checkpoint is checked against the configuration before anything is built.
     let checkpoint = match &options.restart {
@@ -90,7 +129,7 @@ pub fn run(config: &RunConfig, options: &RunOptions) -> Result<RunResult> {
         h,
         abs_mass,
         ..
-    } = registry::build(config)?;
+    } = registry::build(config, &warnings)?;
     let restarted = checkpoint.is_some();
     if let Some((ck, path)) = checkpoint {
         checkpoint::restore(sim.as_mut(), ck, path)?;
@@ -132,7 +171,10 @@ pub fn run(config: &RunConfig, options: &RunOptions) -> Result<RunResult> {
         Err(DriveError::Observer(e)) => return Err(e),
         Err(DriveError::Solver(e)) => {
             let stopped = match &outputs {
-                Some(_) => "run stopped (the last good state is in checkpoint last_good.rsphck)",
+                Some(_) if checkpoint::keeps_last_good(&e) => {
+                    "run stopped (the last good state is in checkpoint last_good.rsphck)"
+                }
+                Some(_) => "run stopped (no last_good.rsphck: the state was already growing)",
                 None => "run stopped",
             };
             return Err(anyhow::Error::new(e).context(stopped));
@@ -163,17 +205,20 @@ pub fn run(config: &RunConfig, options: &RunOptions) -> Result<RunResult> {
             .iter()
             .map(|v| (v.name.to_owned(), v.offset, v.len))
             .collect(),
+        warnings: warnings.into_list(),
     })
 }
 
 /// Builds everything a run needs (particles, neighbours, renormalization, model, initial data)
-/// without stepping, and describes it: `rsph check`.
+/// without stepping, and describes it: `rsph check`. Warnings go to `warn` as they arise, as
+/// in [`run`].
 ///
 /// # Errors
 /// As [`run`].
-pub fn check(config: &RunConfig) -> Result<String> {
+pub fn check(config: &RunConfig, warn: Option<fn(&str)>) -> Result<String> {
+    let warnings = Warnings::new(config, warn);
     FrameTimes::new(config.output.interval, config.time.final_time)?;
-    let built = registry::build(config)?;
+    let built = registry::build(config, &warnings)?;
     let memory = format!(
         "memory: estimated {} before the build ({:.0} bytes per particle), {} measured after it, \
          {} available",

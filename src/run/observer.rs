@@ -25,8 +25,8 @@ pub(crate) trait Observer {
     fn interrupted(&mut self, _sim: &dyn DynSimulation) -> Result<()> {
         Ok(())
     }
-    /// When a step failed; the simulation holds the last good state.
-    fn failed(&mut self, _sim: &dyn DynSimulation) {}
+    /// When a step failed with `error`; the simulation holds the state before that step.
+    fn failed(&mut self, _sim: &dyn DynSimulation, _error: &SolverError) {}
 }
 
 /// Largest number of output times a run may ask for.
@@ -114,7 +114,7 @@ pub(crate) fn drive(
             let before = sim.time();
             if let Err(e) = sim.advance_steps(t, 1, &mut |_| {}) {
                 for o in observers.iter_mut() {
-                    o.failed(sim);
+                    o.failed(sim, &e);
                 }
                 return Err(DriveError::Solver(e));
             }

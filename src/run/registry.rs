@@ -4,11 +4,14 @@
 //! and returns it as a [`DynSimulation`]. Everything else of the application layer works on the
 //! trait object.
 
+use super::Warnings;
 use super::boundary::boundary;
 use super::initial::initial;
 use super::resources::{MemoryEstimate, Shape, available_memory};
 use super::setup::{setup, with_key};
-use crate::config::{PairCorrectionChoice, ReconstructionChoice, RunConfig, SolutionChoice};
+use crate::config::{
+    PairCorrectionChoice, ReconstructionChoice, RunConfig, SchemeConfig, SolutionChoice,
+};
 use anyhow::{Context, Result};
 use rsph_geometry::Vector;
 use rsph_models::registry::Builder;
@@ -33,8 +36,8 @@ pub(crate) struct Built {
 /// # Errors
 /// Model, setup, initial-condition and solver errors, each under the configuration key at
 /// fault.
-pub(crate) fn build(c: &RunConfig) -> Result<Built> {
-    let builder = SimulationBuilder { c };
+pub(crate) fn build(c: &RunConfig, warnings: &Warnings) -> Result<Built> {
+    let builder = SimulationBuilder { c, warnings };
     rsph_models::registry::build(&c.model.name, &c.model.parameters, builder)
         .map_err(model_error)?
 }
@@ -67,6 +70,7 @@ fn model_error(e: ModelError) -> anyhow::Error {
 
 struct SimulationBuilder<'a> {
     c: &'a RunConfig,
+    warnings: &'a Warnings,
 }
 
 impl Builder for SimulationBuilder<'_> {
@@ -110,8 +114,14 @@ impl Builder for SimulationBuilder<'_> {
             estimate.set(e);
             e.check(available, key)
         };
+        if !model.has_transport() && c.scheme.skin != SchemeConfig::default().skin {
+            self.warnings.warn(format!(
+                "key `scheme.skin` is ignored: model '{}' does not move the particles",
+                model.name()
+            ));
+        }
         // The box first: the initial condition reads its lengths.
-        let s = setup::<V>(c, &admit)?;
+        let s = setup::<V>(c, &admit, self.warnings)?;
         let init = initial(c, &model, manufactured)?;
         let h = s.particles.spacing();
         let bounded = boundary::<V, P>(c, &s.domain, init.exact.as_ref())?;
@@ -225,7 +235,7 @@ mod tests {
         assert!(files.len() > 10);
         for file in files {
             let c = RunConfig::from_file(&file, &[]).unwrap();
-            let built = build(&c).unwrap();
+            let built = build(&c, &Warnings::new(&c, None)).unwrap();
             let measured = built.sim.memory_bytes() as f64;
             let estimate = built.memory.bytes();
             assert_eq!(built.memory.particles, built.sim.len() as f64, "{file:?}");

@@ -2,6 +2,7 @@
 //! the kernel and the solver options; and the reverse map from a library's error to the
 //! configuration key that set the value at fault.
 
+use super::Warnings;
 use crate::config::{
     CorrectionSolverChoice, DistributionName, PairCorrectionChoice, ReconstructionChoice,
     RunConfig, SingularChoice, VolumesChoice,
@@ -32,6 +33,7 @@ pub(crate) struct Setup<V: Vector> {
 pub(crate) fn setup<V: Vector>(
     c: &RunConfig,
     admit: &dyn Fn(f64, &str) -> Result<()>,
+    warnings: &Warnings,
 ) -> Result<Setup<V>> {
     let lower = c.domain.lower();
     let length = c.domain.length();
@@ -49,7 +51,7 @@ pub(crate) fn setup<V: Vector>(
              finite positive number"
         );
     }
-    let particles = particle_set(c, &domain, admit)?;
+    let particles = particle_set(c, &domain, admit, warnings)?;
     let eps = c.kernel.eta * particles.spacing();
     let kernel = Kernel::new(c.kernel.name, V::DIM, eps).context("key `kernel.eta`")?;
     let particles = volumes(c, &domain, &kernel, particles)?;
@@ -83,6 +85,7 @@ fn particle_set<V: Vector>(
     c: &RunConfig,
     domain: &Domain<V>,
     admit: &dyn Fn(f64, &str) -> Result<()>,
+    warnings: &Warnings,
 ) -> Result<ParticleSet<V>> {
     let p = &c.particles;
     if let Some(count) = generated_count(c) {
@@ -131,11 +134,12 @@ fn particle_set<V: Vector>(
             let data = rsph_io::read_particles(path, Some(V::DIM))
                 .with_context(|| format!("key `particles.file`: reading {}", path.display()))?;
             admit(data.len() as f64, "particles.file")?;
-            let x = data
+            let x: Vec<V> = data
                 .positions
                 .iter()
                 .map(|q| V::from_fn(|a| q[a]))
                 .collect();
+            let x = wrap_into(domain, x, path, warnings);
             (ParticleSet::new(x, data.volumes), "particles.file")
         }
     };
@@ -143,7 +147,50 @@ fn particle_set<V: Vector>(
     if set.is_empty() {
         bail!("key `particles`: the particle set is empty");
     }
+    if let Some((i, j)) = rsph_geometry::coincident_particles(domain, set.positions()) {
+        let x = set.positions()[i];
+        let what = match &p.file {
+            Some(f) if p.distribution == DistributionName::File => {
+                format!("key `particles.file`: {}", f.display())
+            }
+            _ => format!("key `{key}`"),
+        };
+        bail!(
+            "{what}: particles {i} and {j} are at the same position {x:?} (after wrapping into \
+             the periodic box): every particle needs a position of its own"
+        );
+    }
     Ok(set)
+}
+
+/// The positions of a file with those outside the box on a periodic axis wrapped into it, and
+/// one warning with their count (positions outside a bounded axis are refused later).
+fn wrap_into<V: Vector>(
+    domain: &Domain<V>,
+    x: Vec<V>,
+    path: &std::path::Path,
+    warnings: &Warnings,
+) -> Vec<V> {
+    let (lo, len) = (domain.lower(), domain.length());
+    let outside = |p: &V| {
+        (0..V::DIM).any(|a| {
+            let c = p.get(a);
+            domain.is_periodic(a) && !(c >= lo.get(a) && c < lo.get(a) + len.get(a))
+        })
+    };
+    let count = x.iter().filter(|p| outside(p)).count();
+    if count == 0 {
+        return x;
+    }
+    let first = x.iter().position(outside).unwrap_or(0);
+    warnings.warn(format!(
+        "key `particles.file`: {count} of the {} particles of {} lie outside the box on a \
+         periodic axis and are wrapped into it (the first is particle {first} at {:?})",
+        x.len(),
+        path.display(),
+        x[first]
+    ));
+    x.into_iter().map(|p| domain.wrap(p)).collect()
 }
 
 fn volumes<V: Vector>(
@@ -313,13 +360,22 @@ mod tests {
             })
         );
         assert_eq!(o.kernel_width, rsph_solver::KernelWidth::Voronoi);
-        let cg = solver_options(&config(&["scheme.pair_correction=consistent"]));
+        // Left out, the solver of the consistent pair vectors is the two-level one (the
+        // command line has the sparse-cholesky feature); set, it is kept.
+        let solver = |set: &[&str]| match solver_options(&config(set)).pair_correction {
+            PairCorrection::Consistent(CorrectionOptions { solver, .. }) => solver,
+            PairCorrection::Paper => panic!("{set:?}: no correction"),
+        };
         assert!(matches!(
-            cg.pair_correction,
-            PairCorrection::Consistent(CorrectionOptions {
-                solver: CorrectionSolver::ConjugateGradient { .. },
-                ..
-            })
+            solver(&["scheme.pair_correction=consistent"]),
+            CorrectionSolver::TwoLevel { .. }
+        ));
+        assert!(matches!(
+            solver(&[
+                "scheme.pair_correction=consistent",
+                "scheme.correction_solver=cg"
+            ]),
+            CorrectionSolver::ConjugateGradient { .. }
         ));
     }
 
@@ -379,7 +435,8 @@ mod tests {
             "particles.distribution=jittered",
             "particles.volumes=voronoi",
         ]);
-        let s = setup::<rsph_geometry::DVec2>(&c, &|_, _| Ok(())).unwrap();
+        let s =
+            setup::<rsph_geometry::DVec2>(&c, &|_, _| Ok(()), &Warnings::new(&c, None)).unwrap();
         let total: f64 = s.particles.volumes().iter().sum();
         // Voronoi cells partition the unit box: their areas sum to 1 up to round-off.
         assert!((total - 1.0).abs() < 1e-12, "{total}");
@@ -389,12 +446,10 @@ mod tests {
                 .iter()
                 .any(|&w| (w - 1.0 / 256.0).abs() > 1e-6)
         );
-        let e = setup::<rsph_geometry::DVec2>(
-            &config(&["particles.per_side=1", "kernel.eta=-2"]),
-            &|_, _| Ok(()),
-        )
-        .err()
-        .unwrap();
+        let c = config(&["particles.per_side=1", "kernel.eta=-2"]);
+        let e = setup::<rsph_geometry::DVec2>(&c, &|_, _| Ok(()), &Warnings::new(&c, None))
+            .err()
+            .unwrap();
         assert!(format!("{e:#}").starts_with("key `kernel.eta`"), "{e:#}");
     }
 }

@@ -161,19 +161,38 @@ pub(crate) fn summarize(
     }
 }
 
+/// The restrictions of the time step (`docs/theory.md` §7), as `rsph check` prints them.
+fn step_bounds(b: &rsph_solver::TimeStepBounds) -> String {
+    let cfl = format!("CFL bound {:.4e}", b.propagation);
+    if b.damping_norm > 0.0 {
+        let which = if b.damping < b.propagation {
+            "set by the damping"
+        } else {
+            "set by the CFL condition"
+        };
+        format!(
+            "{cfl}, damping bound CFL·2/‖B0‖ = {:.4e} with ‖B0‖ = {:.4e}: {which}",
+            b.damping, b.damping_norm
+        )
+    } else {
+        format!("{cfl}; no zero-order term")
+    }
+}
+
 /// What `rsph check` says of a built simulation.
 pub(crate) fn describe(sim: &dyn DynSimulation, h: f64) -> String {
     let r = sim.renormalization_report();
     let msg = format!(
         "{} in {}D: {} particles, h = {h:.4e}, {:.1} neighbours per particle, rcond(E_i) ≥ {:.3e} \
-         ({} treated by the singular policy), first Δt = {:.4e}",
+         ({} treated by the singular policy), first Δt = {:.4e} ({})",
         sim.model_name(),
         sim.dimension(),
         sim.len(),
         sim.neighbors().num_pairs() as f64 / sim.len() as f64,
         r.min_rcond,
         r.corrected,
-        sim.stable_time_step()
+        sim.stable_time_step(),
+        step_bounds(&sim.time_step_bounds())
     );
     match sim.correction_report() {
         Some(c) => format!(

@@ -272,7 +272,7 @@ fn a_bad_configuration_names_the_key() {
     let checked = |set: &[&str]| {
         let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
         let cfg = RunConfig::from_file(&file, &set).unwrap();
-        format!("{:#}", rsph::run::check(&cfg).unwrap_err())
+        format!("{:#}", rsph::run::check(&cfg, None).unwrap_err())
     };
     for (set, key) in [
         (&["kernel.eta=-1"][..], "kernel.eta"),

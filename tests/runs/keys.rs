@@ -5,7 +5,7 @@ use super::*;
 use rsph::run::check;
 
 fn error_of(name: &str, set: &[&str]) -> String {
-    format!("{:#}", check(&example(name, set)).unwrap_err())
+    format!("{:#}", check(&example(name, set), None).unwrap_err())
 }
 
 #[test]

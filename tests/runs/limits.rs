@@ -12,7 +12,7 @@ fn too_many_output_times_are_refused_by_check_and_run() {
         vec!["time.final=1e300", "output.interval=1"],
     ] {
         let cfg = example("advection-1d", &set);
-        let e = format!("{:#}", check(&cfg).unwrap_err());
+        let e = format!("{:#}", check(&cfg, None).unwrap_err());
         assert!(
             e.contains("key `output.interval`") && e.contains("output times, more than 1e5"),
             "{set:?}: {e}"
@@ -47,7 +47,7 @@ fn a_particle_set_larger_than_the_memory_is_refused_with_the_estimate() {
         }
         let cfg = example(name, &[set]);
         let start = Instant::now();
-        let e = format!("{:#}", check(&cfg).unwrap_err());
+        let e = format!("{:#}", check(&cfg, None).unwrap_err());
         assert!(
             e.contains("key `particles.per_side`")
                 && e.contains("particles need an estimated")

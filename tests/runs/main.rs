@@ -1,10 +1,14 @@
 //! Where runs meet: restarts from checkpoints, output directories that already hold a run, and
-//! the limits a configuration is checked against before anything is allocated.
+//! the limits a configuration is checked against before anything is allocated; what a
+//! configuration gets by default or is warned about, and stiff damping.
 
+mod consistent;
 mod keys;
 mod limits;
 mod outdir;
 mod restart;
+mod stiff;
+mod warnings;
 
 use rsph::config::RunConfig;
 use rsph::run::{RunOptions, RunResult, run};
@@ -48,7 +52,7 @@ fn run_into(cfg: &RunConfig, dir: &Path, how: How<'_>) -> anyhow::Result<RunResu
             restart: how.restart.map(Path::to_owned),
             stop_after_steps: how.stop_after,
             overwrite: how.overwrite,
-            progress: false,
+            ..Default::default()
         },
     )
 }

@@ -30,7 +30,7 @@ pub use face::Face;
 pub use glam::{DMat2, DMat3, DVec2, DVec3};
 pub use locate::PointLocator;
 pub use neighbors::{CellGrid, NeighborList};
-pub use particles::{Distribution, ParticleSet};
+pub use particles::{Distribution, ParticleSet, coincident_particles};
 pub use vector::{Matrix, Vector};
 
 /// Errors of the geometry layer.
@@ -42,6 +42,18 @@ pub enum GeometryError {
     /// Bad particle data (the message names the particle).
     #[error("invalid particle set: {0}")]
     InvalidParticles(String),
+    /// Two particles at the same position (after wrapping into the periodic box).
+    #[error(
+        "invalid particle set: particles {first} and {second} are at the same position {position}"
+    )]
+    CoincidentParticles {
+        /// The smaller index.
+        first: usize,
+        /// The larger index.
+        second: usize,
+        /// Their position.
+        position: String,
+    },
     /// Bad generator parameters.
     #[error("invalid particle distribution: {0}")]
     InvalidDistribution(String),

@@ -80,6 +80,34 @@ impl<V: Vector> ParticleSet<V> {
     }
 }
 
+/// Two particles at the same position once wrapped into `domain` (exact equality of the
+/// wrapped coordinates, so zero minimum-image distance), as `(smaller index, larger index)`;
+/// the first such pair in the lexicographic order of the positions. `O(N log N)`: the
+/// positions are sorted, and coincident ones are then adjacent.
+pub fn coincident_particles<V: Vector>(
+    domain: &Domain<V>,
+    positions: &[V],
+) -> Option<(usize, usize)> {
+    // `+ 0.0` turns −0 into +0, which total_cmp would order apart.
+    let key = |i: usize| {
+        let x = domain.wrap(positions[i]);
+        std::array::from_fn::<f64, 3, _>(|a| if a < V::DIM { x.get(a) + 0.0 } else { 0.0 })
+    };
+    let keys: Vec<[f64; 3]> = (0..positions.len()).map(key).collect();
+    let mut order: Vec<usize> = (0..positions.len()).collect();
+    order.sort_unstable_by(|&i, &j| {
+        let (a, b) = (&keys[i], &keys[j]);
+        a[0].total_cmp(&b[0])
+            .then(a[1].total_cmp(&b[1]))
+            .then(a[2].total_cmp(&b[2]))
+            .then(i.cmp(&j))
+    });
+    order
+        .windows(2)
+        .find(|w| keys[w[0]] == keys[w[1]])
+        .map(|w| (w[0].min(w[1]), w[0].max(w[1])))
+}
+
 /// How particles are placed in a box: the generators of spec §2 and §8.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Distribution {
@@ -246,6 +274,30 @@ fn unit_f64(rng: &mut Xoshiro256PlusPlus) -> f64 {
 mod tests {
     use super::*;
     use glam::{DVec2, DVec3};
+
+    #[test]
+    fn coincident_particles_are_found_after_wrapping() {
+        let domain = Domain::<DVec2>::unit_periodic();
+        let set = Distribution::Random { seed: 3 }
+            .generate(&domain, &[2000, 1])
+            .unwrap();
+        let mut x = set.positions().to_vec();
+        assert_eq!(coincident_particles(&domain, &x), None);
+        // Particle 17 again, one box length away on both axes: the same point once wrapped.
+        x.insert(1200, x[17] + DVec2::new(1.0, -1.0));
+        let found = coincident_particles(&domain, &x).unwrap();
+        // The insertion shifted nothing before index 1200: particle 17 keeps its index.
+        assert_eq!(found, (17, 1200));
+        // −0 and +0 on a bounded axis are the same coordinate.
+        let bounded = Domain::new(DVec2::ZERO, DVec2::ONE, [false; 3]).unwrap();
+        let y = [
+            DVec2::new(-0.0, 0.5),
+            DVec2::new(-0.0, 0.7),
+            DVec2::new(0.0, 0.5),
+        ];
+        assert_eq!(coincident_particles(&bounded, &y), Some((0, 2)));
+        assert_eq!(coincident_particles(&bounded, &y[..2]), None);
+    }
 
     fn rel(a: f64, b: f64) -> f64 {
         (a - b).abs() / b.abs()

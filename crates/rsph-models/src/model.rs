@@ -52,7 +52,8 @@ pub trait Model<V: Vector, const P: usize>: Send + Sync {
     /// `F̃^α(x, t)` for `α = axis < d` (symmetric).
     fn flux_matrix(&self, axis: usize, x: V, t: f64) -> Mat<P>;
 
-    /// Whether `F̃^α` is independent of x and t (the solver may then cache per pair).
+    /// Whether `F̃^α` is independent of x and t, and `B0` of t (the solver may then cache per
+    /// pair, and the time step for fixed particles).
     fn constant_flux(&self) -> bool {
         true
     }
@@ -76,6 +77,31 @@ pub trait Model<V: Vector, const P: usize>: Send + Sync {
     /// `B0(x, t) u`, or `None` when `B0 = 0`.
     fn damping(&self, _x: V, _t: f64, _u: &State<P>) -> Option<State<P>> {
         None
+    }
+
+    /// `‖B0(x, t)‖₂`, the largest singular value of the zero-order matrix (0 when `B0 = 0`):
+    /// the rate the explicit time step must resolve (`docs/theory.md` §7, "Damping and the
+    /// time step"). The default applies [`Model::damping`] to the unit vectors and takes
+    /// `sqrt(ρ(B0ᵀ B0))`; models with a closed form override it. The solver computes it once
+    /// for fixed particles when [`Model::constant_flux`] holds (it then assumes `B0` does not
+    /// depend on `t` either).
+    fn damping_norm(&self, x: V, t: f64) -> f64 {
+        let mut b = [[0.0; P]; P];
+        for c in 0..P {
+            let mut e = [0.0; P];
+            e[c] = 1.0;
+            match self.damping(x, t, &e) {
+                Some(col) => (0..P).for_each(|r| b[r][c] = col[r]),
+                None => return 0.0,
+            }
+        }
+        let mut btb = [[0.0; P]; P];
+        for r in 0..P {
+            for c in 0..P {
+                btb[r][c] = (0..P).map(|k| b[k][r] * b[k][c]).sum();
+            }
+        }
+        crate::eigen::spectral_radius(&btb).sqrt()
     }
 
     /// `S(x, t)`, or `None` when `S = 0`.

@@ -101,8 +101,10 @@ pub trait DynSimulation: Send {
     fn boundary_flux(&self) -> Option<Vec<f64>>;
     /// [`Simulation::boundary_points`].
     fn boundary_points(&self) -> Option<crate::BoundaryPoints>;
-    /// The CFL time step at the current state.
+    /// The time step at the current state.
     fn stable_time_step(&self) -> f64;
+    /// [`Simulation::time_step_bounds`].
+    fn time_step_bounds(&self) -> crate::TimeStepBounds;
     /// The neighbour lists in use.
     fn neighbors(&self) -> &NeighborList;
     /// What the singular policy of the renormalization did.
@@ -229,6 +231,9 @@ impl<V: Vector, M: Model<V, P> + 'static, const P: usize> DynSimulation for Simu
     }
     fn stable_time_step(&self) -> f64 {
         Simulation::stable_time_step(self)
+    }
+    fn time_step_bounds(&self) -> crate::TimeStepBounds {
+        Simulation::time_step_bounds(self)
     }
     fn neighbors(&self) -> &NeighborList {
         Simulation::neighbors(self)

@@ -51,7 +51,7 @@ pub use rsph_correction::{CorrectionOptions, CorrectionReport, CorrectionSolver}
 pub use rsph_geometry::Face;
 pub use rsph_models::Condition;
 pub use rsph_operators::{RenormalizationOptions, SingularPolicy};
-pub use simulation::{ExactSolutionFn, Simulation, Snapshot};
+pub use simulation::{ExactSolutionFn, GROWTH_LIMIT, Simulation, Snapshot};
 
 use std::fmt;
 use std::str::FromStr;
@@ -101,6 +101,50 @@ impl FromStr for Integrator {
                     "unknown integrator '{s}' (known: euler, ssp-rk2, ssp-rk3)"
                 ))
             })
+    }
+}
+
+/// How far explicit Euler's stability region `|1 + z| ≤ 1` reaches along the negative real
+/// axis: `Δt λ ≤ 2` for a decay rate `λ`. SSP-RK2 and SSP-RK3 are convex combinations of
+/// Euler steps of size `Δt`, so the same bound holds for them (`docs/theory.md` §7).
+pub const DAMPING_REACH: f64 = 2.0;
+
+/// The restrictions of the explicit time step (`docs/theory.md` §7): the step is the smaller.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TimeStepBounds {
+    /// `CFL · min_i Δx_i / max_ij ρ(M_ij)` (Lanson & Vila 2005, eq. (9)); infinite when
+    /// nothing propagates.
+    pub propagation: f64,
+    /// `‖B0‖ = max_i ‖B0(x_i, t)‖₂`, 0 without a zero-order term.
+    pub damping_norm: f64,
+    /// `CFL · 2 / ‖B0‖` ([`DAMPING_REACH`]); infinite without a zero-order term.
+    pub damping: f64,
+}
+
+impl TimeStepBounds {
+    /// `min(propagation, damping)`.
+    pub fn step(&self) -> f64 {
+        self.propagation.min(self.damping)
+    }
+
+    /// What probably made a step of size `dt` unstable, for error messages.
+    pub fn likely_cause(&self, dt: f64) -> String {
+        let z = dt * self.damping_norm;
+        let numbers = format!(
+            "Δt = {dt:.3e}; CFL bound {:.3e}, damping bound {:.3e} (‖B0‖ = {:.3e}, Δt‖B0‖ = {z:.3})",
+            self.propagation, self.damping, self.damping_norm
+        );
+        if dt > self.step() * (1.0 + 1e-9) {
+            format!("{numbers}: the step exceeds the stable bound")
+        } else if self.damping <= self.propagation {
+            format!(
+                "{numbers}: the step is set by the zero-order term B0, a stiff source of                  growth or rotation if it is not a damping (symmetric, positive semi-definite)                  — check the model's parameters, or lower the CFL number"
+            )
+        } else {
+            format!(
+                "{numbers}: the step is set by the CFL condition — the CFL number is probably                  too large for this particle set"
+            )
+        }
     }
 }
 
@@ -294,8 +338,8 @@ pub enum SolverError {
     InvalidInitialState(String),
     /// A NaN or an infinity appeared; the state is left at the last good step.
     #[error(
-        "non-finite state after step {step} (from t = {time}) at particle {particle} ({position}); \
-         the state is kept at the last good step — try a smaller CFL number"
+        "non-finite state after step {step} (from t = {time}) at particle {particle} \
+         ({position}); the state is kept at the last good step; {cause}"
     )]
     NonFinite {
         /// The step that failed.
@@ -306,6 +350,34 @@ pub enum SolverError {
         particle: usize,
         /// Its position before the step.
         position: String,
+        /// The time step and its bounds, and what probably went wrong
+        /// ([`TimeStepBounds::likely_cause`]).
+        cause: String,
+    },
+    /// The state grew by more than [`GROWTH_LIMIT`] times its initial size: the step is
+    /// unstable. The state is left at the last step before.
+    #[error(
+        "unstable: step {step} (from t = {time}) makes |u| = {magnitude:.3e} at particle \
+         {particle} ({position}), more than {limit:.0e} times the initial {reference:.3e}; the \
+         state is kept at step {kept}; {cause}",
+        limit = GROWTH_LIMIT,
+        kept = step - 1
+    )]
+    Growth {
+        /// The step that failed.
+        step: usize,
+        /// Its start time.
+        time: f64,
+        /// The particle of the largest state.
+        particle: usize,
+        /// Its position before the step.
+        position: String,
+        /// `max_i |u_i|` after the step.
+        magnitude: f64,
+        /// `max_i |u_i|` of the initial state.
+        reference: f64,
+        /// As for [`SolverError::NonFinite`].
+        cause: String,
     },
     /// Neighbour search.
     #[error(transparent)]

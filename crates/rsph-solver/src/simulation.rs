@@ -7,7 +7,10 @@ use crate::scheme;
 
 mod boundary;
 mod step;
-use crate::{Integrator, KernelWidth, PairCorrection, Reconstruction, SolverError, SolverOptions};
+use crate::{
+    DAMPING_REACH, Integrator, KernelWidth, PairCorrection, Reconstruction, SolverError,
+    SolverOptions, TimeStepBounds,
+};
 use rayon::prelude::*;
 use rsph_correction::{ConsistentPairs, CorrectionReport};
 use rsph_geometry::{CellGrid, Domain, NeighborList, ParticleSet, Vector};
@@ -96,8 +99,9 @@ pub struct Simulation<V: Vector, M: Model<V, P>, const P: usize> {
     step: usize,
     geometry: Geometry<V>,
     moving: bool,
-    /// `(min Δx_i, max ρ(M_ij))` when it cannot change (fixed particles, constant coefficients).
-    cached_cfl: Option<(f64, f64)>,
+    /// `(min Δx_i, max ρ(M_ij), max ‖B0_i‖)` when it cannot change (fixed particles, constant
+    /// coefficients).
+    cached_cfl: Option<(f64, f64, f64)>,
     /// Per-pair `M⁺`, `M⁻` for models without closed-form `|M|` (fixed particles, constant
     /// coefficients).
     pair_cache: Option<scheme::PairCache<P>>,
@@ -109,8 +113,26 @@ pub struct Simulation<V: Vector, M: Model<V, P>, const P: usize> {
     /// The conditions on the faces of the box ([`Simulation::with_boundary`]).
     conditions: Option<Conditions<V, P>>,
     spacetime_error_squared: f64,
+    /// `max_i |u_i|` of the initial state (or of the first state that is not zero): the scale
+    /// of the growth guard ([`GROWTH_LIMIT`]).
+    scale: f64,
     last: Diagnostics<P>,
     initial: Diagnostics<P>,
+}
+
+/// A step that makes `max_i |u_i|` larger than this factor times its initial value is refused
+/// as an instability ([`SolverError::Growth`]), long before the state overflows. A stable run
+/// of a Friedrichs system with a damping `B0 ≥ 0` never grows that much: its energy is bounded
+/// by the initial one plus what the sources and the boundary data bring in.
+pub const GROWTH_LIMIT: f64 = 1e8;
+
+/// `max_i |u_i|` (Euclidean norm per particle) and the particle where it is reached.
+fn largest<const P: usize>(u: &[State<P>]) -> (f64, usize) {
+    u.par_iter()
+        .with_min_len(MIN_LEN)
+        .enumerate()
+        .map(|(i, ui)| (ui.iter().map(|c| c * c).sum::<f64>().sqrt(), i))
+        .reduce(|| (0.0, 0), |a, b| if b.0 > a.0 { b } else { a })
 }
 
 impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
@@ -145,6 +167,14 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             )));
         }
         let x: Vec<V> = x.into_iter().map(|xi| domain.wrap(xi)).collect();
+        if let Some((first, second)) = rsph_geometry::coincident_particles(&domain, &x) {
+            return Err(rsph_geometry::GeometryError::CoincidentParticles {
+                first,
+                second,
+                position: format!("{:?}", x[first]),
+            }
+            .into());
+        }
         let u: Vec<State<P>> = x
             .par_iter()
             .with_min_len(MIN_LEN)
@@ -210,6 +240,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             flux: BoundaryFlux::default(),
         };
         let (first, _) = diagnostics::compute(0, 0.0, &state.x, &state.w, &state.u, None);
+        let (scale, _) = largest(&state.u);
         let mut sim = Self {
             model,
             domain,
@@ -246,6 +277,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             exact: None,
             conditions: None,
             spacetime_error_squared: 0.0,
+            scale,
             last: first.clone(),
             initial: first,
         };
@@ -493,28 +525,52 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         Ok(())
     }
 
-    /// `(min_i Δx_i, max_ij ρ(M_ij))` of Lanson & Vila 2005, eq. (9), at the current state.
-    fn cfl_quantities(&self) -> (f64, f64) {
+    /// `(min_i Δx_i, max_ij ρ(M_ij))` of Lanson & Vila 2005, eq. (9), and `max_i ‖B0(x_i)‖`
+    /// at the current state.
+    fn cfl_quantities(&self) -> (f64, f64, f64) {
         let p = self
             .geometry
             .particles(&self.domain, &self.kernel, &self.state);
         let (model, t) = (&self.model, self.time);
         let boundary = self.geometry.boundary.as_ref().map(|(_, v)| v);
         let particles = (&self.state.x[..], &self.state.w[..]);
-        scheme::cfl_quantities(&self.geometry.pairs(p), model, t, |i| {
+        let (dx, speed) = scheme::cfl_quantities(&self.geometry.pairs(p), model, t, |i| {
             boundary.map_or((0.0, 0.0), |v| cfl_share(v, model, t, particles, i))
-        })
+        });
+        let damping = self
+            .state
+            .x
+            .par_iter()
+            .with_min_len(MIN_LEN)
+            .map(|&x| model.damping_norm(x, t))
+            .reduce(|| 0.0, f64::max);
+        (dx, speed, damping)
     }
 
-    /// The CFL time step `Δt_cfl = CFL · min_i Δx_i / max_ij ρ(M_ij)` (Lanson & Vila 2005,
-    /// eq. (9) with `CFL = 1 − β`; `docs/theory.md` §7). Infinite when nothing propagates
-    /// (e.g. `F̃ = 0`).
+    /// The time step `Δt = CFL · min(min_i Δx_i / max_ij ρ(M_ij), 2 / ‖B0‖)`: the CFL
+    /// condition of Lanson & Vila 2005, eq. (9) (`CFL = 1 − β`), and the damping bound of
+    /// `docs/theory.md` §7 ("Damping and the time step"). Infinite when nothing propagates and
+    /// nothing is damped.
     pub fn stable_time_step(&self) -> f64 {
-        let (dx, speed) = self.cached_cfl.unwrap_or_else(|| self.cfl_quantities());
-        if speed > 0.0 {
-            self.options.cfl * dx / speed
-        } else {
-            f64::INFINITY
+        self.time_step_bounds().step()
+    }
+
+    /// The two restrictions of [`Simulation::stable_time_step`] at the current state.
+    pub fn time_step_bounds(&self) -> TimeStepBounds {
+        let (dx, speed, damping) = self.cached_cfl.unwrap_or_else(|| self.cfl_quantities());
+        let cfl = self.options.cfl;
+        TimeStepBounds {
+            propagation: if speed > 0.0 {
+                cfl * dx / speed
+            } else {
+                f64::INFINITY
+            },
+            damping_norm: damping,
+            damping: if damping > 0.0 {
+                cfl * DAMPING_REACH / damping
+            } else {
+                f64::INFINITY
+            },
         }
     }
 

@@ -87,6 +87,10 @@ impl<V: Vector, const P: usize, M: Model<V, P>> Model<V, P> for Transported<M, V
         self.model.damping(x, t, u)
     }
 
+    fn damping_norm(&self, x: V, t: f64) -> f64 {
+        self.model.damping_norm(x, t)
+    }
+
     fn source(&self, x: V, t: f64) -> Option<State<P>> {
         self.model.source(x, t)
     }

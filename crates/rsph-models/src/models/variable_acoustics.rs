@@ -270,6 +270,14 @@ macro_rules! impl_variable_acoustics {
                 self.apply_damping(u)
             }
 
+            /// `‖σ I‖ = ‖σ diag(0, I_d)‖ = σ`.
+            fn damping_norm(&self, _x: $v, _t: f64) -> f64 {
+                match self.damping {
+                    Damping::None => 0.0,
+                    Damping::All(s) | Damping::Velocity(s) => s,
+                }
+            }
+
             fn source(&self, x: $v, t: f64) -> Option<State<$p>> {
                 self.manufactured
                     .as_ref()

@@ -2,7 +2,7 @@
 //! Euler (the paper's integrator, Lanson & Vila 2005, eq. (8) with the corrections of
 //! `docs/theory.md` §6) and the SSP Runge–Kutta schemes as convex combinations of Euler steps.
 
-use super::{Simulation, Stage, refresh_geometry};
+use super::{GROWTH_LIMIT, Simulation, Stage, largest, refresh_geometry};
 use crate::boundary::BoundaryFlux;
 use crate::{Integrator, SolverError, scheme};
 use rayon::prelude::*;
@@ -16,8 +16,9 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
     /// Models where nothing propagates and nothing moves need [`SolverOptions::max_dt`].
     ///
     /// # Errors
-    /// [`SolverError::NonFinite`] when a step produces a NaN or infinity (the state is left at
-    /// the last good step), geometry errors for moving particles, and
+    /// [`SolverError::NonFinite`] when a step produces a NaN or infinity, and
+    /// [`SolverError::Growth`] when it makes the state grow past [`crate::GROWTH_LIMIT`] times
+    /// its initial size (the state is left at the last good step in both cases), geometry errors for moving particles, and
     /// [`SolverError::InvalidOption`] for `t_end` before the current time.
     pub fn advance_to(
         &mut self,
@@ -71,7 +72,8 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
     /// One step of size `dt` of the chosen integrator.
     ///
     /// # Errors
-    /// [`SolverError::NonFinite`] (the state stays at the last good step); geometry and
+    /// [`SolverError::NonFinite`], [`SolverError::Growth`] (the state stays at the last good
+    /// step); geometry and
     /// renormalization errors when particles move.
     pub fn step(&mut self, dt: f64) -> Result<(), SolverError> {
         if !(dt.is_finite() && dt > 0.0) {
@@ -84,14 +86,14 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         match self.options.integrator {
             Integrator::Euler => {
                 self.euler(Src::State, t, dt)?;
-                self.commit()?;
+                self.commit(dt)?;
             }
             Integrator::SspRk2 => {
                 // u1 = E(u^n); u^{n+1} = ½ u^n + ½ E(u1)   (Shu & Osher's SSP-RK2).
                 self.euler(Src::State, t, dt)?;
                 self.stages.swap(0, 1);
                 self.euler(Src::Stage1, t + dt, dt)?;
-                self.combine(0.5)?;
+                self.combine(0.5, dt)?;
             }
             Integrator::SspRk3 => {
                 // u1 = E(u^n); u2 = ¾ u^n + ¼ E(u1); u^{n+1} = ⅓ u^n + ⅔ E(u2)   (SSP-RK3).
@@ -100,7 +102,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
                 self.euler(Src::Stage1, t + dt, dt)?;
                 self.combine_into_stage1(0.75);
                 self.euler(Src::Stage1, t + 0.5 * dt, dt)?;
-                self.combine(1.0 / 3.0)?;
+                self.combine(1.0 / 3.0, dt)?;
             }
         }
         if let Some(e2) = err2_now {
@@ -229,16 +231,17 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         convex(&self.domain, self.moving, c, &self.state, s0, s1);
     }
 
-    /// `state ← c state + (1 − c) stages[0]`, checked for finiteness.
-    fn combine(&mut self, c: f64) -> Result<(), SolverError> {
+    /// `state ← c state + (1 − c) stages[0]`, checked as by [`Simulation::commit`].
+    fn combine(&mut self, c: f64, dt: f64) -> Result<(), SolverError> {
         let [s0, s1] = &mut self.stages;
         convex(&self.domain, self.moving, c, &self.state, s0, s1);
         self.stages.swap(0, 1);
-        self.commit()
+        self.commit(dt)
     }
 
-    /// Makes `stages[0]` the current state after checking it is finite.
-    fn commit(&mut self) -> Result<(), SolverError> {
+    /// Makes `stages[0]`, the result of a step of size `dt`, the current state after checking
+    /// that it is finite and has not grown past [`GROWTH_LIMIT`] times the initial state.
+    fn commit(&mut self, dt: f64) -> Result<(), SolverError> {
         let s = &self.stages[0];
         if let Some(i) =
             s.u.par_iter()
@@ -256,6 +259,22 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
                 time: self.time,
                 particle: i,
                 position: format!("{:?}", self.state.x[i]),
+                cause: self.time_step_bounds().likely_cause(dt),
+            });
+        }
+        let (magnitude, i) = largest(&s.u);
+        if self.scale == 0.0 {
+            // Zero initial data: the first state that is not zero sets the scale.
+            self.scale = magnitude;
+        } else if magnitude > GROWTH_LIMIT * self.scale {
+            return Err(SolverError::Growth {
+                step: self.step + 1,
+                time: self.time,
+                particle: i,
+                position: format!("{:?}", self.state.x[i]),
+                magnitude,
+                reference: self.scale,
+                cause: self.time_step_bounds().likely_cause(dt),
             });
         }
         std::mem::swap(&mut self.state, &mut self.stages[0]);

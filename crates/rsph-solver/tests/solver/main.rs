@@ -1,6 +1,7 @@
 //! The solver's integration tests, one binary: the scheme against exact solutions and
 //! hand-derived updates (`scheme`), the MUSCL reconstruction (`muscl`), the consistent pair
-//! vectors in the scheme (`consistent`), boundary conditions on boxes (`boundary`), with test
+//! vectors in the scheme (`consistent`), boundary conditions on boxes (`boundary`), the time
+//! step of a stiff zero-order term and the growth guard (`stiff`), with test
 //! models written from their PDEs (`common`).
 
 mod boundary;
@@ -8,3 +9,4 @@ mod common;
 mod consistent;
 mod muscl;
 mod scheme;
+mod stiff;
