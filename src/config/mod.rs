@@ -578,4 +578,6 @@ fn apply_override(table: &mut toml::Table, arg: &str) -> Result<(), ConfigError>
 }
 
 #[cfg(test)]
+mod fuzz;
+#[cfg(test)]
 pub(crate) mod tests;

@@ -125,8 +125,55 @@ fn base64_len(bytes: usize) -> Option<usize> {
     bytes.div_ceil(3).checked_mul(4)
 }
 
+/// The first `count` header integers of `size` bytes (little- or big-endian) of raw `bytes`.
+fn raw_numbers(bytes: &[u8], count: usize, size: usize, big: bool) -> Option<Vec<u64>> {
+    let raw = bytes.get(..count.checked_mul(size)?)?;
+    Some(
+        raw.chunks_exact(size)
+            .map(|c| {
+                let mut b = [0u8; 8];
+                if big {
+                    b[8 - size..].copy_from_slice(c);
+                    u64::from_be_bytes(b)
+                } else {
+                    b[..size].copy_from_slice(c);
+                    u64::from_le_bytes(b)
+                }
+            })
+            .collect(),
+    )
+}
+
+/// The largest ratio of a block's size to its compressed size that zlib (1032 for deflate) and
+/// LZ4 (about 255) can reach, with a margin.
+const MAX_RATIO: u64 = 1100;
+
+/// Whether the header `[nb, nu, np, c_1 … c_nb]` of a compressed array announces a size its
+/// compressed bytes can hold. vtkio allocates the `nu (nb − 1) + np` bytes before it
+/// decompresses anything, so a damaged header must be refused before it gets there (a size of
+/// terabytes aborts the process).
+fn compressed_size_is_plausible(header: &[u64]) -> bool {
+    let (nb, nu, np) = (header[0], header[1], header[2]);
+    if nb == 0 {
+        return nu == 0 && np == 0;
+    }
+    let Some(compressed) = header[3..].iter().try_fold(0u64, |a, &c| a.checked_add(c)) else {
+        return false;
+    };
+    let size = nu.checked_mul(nb - 1).and_then(|s| s.checked_add(np));
+    size.is_some_and(|size| {
+        usize::try_from(size).is_ok()
+            && size <= MAX_RATIO.saturating_mul(compressed.saturating_add(nb))
+    })
+}
+
 /// Decodes the first `count` header integers at the start of base64 `text`.
 fn header_numbers(text: &[u8], count: usize, size: usize) -> Option<Vec<u64>> {
+    header_numbers_in(text, count, size, false)
+}
+
+/// [`header_numbers`] in either byte order.
+fn header_numbers_in(text: &[u8], count: usize, size: usize, big: bool) -> Option<Vec<u64>> {
     use base64::engine::{GeneralPurpose, general_purpose::PAD};
     let lenient = GeneralPurpose::new(
         &base64::alphabet::STANDARD,
@@ -134,22 +181,15 @@ fn header_numbers(text: &[u8], count: usize, size: usize) -> Option<Vec<u64>> {
     );
     let need = base64_len(count.checked_mul(size)?)?;
     let decoded = lenient.decode(text.get(..need)?).ok()?;
-    let numbers = decoded
-        .chunks_exact(size)
-        .take(count)
-        .map(|c| {
-            let mut b = [0u8; 8];
-            b[..size].copy_from_slice(c);
-            u64::from_le_bytes(b)
-        })
-        .collect::<Vec<_>>();
-    (numbers.len() == count).then_some(numbers)
+    raw_numbers(&decoded, count, size, big)
 }
 
 /// Whether the inline base64 `text` of a `format="binary"` array is long enough for the sizes
-/// its own header announces (little-endian headers of `size` bytes; compressed or not).
-fn binary_text_is_complete(text: &[u8], size: usize, compressed: bool) -> bool {
-    let Some(first) = header_numbers(text, 1, size) else {
+/// its own header announces (headers of `size` bytes, big-endian with `big`; compressed or
+/// not), and for a compressed array whether the size it announces is plausible
+/// ([`compressed_size_is_plausible`]).
+fn binary_text_is_complete(text: &[u8], size: usize, compressed: bool, big: bool) -> bool {
+    let Some(first) = header_numbers_in(text, 1, size, big) else {
         return false;
     };
     let Ok(first) = usize::try_from(first[0]) else {
@@ -170,9 +210,12 @@ fn binary_text_is_complete(text: &[u8], size: usize, compressed: bool) -> bool {
     if text.len() < header_chars {
         return false;
     }
-    let Some(header) = header_numbers(text, count, size) else {
+    let Some(header) = header_numbers_in(text, count, size, big) else {
         return false;
     };
+    if !compressed_size_is_plausible(&header) {
+        return false;
+    }
     let total = header[3..]
         .iter()
         .try_fold(0usize, |acc, &c| acc.checked_add(usize::try_from(c).ok()?));
@@ -236,6 +279,10 @@ fn declared_point_arrays(bytes: &[u8]) -> std::result::Result<Scan, VtuProblem> 
     let mut little_endian = true;
     // The binary inline array being read: its name and whether text was seen.
     let mut open_binary: Option<(String, bool)> = None;
+    // The appended arrays (name, offset), and where the appended data starts (after its `_`)
+    // with whether it is raw.
+    let mut appended: Vec<(String, usize)> = Vec::new();
+    let mut appended_data: Option<(usize, bool)> = None;
     // Element nesting depth, and the depth of the content of the open binary array (VTK puts
     // `<InformationKey>` elements with text of their own inside some arrays).
     let mut depth = 0usize;
@@ -255,8 +302,7 @@ fn declared_point_arrays(bytes: &[u8]) -> std::result::Result<Scan, VtuProblem> 
                     let text = t.as_ref().trim_ascii();
                     if !text.is_empty() {
                         *seen = true;
-                        if little_endian && !binary_text_is_complete(text, header_size, compressed)
-                        {
+                        if !binary_text_is_complete(text, header_size, compressed, !little_endian) {
                             return Err(VtuProblem::Undecodable {
                                 array: std::mem::take(name),
                             });
@@ -301,10 +347,28 @@ fn declared_point_arrays(bytes: &[u8]) -> std::result::Result<Scan, VtuProblem> 
                 little_endian = attribute(element, "byte_order")?.as_deref() != Some("BigEndian");
             }
             b"Piece" => pieces.push(Vec::new()),
+            b"AppendedData" => {
+                let raw = attribute(element, "encoding")?.as_deref() == Some("raw");
+                let after = usize::try_from(reader.buffer_position()).unwrap_or(usize::MAX);
+                let start = bytes
+                    .get(after..)
+                    .and_then(|rest| rest.iter().position(|&b| b == b'_'))
+                    .map(|k| after + k + 1);
+                appended_data = start.map(|s| (s, raw));
+                // What follows is data (raw bytes, maybe), not XML.
+                break;
+            }
             b"PointData" => in_point_data = is_start,
             b"DataArray" => {
                 let name = attribute(element, "Name")?.unwrap_or_default();
-                let binary = attribute(element, "format")?.as_deref() == Some("binary");
+                let format = attribute(element, "format")?;
+                let binary = format.as_deref() == Some("binary");
+                if format.as_deref() == Some("appended") {
+                    let offset = attribute(element, "offset")?;
+                    if let Some(offset) = offset.and_then(|o| o.trim().parse::<usize>().ok()) {
+                        appended.push((name.clone(), offset));
+                    }
+                }
                 if binary {
                     if !is_start {
                         return Err(VtuProblem::Undecodable { array: name });
@@ -319,6 +383,31 @@ fn declared_point_arrays(bytes: &[u8]) -> std::result::Result<Scan, VtuProblem> 
                 }
             }
             _ => {}
+        }
+    }
+    if compressed && let Some((start, raw)) = appended_data {
+        for (name, offset) in appended {
+            let at = start.saturating_add(offset);
+            let data = bytes.get(at..).unwrap_or_default();
+            let big = !little_endian;
+            let fine = if raw {
+                raw_numbers(data, 1, header_size, big)
+                    .and_then(|n| usize::try_from(n[0]).ok()?.checked_add(3))
+                    .and_then(|count| {
+                        let header = raw_numbers(data, count, header_size, big)?;
+                        let total = header[3..]
+                            .iter()
+                            .try_fold(0u64, |a, &c| a.checked_add(c))?;
+                        let need = (count * header_size) as u64 + total;
+                        Some(compressed_size_is_plausible(&header) && need <= data.len() as u64)
+                    })
+                    .unwrap_or(false)
+            } else {
+                binary_text_is_complete(data, header_size, true, big)
+            };
+            if !fine {
+                return Err(VtuProblem::Undecodable { array: name });
+            }
         }
     }
     Ok((pieces, patches))
