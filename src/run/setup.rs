@@ -175,7 +175,7 @@ fn wrap_into<V: Vector>(
     let outside = |p: &V| {
         (0..V::DIM).any(|a| {
             let c = p.get(a);
-            domain.is_periodic(a) && !(c >= lo.get(a) && c < lo.get(a) + len.get(a))
+            domain.is_periodic(a) && !(lo.get(a)..lo.get(a) + len.get(a)).contains(&c)
         })
     };
     let count = x.iter().filter(|p| outside(p)).count();
