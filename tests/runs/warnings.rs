@@ -45,7 +45,8 @@ fn ignored_keys_are_warned_about_by_check_and_run() {
     assert!(!err.contains("warning"), "{err}");
 }
 
-/// Every example is free of warnings.
+/// Every example is free of warnings, and so is the `config.toml` a run writes of it (which
+/// holds every key, at its default or not).
 #[test]
 fn the_examples_have_no_warnings() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples");
@@ -53,6 +54,12 @@ fn the_examples_have_no_warnings() {
         let path = entry.unwrap().path();
         let cfg = RunConfig::from_file(&path, &[]).unwrap();
         assert_eq!(cfg.warnings(), Vec::<String>::new(), "{path:?}");
+        let written = RunConfig::from_toml(&cfg.to_toml(), "config.toml", &[]).unwrap();
+        assert_eq!(written.warnings(), Vec::<String>::new(), "{path:?} written");
+        assert_eq!(
+            written, cfg,
+            "{path:?}: the written configuration reads back the same"
+        );
     }
 }
 

@@ -141,7 +141,9 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
     /// # Errors
     /// [`SolverError::BadOption`] for out-of-range options, [`SolverError::InvalidOption`] for a
     /// kernel of another dimension;
-    /// [`SolverError::InvalidInitialState`] when `u0` is not finite at some particle;
+    /// [`SolverError::InvalidInitialState`] when `u0` is not finite at some particle or a
+    /// particle lies outside a bounded axis; [`rsph_geometry::GeometryError::CoincidentParticles`]
+    /// when two particles share a position once wrapped into the box;
     /// geometry and renormalization errors (search radius too large for the box, singular `E_i`).
     pub fn new(
         model: M,
