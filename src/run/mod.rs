@@ -135,6 +135,7 @@ pub fn run(config: &RunConfig, options: &RunOptions) -> Result<RunResult> {
         checkpoint::restore(sim.as_mut(), ck, path)?;
     }
     let first_dt = sim.stable_time_step();
+    warn_of_many_steps(&*sim, config.time.final_time, &warnings);
     let mut outputs = match (&options.out_dir, prepared) {
         (Some(dir), Some(prepared)) => Some(Outputs::open(
             config,
@@ -209,6 +210,31 @@ pub fn run(config: &RunConfig, options: &RunOptions) -> Result<RunResult> {
     })
 }
 
+/// Steps beyond which the time step is worth a warning.
+const MANY_STEPS: f64 = 1e7;
+
+/// Warns when the first time step, held to `t_end`, needs more than [`MANY_STEPS`] steps,
+/// naming the bound that sets it (a stiff damping makes it tiny: `docs/theory.md` §7).
+fn warn_of_many_steps(sim: &dyn rsph_solver::DynSimulation, t_end: f64, warnings: &Warnings) {
+    let b = sim.time_step_bounds();
+    let steps = (t_end - sim.time()) / b.step();
+    if steps > MANY_STEPS {
+        let by = if b.damping < b.propagation {
+            format!(
+                "the damping bound CFL·2/‖B0‖ with ‖B0‖ = {:.3e}",
+                b.damping_norm
+            )
+        } else {
+            "the CFL condition".to_owned()
+        };
+        warnings.warn(format!(
+            "key `time.final`: the time step {:.3e}, set by {by}, needs about {steps:.1e} steps \
+             to t = {t_end}",
+            b.step()
+        ));
+    }
+}
+
 /// Builds everything a run needs (particles, neighbours, renormalization, model, initial data)
 /// without stepping, and describes it: `rsph check`. Warnings go to `warn` as they arise, as
 /// in [`run`].
@@ -219,6 +245,7 @@ pub fn check(config: &RunConfig, warn: Option<fn(&str)>) -> Result<String> {
     let warnings = Warnings::new(config, warn);
     FrameTimes::new(config.output.interval, config.time.final_time)?;
     let built = registry::build(config, &warnings)?;
+    warn_of_many_steps(&*built.sim, config.time.final_time, &warnings);
     let memory = format!(
         "memory: estimated {} before the build ({:.0} bytes per particle), {} measured after it, \
          {} available",

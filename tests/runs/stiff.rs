@@ -34,3 +34,24 @@ fn a_stiff_damping_sets_the_time_step_and_the_run_converges() {
         "L2 error {stiff} (σ = 0.5: {mild})"
     );
 }
+
+/// A damping so stiff that the run would take 5e11 steps of 1e-12: said before anything is
+/// stepped, with the bound that sets the step.
+#[test]
+fn a_step_count_beyond_1e7_is_warned_about() {
+    let (code, _, err, _) = rsph(&[
+        "check",
+        &example_path("variable-coefficient-1d"),
+        "--set",
+        "model.sigma=1e12",
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(
+        err.contains("warning: key `time.final`: the time step 1.000e-12")
+            && err.contains("‖B0‖ = 1.000e12")
+            && err.contains("needs about 5.0e11 steps"),
+        "{err}"
+    );
+    let (_, _, err, _) = rsph(&["check", &example_path("variable-coefficient-1d")]);
+    assert!(!err.contains("warning"), "{err}");
+}
