@@ -206,7 +206,12 @@ fn volumes<V: Vector>(
                 .context("key `particles.volumes`")?;
             let p =
                 rsph_operators::Particles::new(domain, set.positions(), set.volumes(), &nl, kernel);
-            rsph_operators::kernel_sum_volumes(&p)
+            // In a box with faces the mirror images continue the set across them.
+            let mut exterior = rsph_operators::Exterior::new(domain);
+            if !exterior.is_empty() {
+                exterior.rebuild(&p).context("key `particles.volumes`")?;
+            }
+            rsph_operators::kernel_sum_volumes_with_exterior(&p, Some(&exterior))
         }
         VolumesChoice::Voronoi => rsph_operators::voronoi_volumes(domain, set.positions())
             .context("key `particles.volumes`")?,

@@ -300,6 +300,28 @@ impl<V: Vector> Exterior<V> {
         }
     }
 
+    /// `Σ_k ζ^{ε_ik}(|x_i − y_k|)` over the images in the support of `i` (without weights): the
+    /// exterior part of the kernel-sum density.
+    pub fn kernel_sum(&self, p: &Particles<'_, V>, i: usize) -> f64 {
+        if self.offsets.len() != p.len() + 1 {
+            return 0.0;
+        }
+        let x = p.positions[i];
+        self.near[self.offsets[i]..self.offsets[i + 1]]
+            .iter()
+            .map(|&k| {
+                let m = &self.images[k as usize];
+                let s = p.pair_width(i, m.source as usize);
+                let d = self.domain.displacement(x, m.y).norm();
+                if d < p.kernel.support_radius() * s {
+                    p.kernel.value_widened(d, s)
+                } else {
+                    0.0
+                }
+            })
+            .sum()
+    }
+
     /// The exterior part of `E_i`: `Σ_k w_k ∇ζ(x_i − y_k) ⊗ (y_k − x_i)` over the images.
     pub fn moment(&self, p: &Particles<'_, V>, i: usize) -> V::Matrix {
         let mut e = V::Matrix::ZERO;

@@ -52,7 +52,8 @@ pub use renormalization::{
     correction_matrix,
 };
 pub use volumes::{
-    kernel_sum_volumes, retain_widened_pairs, voronoi_volumes, voronoi_volumes_1d, voronoi_widths,
+    kernel_sum_volumes, kernel_sum_volumes_with_exterior, retain_widened_pairs, voronoi_volumes,
+    voronoi_volumes_1d, voronoi_widths,
 };
 
 use rsph_geometry::{Domain, NeighborList, Vector};

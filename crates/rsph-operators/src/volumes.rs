@@ -1,7 +1,7 @@
 //! Particle volumes computed from the positions (`docs/theory.md` §2): alternatives to the
 //! generator's volumes on disordered sets, where `h^d` volumes are not a partition of the box.
 
-use crate::{OperatorError, Particles};
+use crate::{Exterior, OperatorError, Particles};
 use rayon::prelude::*;
 use rsph_geometry::{Domain, NeighborList, Vector};
 use rsph_kernels::Kernel;
@@ -11,6 +11,16 @@ use rsph_kernels::Kernel;
 /// the inverse of the SPH number density. On a lattice it equals `h^d` up to the kernel's
 /// quadrature error; it does not need the volumes of `particles`.
 pub fn kernel_sum_volumes<V: Vector>(particles: &Particles<'_, V>) -> Vec<f64> {
+    kernel_sum_volumes_with_exterior(particles, None)
+}
+
+/// [`kernel_sum_volumes`] in a box with faces: the mirror images of `exterior` (rebuilt for
+/// `particles`) join the sum, `Σ_j ζ(x_i − x_j) + Σ_k ζ(x_i − y_k)`, so that next to a face the
+/// density is that of the particles continued across it (`docs/theory.md` §12), not half of it.
+pub fn kernel_sum_volumes_with_exterior<V: Vector>(
+    particles: &Particles<'_, V>,
+    exterior: Option<&Exterior<V>>,
+) -> Vec<f64> {
     (0..particles.len())
         .into_par_iter()
         .with_min_len(512)
@@ -26,7 +36,8 @@ pub fn kernel_sum_volumes<V: Vector>(particles: &Particles<'_, V>) -> Vec<f64> {
                         let r = particles.domain.displacement(xi, particles.positions[j]);
                         particles.kernel_value(i, j, r.norm())
                     })
-                    .sum::<f64>();
+                    .sum::<f64>()
+                + exterior.map_or(0.0, |e| e.kernel_sum(particles, i));
             1.0 / density
         })
         .collect()
@@ -370,6 +381,43 @@ mod tests {
         let w = voronoi_volumes_1d(&d, set.positions()).unwrap();
         assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-13);
         assert!(voronoi_volumes_1d(&d, &[0.5, 0.5]).is_none());
+    }
+
+    #[test]
+    fn kernel_sums_in_a_closed_box_count_the_mirror_images() {
+        // On a lattice the images complete the closed box's lattice into the periodic one, so
+        // the kernel-sum volumes with the exterior are those of the periodic box (to the
+        // round-off of the sums, 1e-14 relative); without the images a corner particle sees a
+        // quarter of its support besides itself, and its volume is 1.78 times too large.
+        let periodic = Domain::<DVec2>::unit_periodic();
+        let closed = Domain::new(DVec2::ZERO, DVec2::ONE, [false; 3]).unwrap();
+        let x = set_2d(Distribution::Lattice, &periodic, 16);
+        let w = vec![1.0 / 256.0; x.len()];
+        let kernel = Kernel::new(KernelKind::WendlandC2, 2, 1.5 / 16.0).unwrap();
+        let volumes = |d: &Domain<DVec2>, images: bool| {
+            let list = NeighborList::build(d, &x, kernel.support_radius()).unwrap();
+            let p = Particles::new(d, &x, &w, &list, &kernel);
+            let mut e = Exterior::new(d);
+            e.rebuild(&p).unwrap();
+            kernel_sum_volumes_with_exterior(&p, images.then_some(&e))
+        };
+        let reference = volumes(&periodic, false);
+        let with = volumes(&closed, true);
+        let without = volumes(&closed, false);
+        for i in 0..x.len() {
+            assert!(
+                (with[i] - reference[i]).abs() < 1e-14 * reference[i],
+                "particle {i}"
+            );
+        }
+        let corner = (0..x.len())
+            .find(|&i| x[i].x < 0.1 && x[i].y < 0.1)
+            .unwrap();
+        assert!(
+            without[corner] > 1.5 * reference[corner],
+            "{}",
+            without[corner]
+        );
     }
 
     /// Positions of a 2D set as `DVec2`s.

@@ -138,11 +138,11 @@ impl TimeStepBounds {
             format!("{numbers}: the step exceeds the stable bound")
         } else if self.damping <= self.propagation {
             format!(
-                "{numbers}: the step is set by the zero-order term B0, a stiff source of                  growth or rotation if it is not a damping (symmetric, positive semi-definite)                  — check the model's parameters, or lower the CFL number"
+                "{numbers}: the step is set by the zero-order term B0, a stiff source of growth or rotation if it is not a damping (symmetric, positive semi-definite) — check the model's parameters, or lower the CFL number"
             )
         } else {
             format!(
-                "{numbers}: the step is set by the CFL condition — the CFL number is probably                  too large for this particle set"
+                "{numbers}: the step is set by the CFL condition — the CFL number is probably too large for this particle set"
             )
         }
     }

@@ -51,7 +51,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
                     return Err(SolverError::BadOption {
                         option: "boundary",
                         message: format!(
-                            "the particles move across face '{face}' (transport {a:?} at                              {:?}): moving particles need a transport field tangential to                              every face",
+                            "the particles move across face '{face}' (transport {a:?} at {:?}): moving particles need a transport field tangential to every face",
                             e.point
                         ),
                     });
