@@ -7,7 +7,11 @@
 //! 256 cases per property by default; `PROPTEST_CASES=N` sets another count. Failures are kept
 //! in `fuzz.proptest-regressions` next to this file and replayed first.
 
+#[path = "../../crates/rsph-io/tests/io/mutate.rs"]
+mod mutate;
+
 use super::RunConfig;
+use mutate::{apply, mutation};
 use proptest::prelude::*;
 use std::sync::mpsc;
 use std::time::Duration;
@@ -81,79 +85,13 @@ fn seeds() -> Vec<Vec<u8>> {
     files.iter().map(|p| std::fs::read(p).unwrap()).collect()
 }
 
-#[derive(Clone, Debug)]
-enum Mutation {
-    Flip(usize, u8),
-    Set(usize, u8),
-    Truncate(usize),
-    Delete(usize, usize),
-    Repeat(usize, usize),
-    Insert(usize, Vec<u8>),
-    Token(usize, usize),
-}
-
-fn mutation() -> impl Strategy<Value = Mutation> {
-    prop_oneof![
-        (any::<usize>(), 0u8..8).prop_map(|(at, bit)| Mutation::Flip(at, bit)),
-        (any::<usize>(), any::<u8>()).prop_map(|(at, b)| Mutation::Set(at, b)),
-        any::<usize>().prop_map(Mutation::Truncate),
-        (any::<usize>(), 1usize..64).prop_map(|(at, len)| Mutation::Delete(at, len)),
-        (any::<usize>(), 1usize..64).prop_map(|(at, len)| Mutation::Repeat(at, len)),
-        (any::<usize>(), prop::collection::vec(any::<u8>(), 1..16))
-            .prop_map(|(at, b)| Mutation::Insert(at, b)),
-        (any::<usize>(), 0..TOKENS.len()).prop_map(|(at, k)| Mutation::Token(at, k)),
-    ]
-}
-
-fn apply(seed: &[u8], mutations: &[Mutation]) -> Vec<u8> {
-    let mut b = seed.to_vec();
-    for m in mutations {
-        let at = |p: usize, b: &Vec<u8>| p % (b.len() + 1);
-        match m {
-            Mutation::Flip(p, bit) if !b.is_empty() => {
-                let k = p % b.len();
-                b[k] ^= 1 << bit;
-            }
-            Mutation::Set(p, v) if !b.is_empty() => {
-                let k = p % b.len();
-                b[k] = *v;
-            }
-            Mutation::Truncate(p) => {
-                let k = at(*p, &b);
-                b.truncate(k);
-            }
-            Mutation::Delete(p, len) => {
-                let k = at(*p, &b);
-                let end = (k + len).min(b.len());
-                b.drain(k..end);
-            }
-            Mutation::Repeat(p, len) => {
-                let k = at(*p, &b);
-                let end = (k + len).min(b.len());
-                let piece = b[k..end].to_vec();
-                b.splice(k..k, piece);
-            }
-            Mutation::Insert(p, bytes) => {
-                let k = at(*p, &b);
-                b.splice(k..k, bytes.iter().copied());
-            }
-            Mutation::Token(p, t) => {
-                let k = at(*p, &b);
-                b.splice(k..k, TOKENS[*t].bytes());
-            }
-            _ => {}
-        }
-    }
-    b
-}
-
 fn inputs() -> impl Strategy<Value = Vec<u8>> {
     let seeds = seeds();
     let n = seeds.len();
     prop_oneof![
         1 => prop::collection::vec(any::<u8>(), 0..2048),
-        4 => (0..n, prop::collection::vec(mutation(), 1..8))
-            .prop_map(move |(k, m)| apply(&seeds[k], &m)),
+        4 => (0..n, prop::collection::vec(mutation(TOKENS.len()), 1..8))
+            .prop_map(move |(k, m)| apply(&seeds[k], &m, TOKENS)),
     ]
 }
 

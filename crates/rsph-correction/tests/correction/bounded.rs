@@ -136,6 +136,23 @@ fn check_images<V: Vector>(fx: &Fixture<V>, images: &ImagePairs<V>, tol: f64) {
     }
 }
 
+/// Builds the consistent pairs of `fx` with its images and checks them: the constraints with the
+/// images to 1e-10 (CG tolerance 1e-12 on the unfolded system; sums of ~30 terms of size
+/// ~|C|), the images complete and mirror symmetric to 1e-9 of max |Ã| (the solver's round-off
+/// breaks the symmetry at ~1e-12). Returns the build.
+fn exact_with_images<V: Vector>(
+    fx: &Fixture<V>,
+    what: &str,
+) -> (ConsistentPairs<V>, ImagePairs<V>, CorrectionReport) {
+    let p = fx.particles();
+    let b = renormalized(&p);
+    let (pairs, images, report) = ConsistentPairs::build_bounded(&p, &b, &cg(1e-12)).unwrap();
+    let (zero, first) = defects(fx, &pairs, &images);
+    assert!(zero < 1e-10 && first < 1e-10, "{what}: {zero:e} {first:e}");
+    check_images(fx, &images, 1e-9);
+    (pairs, images, report)
+}
+
 fn closed<V: Vector>(periodic: [bool; 3]) -> Domain<V> {
     Domain::new(V::ZERO, V::from_fn(|_| 1.0), periodic).unwrap()
 }
@@ -143,11 +160,7 @@ fn closed<V: Vector>(periodic: [bool; 3]) -> Domain<V> {
 #[test]
 fn bounded_boxes_are_exact_for_constants_and_linear_functions_with_their_images() {
     // Jittered ±0.3h in a closed square, in a square closed along x only, and in a closed 1D
-    // interval; CG tolerance 1e-12 on the unfolded system, so the defects assembled here
-    // (sums of ~30 terms of size ~|C|) are below 1e-10. The images must be complete and mirror
-    // symmetric (the minimal correction is invariant under the reflections; the solver's
-    // round-off breaks the symmetry at ~1e-12 of max |Ã|, 1e-9 is a safe bound).
-    let options = cg(1e-12);
+    // interval.
     for periodic in [[false; 3], [false, true, true]] {
         let fx = Fixture::<DVec2>::new(
             closed(periodic),
@@ -158,16 +171,8 @@ fn bounded_boxes_are_exact_for_constants_and_linear_functions_with_their_images(
             14,
             1.5,
         );
-        let p = fx.particles();
-        let b = renormalized(&p);
-        let (pairs, images, report) = ConsistentPairs::build_bounded(&p, &b, &options).unwrap();
+        let (pairs, _, report) = exact_with_images(&fx, &format!("{periodic:?}"));
         assert!(report.initial_residual > 1e-3, "{report:?}");
-        let (zero, first) = defects(&fx, &pairs, &images);
-        assert!(
-            zero < 1e-10 && first < 1e-10,
-            "{periodic:?}: {zero:e} {first:e}"
-        );
-        check_images(&fx, &images, 1e-9);
         // Interior pairs stay antisymmetric bitwise.
         let rev = reverse_pairs(&fx.neighbors);
         for (k, &r) in rev.iter().enumerate() {
@@ -183,12 +188,7 @@ fn bounded_boxes_are_exact_for_constants_and_linear_functions_with_their_images(
         40,
         1.5,
     );
-    let p = fx.particles();
-    let b = renormalized(&p);
-    let (pairs, images, _) = ConsistentPairs::build_bounded(&p, &b, &options).unwrap();
-    let (zero, first) = defects(&fx, &pairs, &images);
-    assert!(zero < 1e-10 && first < 1e-10, "1D: {zero:e} {first:e}");
-    check_images(&fx, &images, 1e-9);
+    exact_with_images(&fx, "1D");
 }
 
 #[test]
@@ -203,12 +203,7 @@ fn three_dimensional_boxes_with_one_closed_axis() {
         8,
         1.5,
     );
-    let p = fx.particles();
-    let b = renormalized(&p);
-    let (pairs, images, _) = ConsistentPairs::build_bounded(&p, &b, &cg(1e-12)).unwrap();
-    let (zero, first) = defects(&fx, &pairs, &images);
-    assert!(zero < 1e-10 && first < 1e-10, "3D: {zero:e} {first:e}");
-    check_images(&fx, &images, 1e-9);
+    exact_with_images(&fx, "3D");
 }
 
 #[test]
@@ -281,10 +276,5 @@ fn random_sets_with_voronoi_cells_in_a_closed_box() {
         neighbors,
         widths: Some(s),
     };
-    let p = fx.particles();
-    let b = renormalized(&p);
-    let (pairs, images, _) = ConsistentPairs::build_bounded(&p, &b, &cg(1e-12)).unwrap();
-    let (zero, first) = defects(&fx, &pairs, &images);
-    assert!(zero < 1e-10 && first < 1e-10, "random: {zero:e} {first:e}");
-    check_images(&fx, &images, 1e-9);
+    exact_with_images(&fx, "random");
 }

@@ -8,6 +8,7 @@
 //! another count. Failures are kept in `fuzz.proptest-regressions` next to this file and
 //! replayed first.
 
+use crate::mutate::{apply, mutation};
 use proptest::prelude::*;
 use rsph_io::{Checkpoint, Encoding, PointArray, PointData, read_particles, write_vtu};
 use std::path::{Path, PathBuf};
@@ -18,25 +19,6 @@ use std::time::Duration;
 /// The longest a reader may take on one input: far above the milliseconds any of these
 /// inputs needs, so only a hang (or a pathological blow-up) reaches it.
 const LIMIT: Duration = Duration::from_secs(10);
-
-/// A damage done to a valid file. Positions are taken modulo the length.
-#[derive(Clone, Debug)]
-enum Mutation {
-    /// Flip bit `bit` of the byte at the position.
-    Flip(usize, u8),
-    /// Overwrite the byte at the position.
-    Set(usize, u8),
-    /// Keep only the first bytes.
-    Truncate(usize),
-    /// Remove up to `len` bytes from the position.
-    Delete(usize, usize),
-    /// Repeat up to `len` bytes from the position.
-    Repeat(usize, usize),
-    /// Insert bytes at the position.
-    Insert(usize, Vec<u8>),
-    /// Insert a token of [`TOKENS`] at the position.
-    Token(usize, usize),
-}
 
 /// Strings the formats give meaning to.
 const TOKENS: &[&str] = &[
@@ -99,69 +81,14 @@ const TOKENS: &[&str] = &[
     "Source=\"other.vtu\"",
 ];
 
-fn mutation() -> impl Strategy<Value = Mutation> {
-    prop_oneof![
-        (any::<usize>(), 0u8..8).prop_map(|(at, bit)| Mutation::Flip(at, bit)),
-        (any::<usize>(), any::<u8>()).prop_map(|(at, b)| Mutation::Set(at, b)),
-        any::<usize>().prop_map(Mutation::Truncate),
-        (any::<usize>(), 1usize..64).prop_map(|(at, len)| Mutation::Delete(at, len)),
-        (any::<usize>(), 1usize..64).prop_map(|(at, len)| Mutation::Repeat(at, len)),
-        (any::<usize>(), prop::collection::vec(any::<u8>(), 1..16))
-            .prop_map(|(at, b)| Mutation::Insert(at, b)),
-        (any::<usize>(), 0..TOKENS.len()).prop_map(|(at, k)| Mutation::Token(at, k)),
-    ]
-}
-
-fn apply(seed: &[u8], mutations: &[Mutation]) -> Vec<u8> {
-    let mut b = seed.to_vec();
-    for m in mutations {
-        let at = |p: usize, b: &Vec<u8>| p % (b.len() + 1);
-        match m {
-            Mutation::Flip(p, bit) if !b.is_empty() => {
-                let k = p % b.len();
-                b[k] ^= 1 << bit;
-            }
-            Mutation::Set(p, v) if !b.is_empty() => {
-                let k = p % b.len();
-                b[k] = *v;
-            }
-            Mutation::Truncate(p) => {
-                let k = at(*p, &b);
-                b.truncate(k);
-            }
-            Mutation::Delete(p, len) => {
-                let k = at(*p, &b);
-                let end = (k + len).min(b.len());
-                b.drain(k..end);
-            }
-            Mutation::Repeat(p, len) => {
-                let k = at(*p, &b);
-                let end = (k + len).min(b.len());
-                let piece = b[k..end].to_vec();
-                b.splice(k..k, piece);
-            }
-            Mutation::Insert(p, bytes) => {
-                let k = at(*p, &b);
-                b.splice(k..k, bytes.iter().copied());
-            }
-            Mutation::Token(p, t) => {
-                let k = at(*p, &b);
-                b.splice(k..k, TOKENS[*t].bytes());
-            }
-            _ => {}
-        }
-    }
-    b
-}
-
 /// Arbitrary bytes (one case in five) or a damaged seed, with the seed's index (`None` for
 /// arbitrary bytes).
 fn inputs(seeds: Vec<Vec<u8>>) -> impl Strategy<Value = (Option<usize>, Vec<u8>)> {
     let n = seeds.len();
     prop_oneof![
         1 => prop::collection::vec(any::<u8>(), 0..2048).prop_map(|b| (None, b)),
-        4 => (0..n, prop::collection::vec(mutation(), 1..8))
-            .prop_map(move |(k, m)| (Some(k), apply(&seeds[k], &m))),
+        4 => (0..n, prop::collection::vec(mutation(TOKENS.len()), 1..8))
+            .prop_map(move |(k, m)| (Some(k), apply(&seeds[k], &m, TOKENS))),
     ]
 }
 

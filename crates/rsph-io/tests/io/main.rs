@@ -4,6 +4,7 @@
 
 mod checkpoint;
 mod fuzz;
+mod mutate;
 mod particles;
 mod series;
 mod vtu;
