@@ -105,11 +105,7 @@ impl Builder for SimulationBuilder<'_> {
             two_stages: c.time.integrator != Integrator::Euler,
             pair_matrices: model.constant_flux() && !M::CLOSED_FORM && !model.has_transport(),
             slopes: c.scheme.reconstruction != ReconstructionChoice::None,
-            consistent: if c.scheme.pair_correction == PairCorrectionChoice::None {
-                0
-            } else {
-                1 << (0..V::DIM).filter(|&a| !c.domain.periodic()[a]).count()
-            },
+            consistent: c.scheme.pair_correction != PairCorrectionChoice::None,
         };
         let available = available_memory();
         let estimate = std::cell::Cell::new(MemoryEstimate::new(0.0, shape));

@@ -36,10 +36,8 @@ pub(crate) struct Shape {
     pub pair_matrices: bool,
     /// MUSCL slopes (a gradient and a range per unknown and particle).
     pub slopes: bool,
-    /// Copies of the set the consistent pair vectors are solved on: 0 without them, 1 on a
-    /// periodic box, `2^b` on a box with `b` bounded axes (the unfolded box of
-    /// `docs/theory.md` §12, "Consistent pair coefficients").
-    pub consistent: usize,
+    /// Consistent pair vectors (one vector per pair, multipliers and solver work per particle).
+    pub consistent: bool,
 }
 
 impl MemoryEstimate {
@@ -70,15 +68,8 @@ impl MemoryEstimate {
         if s.slopes {
             bytes += 8.0 * p * (d + 2.0);
         }
-        if s.consistent > 0 {
-            // One vector per pair, multipliers and solver work per particle, for every copy;
-            // the copies of a bounded box also keep positions, volumes, widths, matrices and
-            // neighbour lists of their own while the correction is solved.
-            let copies = s.consistent as f64;
-            bytes += copies * (neighbors * (vector + 24.0) + 8.0 * (d + 1.0) * 6.0);
-            if s.consistent > 1 {
-                bytes += copies * (vector + 24.0 + 8.0 * d * d + 4.0 * neighbors);
-            }
+        if s.consistent {
+            bytes += neighbors * (vector + 24.0) + 8.0 * (d + 1.0) * 6.0;
         }
         // While the set is built: the generated set, the search's sorted copy of it and the
         // neighbours found before they are packed into the lists.
@@ -205,7 +196,7 @@ mod tests {
             two_stages: false,
             pair_matrices: false,
             slopes: false,
-            consistent: 0,
+            consistent: false,
         }
     }
 
@@ -229,7 +220,7 @@ mod tests {
                 ..shape(2)
             },
             Shape {
-                consistent: 1,
+                consistent: true,
                 ..shape(2)
             },
             Shape {
@@ -243,26 +234,6 @@ mod tests {
                 "{more:?}"
             );
         }
-    }
-
-    #[test]
-    fn the_consistent_pairs_of_a_bounded_box_count_their_copies() {
-        // A closed square solves the correction on 4 copies: more than 4 times the periodic
-        // correction's share (the copies' own lists), less than 4 times the whole run.
-        let est = |consistent| {
-            MemoryEstimate::new(
-                1.0,
-                Shape {
-                    consistent,
-                    ..shape(2)
-                },
-            )
-        };
-        let (none, one, four) = (est(0), est(1), est(4));
-        let share = one.bytes_per_particle - none.bytes_per_particle;
-        let extra = four.bytes_per_particle - none.bytes_per_particle;
-        assert!(extra > 4.0 * share, "{extra} vs {share}");
-        assert!(four.bytes_per_particle < 4.0 * one.bytes_per_particle);
     }
 
     #[test]
