@@ -177,23 +177,7 @@ fn vtu_seeds() -> Vec<Vec<u8>> {
         .collect();
     fixtures.sort();
     seeds.extend(fixtures.iter().map(|p| std::fs::read(p).unwrap()));
-    seeds.push(
-        br#"<?xml version="1.0"?>
-<VTKFile type="PolyData" version="1.0" byte_order="LittleEndian">
-  <PolyData>
-    <Piece NumberOfPoints="3" NumberOfVerts="3" NumberOfLines="0" NumberOfStrips="0" NumberOfPolys="0">
-      <PointData>
-        <DataArray type="Float64" Name="volume" format="ascii">0.25 0.5 0.25</DataArray>
-      </PointData>
-      <Points>
-        <DataArray type="Float64" NumberOfComponents="3" format="ascii">0 0 0 0.5 0 0 1 0 0</DataArray>
-      </Points>
-    </Piece>
-  </PolyData>
-</VTKFile>
-"#
-        .to_vec(),
-    );
+    seeds.push(crate::VTP_THREE_POINTS.as_bytes().to_vec());
     seeds
 }
 

@@ -320,24 +320,7 @@ fn vtu_particle_sets_from_vtk_lz4_appended_files() {
 #[test]
 fn vtp_poly_data_particle_sets_are_read() {
     let dir = scratch("vtp");
-    let text = r#"<?xml version="1.0"?>
-<VTKFile type="PolyData" version="1.0" byte_order="LittleEndian">
-  <PolyData>
-    <Piece NumberOfPoints="3" NumberOfVerts="3" NumberOfLines="0" NumberOfStrips="0" NumberOfPolys="0">
-      <PointData>
-        <DataArray type="Float64" Name="volume" format="ascii">0.25 0.5 0.25</DataArray>
-      </PointData>
-      <Points>
-        <DataArray type="Float64" NumberOfComponents="3" format="ascii">0 0 0 0.5 0 0 1 0 0</DataArray>
-      </Points>
-      <Verts>
-        <DataArray type="Int64" Name="connectivity" format="ascii">0 1 2</DataArray>
-        <DataArray type="Int64" Name="offsets" format="ascii">1 2 3</DataArray>
-      </Verts>
-    </Piece>
-  </PolyData>
-</VTKFile>
-"#;
+    let text = crate::VTP_THREE_POINTS;
     for name in ["cloud.vtp", "CLOUD.VTP"] {
         let path = write(&dir, name, text);
         let set = read_particles(&path, Some(1)).unwrap_or_else(|e| panic!("{name}: {e}"));
