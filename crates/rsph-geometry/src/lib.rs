@@ -23,6 +23,7 @@ mod face;
 mod locate;
 mod neighbors;
 mod particles;
+mod region;
 mod vector;
 
 pub use domain::Domain;
@@ -31,6 +32,7 @@ pub use glam::{DMat2, DMat3, DVec2, DVec3};
 pub use locate::PointLocator;
 pub use neighbors::{CellGrid, NeighborList};
 pub use particles::{Distribution, ParticleSet, coincident_particles};
+pub use region::{Closest, Curve, Region, Role, Shape, SurfaceNode, TaggedShape, polygon_area};
 pub use vector::{Matrix, Vector};
 
 /// Errors of the geometry layer.
@@ -54,6 +56,9 @@ pub enum GeometryError {
         /// Their position.
         position: String,
     },
+    /// A region whose shapes are invalid or do not fit together (the message names the shape).
+    #[error("invalid region: {0}")]
+    InvalidRegion(String),
     /// Bad generator parameters.
     #[error("invalid particle distribution: {0}")]
     InvalidDistribution(String),

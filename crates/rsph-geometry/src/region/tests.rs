@@ -1,0 +1,274 @@
+use super::*;
+use crate::{DVec2, Distribution};
+
+fn square(lo: f64, hi: f64) -> Domain<DVec2> {
+    Domain::new(DVec2::splat(lo), DVec2::splat(hi - lo), [true, true, true]).unwrap()
+}
+
+fn shape(shape: Shape, role: Role, tag: &str) -> TaggedShape {
+    TaggedShape {
+        shape,
+        role,
+        tag: tag.into(),
+    }
+}
+
+fn cell(lo: [f64; 2], hi: [f64; 2]) -> Vec<[f64; 2]> {
+    vec![lo, [hi[0], lo[1]], hi, [lo[0], hi[1]]]
+}
+
+#[test]
+fn disk_areas_in_cells_are_the_exact_circular_pieces() {
+    let disk = |c: [f64; 2]| Shape::Disk {
+        center: c,
+        radius: 1.0,
+    };
+    // Whole disk, half, quarter and a segment at distance 0.5: πr², π/2, π/4 and
+    // acos(d) − d √(1 − d²).
+    let d: f64 = 0.5;
+    let cases = [
+        (cell([-2.0, -2.0], [2.0, 2.0]), PI),
+        (cell([0.0, -2.0], [2.0, 2.0]), PI / 2.0),
+        (cell([0.0, 0.0], [2.0, 2.0]), PI / 4.0),
+        (
+            cell([d, -2.0], [2.0, 2.0]),
+            d.acos() - d * (1.0 - d * d).sqrt(),
+        ),
+        (cell([-0.3, -0.2], [0.4, 0.1]), 0.7 * 0.3),
+    ];
+    for (c, exact) in cases {
+        let a = disk([0.0, 0.0]).area_in(&c);
+        assert!((a - exact).abs() < 1e-14, "{c:?}: {a} against {exact}");
+        // The same shifted: the area does not depend on where the disk is.
+        let shifted: Vec<[f64; 2]> = c.iter().map(|p| [p[0] + 3.0, p[1] - 1.0]).collect();
+        let b = disk([3.0, -1.0]).area_in(&shifted);
+        assert!((b - exact).abs() < 1e-13);
+    }
+}
+
+#[test]
+fn a_non_convex_polygon_clipped_by_a_cell_has_the_area_of_the_intersection() {
+    // The L-shape [0,2]² ∖ [1,2]² (area 3) in the cell [0.5, 1.5] × [0, 2]: the strip
+    // [0.5, 1.5] × [0, 1] (area 1) plus [0.5, 1] × [1, 2] (area 0.5).
+    let l = vec![
+        [0.0, 0.0],
+        [2.0, 0.0],
+        [2.0, 1.0],
+        [1.0, 1.0],
+        [1.0, 2.0],
+        [0.0, 2.0],
+    ];
+    let s = Shape::Polygon {
+        vertices: l.clone(),
+    };
+    assert!((s.area() - 3.0).abs() < 1e-15);
+    let a = s.area_in(&cell([0.5, 0.0], [1.5, 2.0]));
+    assert!((a - 1.5).abs() < 1e-14, "{a}");
+    // Clockwise vertices give the same.
+    let r = Shape::Polygon {
+        vertices: l.into_iter().rev().collect(),
+    };
+    assert!((r.area_in(&cell([0.5, 0.0], [1.5, 2.0])) - 1.5).abs() < 1e-14);
+}
+
+#[test]
+fn the_quadrature_closes_the_boundary_and_gives_the_area() {
+    // Σ ω ν = 0 and Σ ω ν ⊗ y = |Ω| I (divergence theorem for x ↦ x), per region; exact
+    // for polygons, to the rule's accuracy on circles (panels of 0.05 on radii ≥ 0.3: far
+    // below 1e-12).
+    let regions = [
+        vec![shape(
+            Shape::Disk {
+                center: [0.1, -0.2],
+                radius: 0.7,
+            },
+            Role::Outside,
+            "cylinder",
+        )],
+        vec![shape(
+            Shape::Annulus {
+                center: [0.0, 0.0],
+                inner: 0.3,
+                outer: 0.9,
+            },
+            Role::Inside,
+            "rings",
+        )],
+        vec![
+            shape(
+                Shape::Polygon {
+                    vertices: vec![
+                        [-0.9, -0.9],
+                        [0.9, -0.8],
+                        [0.2, 0.1],
+                        [0.8, 0.9],
+                        [-0.7, 0.6],
+                    ],
+                },
+                Role::Inside,
+                "room",
+            ),
+            shape(
+                Shape::Rectangle {
+                    lower: [-0.5, -0.5],
+                    upper: [-0.2, -0.1],
+                },
+                Role::Outside,
+                "pillar",
+            ),
+        ],
+    ];
+    for shapes in regions {
+        let region = Region::new(square(-1.0, 1.0), shapes).unwrap();
+        let nodes = region.surface(0.05);
+        let mut sum = DVec2::ZERO;
+        let mut moment = [[0.0; 2]; 2];
+        let mut length = 0.0;
+        for q in &nodes {
+            sum += q.normal * q.weight;
+            length += q.weight;
+            for a in 0..2 {
+                for b in 0..2 {
+                    moment[a][b] += q.weight * q.normal.get(a) * q.y.get(b);
+                }
+            }
+        }
+        // Without kept shapes the box's faces close the boundary: the curves enclose
+        // |Ω| − |box| (a hole's area, negative).
+        let kept = region.shapes().iter().any(|s| s.role == Role::Inside);
+        let area = if kept {
+            region.area()
+        } else {
+            region.area() - region.domain().volume()
+        };
+        assert!(sum.norm() < 1e-13, "Σ ω ν = {sum:?}");
+        let total: f64 = region.lengths().iter().sum();
+        assert!((length - total).abs() < 1e-12 * total);
+        for a in 0..2 {
+            for b in 0..2 {
+                let exact = if a == b { area } else { 0.0 };
+                assert!(
+                    (moment[a][b] - exact).abs() < 1e-12,
+                    "moment {a}{b}: {} against {exact}",
+                    moment[a][b]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn points_normals_and_the_area_of_a_box_with_a_hole() {
+    let region = Region::new(
+        square(-1.0, 1.0),
+        vec![shape(
+            Shape::Disk {
+                center: [0.0, 0.0],
+                radius: 0.5,
+            },
+            Role::Outside,
+            "cylinder",
+        )],
+    )
+    .unwrap();
+    assert!((region.area() - (4.0 - PI * 0.25)).abs() < 1e-15);
+    assert!(!region.contains(DVec2::new(0.1, 0.1)));
+    assert!(region.contains(DVec2::new(0.6, 0.0)));
+    let c = region.closest(DVec2::new(0.0, 0.8)).unwrap();
+    assert!((c.distance - 0.3).abs() < 1e-15);
+    assert!((c.point - DVec2::new(0.0, 0.5)).norm() < 1e-15);
+    // Outward from Ω is into the cylinder.
+    assert!((c.normal - DVec2::new(0.0, -1.0)).norm() < 1e-15);
+    assert_eq!(region.tags(), ["cylinder"]);
+    // A cell astride the cylinder: its area minus the disk's share.
+    let a = region.area_in(&cell([0.0, -1.0], [1.0, 1.0]));
+    assert!((a - (2.0 - PI * 0.125)).abs() < 1e-14);
+}
+
+#[test]
+fn clipping_keeps_the_particles_inside_and_away_from_the_boundary() {
+    let domain = square(-1.0, 1.0);
+    let region = Region::new(
+        domain,
+        vec![shape(
+            Shape::Disk {
+                center: [0.0, 0.0],
+                radius: 0.8,
+            },
+            Role::Inside,
+            "wall",
+        )],
+    )
+    .unwrap();
+    let set = Distribution::Jittered {
+        amplitude: 0.3,
+        seed: 3,
+    }
+    .generate(&domain, &[40, 40])
+    .unwrap();
+    let gap = 0.25 * set.spacing();
+    let all = set.positions().to_vec();
+    let kept = region.clip(set, gap).unwrap();
+    let expected = all.iter().filter(|x| x.norm() < 0.8 - gap).count();
+    assert_eq!(kept.len(), expected);
+    assert!(kept.positions().iter().all(|x| x.norm() < 0.8 - gap));
+}
+
+#[test]
+fn bad_regions_are_refused_with_the_shape_named() {
+    let domain = square(-1.0, 1.0);
+    let err = |shapes: Vec<TaggedShape>| Region::new(domain, shapes).unwrap_err().to_string();
+    let bowtie = shape(
+        Shape::Polygon {
+            vertices: vec![[-0.5, -0.5], [0.5, 0.5], [0.5, -0.5], [-0.5, 0.5]],
+        },
+        Role::Inside,
+        "room",
+    );
+    let e = err(vec![bowtie]);
+    assert!(
+        e.contains("shape 0 (polygon, tag 'room')") && e.contains("intersects itself"),
+        "{e}"
+    );
+    assert!(e.contains("edge 0") && e.contains("edge 2"), "{e}");
+    let disk = |c: [f64; 2], r: f64, role, tag: &str| {
+        shape(
+            Shape::Disk {
+                center: c,
+                radius: r,
+            },
+            role,
+            tag,
+        )
+    };
+    let e = err(vec![
+        disk([0.0, 0.0], 0.3, Role::Outside, "a"),
+        disk([0.4, 0.0], 0.3, Role::Outside, "b"),
+    ]);
+    assert!(
+        e.contains("shape 0 (disk, tag 'a')")
+            && e.contains("shape 1 (disk, tag 'b')")
+            && e.contains("meet"),
+        "{e}"
+    );
+    let e = err(vec![disk([0.8, 0.0], 0.3, Role::Outside, "a")]);
+    assert!(e.contains("edges of the box"), "{e}");
+    // A hole outside the kept disk bounds nothing.
+    let e = err(vec![
+        disk([-0.5, 0.0], 0.3, Role::Inside, "wall"),
+        disk([0.5, 0.0], 0.2, Role::Outside, "hole"),
+    ]);
+    assert!(
+        e.contains("shape 1 (disk, tag 'hole')") && e.contains("does not bound"),
+        "{e}"
+    );
+    let e = err(vec![disk([0.0, 0.0], -0.3, Role::Inside, "wall")]);
+    assert!(e.contains("positive radius"), "{e}");
+    let e = err(vec![disk([0.0, 0.0], 0.3, Role::Inside, " ")]);
+    assert!(e.contains("empty tag"), "{e}");
+    let three = Domain::<crate::DVec3>::unit_periodic();
+    let e = Region::new(three, vec![disk([0.5, 0.5], 0.2, Role::Inside, "wall")])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("2D") && e.contains("3D"), "{e}");
+}
