@@ -246,7 +246,7 @@ impl<V: Vector> ConsistentPairs<V> {
             let report = if warm {
                 self.rebuild(p, b, options)?
             } else {
-                self.solve(p, b, options, None)?
+                self.solve(p, b, options, None, None)?
             };
             return Ok((ImagePairs::default(), report));
         }
@@ -260,7 +260,7 @@ impl<V: Vector> ConsistentPairs<V> {
         let report = if warm {
             self.rebuild(&pu, &unfolded.b, options)
         } else {
-            self.solve(&pu, &unfolded.b, options, None)
+            self.solve(&pu, &unfolded.b, options, None, None)
         }
         .map_err(|e| in_the_box(e, p))?;
         let images = self.fold(p, &pu, &axes)?;

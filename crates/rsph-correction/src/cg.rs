@@ -69,6 +69,7 @@ pub(crate) fn conjugate_gradient<V: Vector>(
         }
         sys.precondition(&r, &mut z);
         coarse(&r, &mut z)?;
+        sys.project(&mut z);
         dir.copy_from_slice(&z);
         let mut rho = sys.dots(&r, &z);
         let mut stagnated = false;
@@ -107,6 +108,7 @@ pub(crate) fn conjugate_gradient<V: Vector>(
             }
             sys.precondition(&r, &mut z);
             coarse(&r, &mut z)?;
+            sys.project(&mut z);
             let rho_new = sys.dots(&r, &z);
             let beta: [f64; 3] = std::array::from_fn(|al| {
                 if done[al] || rho[al] == 0.0 {

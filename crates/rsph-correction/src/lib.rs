@@ -66,6 +66,7 @@ mod bounded;
 mod cg;
 #[cfg(feature = "sparse-cholesky")]
 mod cholesky;
+mod curved;
 mod error;
 #[cfg(feature = "sparse-cholesky")]
 mod multilevel;
@@ -75,6 +76,7 @@ mod system;
 mod testing;
 
 pub use bounded::{ImagePair, ImagePairs};
+pub use curved::BoundaryTargets;
 pub use error::CorrectionError;
 
 use rsph_geometry::Vector;
@@ -254,7 +256,28 @@ impl<V: Vector> ConsistentPairs<V> {
             multipliers: Vec::new(),
             kept: Kept::default(),
         };
-        let report = s.solve(p, b, options, None)?;
+        let report = s.solve(p, b, options, None, None)?;
+        Ok((s, report))
+    }
+
+    /// As [`ConsistentPairs::build`] in a region with a curved boundary: the constraints with
+    /// the boundary's terms `targets` (`docs/theory.md` §13, [`BoundaryTargets`]). The box must
+    /// be periodic (the region's shapes lie inside it).
+    ///
+    /// # Errors
+    /// As [`ConsistentPairs::build`].
+    pub fn build_with_boundary(
+        p: &Particles<'_, V>,
+        b: &Renormalization<V>,
+        options: &CorrectionOptions,
+        targets: &BoundaryTargets<V>,
+    ) -> Result<(Self, CorrectionReport), CorrectionError> {
+        let mut s = Self {
+            a: Vec::new(),
+            multipliers: Vec::new(),
+            kept: Kept::default(),
+        };
+        let report = s.solve(p, b, options, None, Some(targets))?;
         Ok((s, report))
     }
 
@@ -276,7 +299,7 @@ impl<V: Vector> ConsistentPairs<V> {
             multipliers: Vec::new(),
             kept: Kept::default(),
         };
-        let report = s.solve(p, b, options, Some(initial))?;
+        let report = s.solve(p, b, options, Some(initial), None)?;
         Ok((s, report))
     }
 
@@ -297,13 +320,13 @@ impl<V: Vector> ConsistentPairs<V> {
         let m = V::DIM * (1 + V::DIM);
         if options.warm_start && self.multipliers.len() == p.len() * m {
             let initial = std::mem::take(&mut self.multipliers);
-            let r = self.solve(p, b, options, Some(&initial));
+            let r = self.solve(p, b, options, Some(&initial), None);
             if self.multipliers.is_empty() {
                 self.multipliers = initial;
             }
             r
         } else {
-            self.solve(p, b, options, None)
+            self.solve(p, b, options, None, None)
         }
     }
 
@@ -340,6 +363,7 @@ impl<V: Vector> ConsistentPairs<V> {
         b: &Renormalization<V>,
         options: &CorrectionOptions,
         initial: Option<&[f64]>,
+        targets: Option<&BoundaryTargets<V>>,
     ) -> Result<CorrectionReport, CorrectionError> {
         for axis in 0..V::DIM {
             if !p.domain.is_periodic(axis) {
@@ -364,7 +388,7 @@ impl<V: Vector> ConsistentPairs<V> {
                 n * m
             )));
         }
-        let mut sys = System::new(p, b, &mut self.a)?;
+        let mut sys = System::with_targets(p, b, &mut self.a, targets)?;
         let mut lambda = vec![0.0; n * m];
         if let Some(init) = initial {
             lambda.copy_from_slice(init);

@@ -3,6 +3,7 @@
 //! pair vectors), the product, the residual norms and dot products of the conjugate gradient,
 //! the block-Jacobi preconditioner, and the correction `δ_ij` the multipliers give.
 
+use crate::BoundaryTargets;
 use crate::CorrectionError;
 use rayon::prelude::*;
 use rsph_geometry::{Matrix, Vector};
@@ -25,14 +26,24 @@ pub(crate) struct System<'a, 'p, V: Vector> {
     precond: Vec<f64>,
     /// The relative max-norm of the first right-hand sides (the defect of `A`).
     pub(crate) initial_residual: f64,
+    /// The boundary's terms in the constraints (`docs/theory.md` §13).
+    targets: Option<&'a BoundaryTargets<V>>,
+    /// With the rows tied (no pair across a seam, [`BoundaryTargets`]): the inverse Gram
+    /// matrix of the null vectors `(λ = 1, μ = 0)` and `(λ_i = 2 x^β_i, μ_i = e_β)`, which the
+    /// conjugate gradient projects out of its directions ([`System::project`]).
+    null_gram: Option<Vec<f64>>,
+    /// The centroid of the positions (for the null vectors).
+    centre: V,
 }
 
 impl<'a, 'p, V: Vector> System<'a, 'p, V> {
     /// Stores `A_ij` into `a`, computes `ω`, the right-hand sides and the preconditioner.
-    pub(crate) fn new(
+    /// With `targets`, the constraints have the boundary's terms (`docs/theory.md` §13).
+    pub(crate) fn with_targets(
         p: &'a Particles<'p, V>,
         b: &Renormalization<V>,
         a: &mut Vec<V>,
+        targets: Option<&'a BoundaryTargets<V>>,
     ) -> Result<Self, CorrectionError> {
         let d = V::DIM;
         let bs = 1 + d;
@@ -112,7 +123,14 @@ impl<'a, 'p, V: Vector> System<'a, 'p, V> {
             scale0,
             precond,
             initial_residual: 0.0,
+            targets,
+            null_gram: None,
+            centre: V::ZERO,
         };
+        if targets.is_some_and(|t| t.tied) {
+            sys.centre = p.positions.iter().fold(V::ZERO, |c, &x| c + x) * (1.0 / n.max(1) as f64);
+            sys.null_gram = Some(sys.gram_of_null_vectors());
+        }
         sys.set_defect(a);
         sys.initial_residual = sys.residual_norm(&sys.rhs).into_iter().fold(0.0, f64::max);
         Ok(sys)
@@ -121,13 +139,15 @@ impl<'a, 'p, V: Vector> System<'a, 'p, V> {
     /// The right-hand sides: the defect of the pair vectors `a` (`docs/theory.md` §11),
     /// `r^α_{i,0} = −Σ_j C^α_ij`, `r^α_{i,β} = w_i δ_αβ − Σ_j C^α_ij (x_j − x_i)^β` with
     /// `C_ij = w_i w_j a_ij`: of `A` for the first solve, of the corrected vectors for the
-    /// refinement rounds.
+    /// refinement rounds; with boundary targets also `− w_i b^α_i` and `− w_i N^{αβ}_i`
+    /// (`docs/theory.md` §13).
     pub(crate) fn set_defect(&mut self, a: &[V]) {
         let d = V::DIM;
         let bs = 1 + d;
         let m = d * bs;
         let p = self.p;
         let n = p.len();
+        let targets = self.targets;
         self.rhs
             .par_chunks_mut(m * CHUNK)
             .enumerate()
@@ -139,6 +159,15 @@ impl<'a, 'p, V: Vector> System<'a, 'p, V> {
                     r.fill(0.0);
                     for al in 0..d {
                         r[al * bs + 1 + al] = wi;
+                    }
+                    if let Some(t) = targets {
+                        let (b, n) = (t.zero[i], t.first[i]);
+                        for al in 0..d {
+                            r[al * bs] -= wi * b.get(al);
+                            for be in 0..d {
+                                r[al * bs + 1 + be] -= wi * n.get(al, be);
+                            }
+                        }
                     }
                     for (k, &j) in p.neighbors.range(i).zip(p.neighbors.neighbors(i)) {
                         let j = j as usize;
@@ -163,6 +192,103 @@ impl<'a, 'p, V: Vector> System<'a, 'p, V> {
                 .skip(al * bs)
                 .step_by(m)
                 .for_each(|x| *x -= mean);
+        }
+    }
+
+    /// The null vector `k` of one right-hand side at particle `i`, entry `e` of its block
+    /// (`e = 0` for `λ`, `1 + β` for `μ^β`), `x` relative to the centroid: `λ_i = c +
+    /// 2 μ·x_i + x_iᵀ A x_i`, `μ_i = μ + A x_i` for `c = 1` (`k = 0`), `μ = e_β`
+    /// (`k = 1 + β`), `A = e_β e_γᵀ + e_γ e_βᵀ` for `β < γ` and `e_β e_βᵀ` for `β = γ` (the
+    /// pairs in order).
+    fn null_entry(&self, k: usize, i: usize, e: usize) -> f64 {
+        let d = V::DIM;
+        let x = self.p.positions[i] - self.centre;
+        if k == 0 {
+            return f64::from(u8::from(e == 0));
+        }
+        if k <= d {
+            let b = k - 1;
+            return if e == 0 {
+                2.0 * x.get(b)
+            } else {
+                f64::from(u8::from(e == k))
+            };
+        }
+        let (b, g) = sym_pair(d, k - 1 - d);
+        if e == 0 {
+            if b == g {
+                x.get(b) * x.get(b)
+            } else {
+                2.0 * x.get(b) * x.get(g)
+            }
+        } else {
+            let r = e - 1;
+            match (r == b, r == g) {
+                (true, true) => x.get(b),
+                (true, false) => x.get(g),
+                (false, true) => x.get(b),
+                (false, false) => 0.0,
+            }
+        }
+    }
+
+    /// The inverse of the Gram matrix `[n_k · n_l]` of the null vectors (row-major).
+    fn gram_of_null_vectors(&self) -> Vec<f64> {
+        let bs = 1 + V::DIM;
+        let kk = null_count(V::DIM);
+        let mut g = vec![0.0; kk * kk];
+        for i in 0..self.p.len() {
+            for k in 0..kk {
+                for l in 0..kk {
+                    g[k * kk + l] += (0..bs)
+                        .map(|e| self.null_entry(k, i, e) * self.null_entry(l, i, e))
+                        .sum::<f64>();
+                }
+            }
+        }
+        let mut inv = vec![0.0; kk * kk];
+        for col in 0..kk {
+            let mut unit = vec![0.0; kk];
+            unit[col] = 1.0;
+            let y = crate::curved::solve_dense(&mut g.clone(), unit, kk)
+                .expect("the null vectors are independent");
+            for row in 0..kk {
+                inv[row * kk + col] = y[row];
+            }
+        }
+        inv
+    }
+
+    /// Removes from `z` (every right-hand side) its components along the null vectors when
+    /// the rows are tied, so that round-off cannot grow the multipliers along them (serial
+    /// sums: the same bits for any thread count).
+    pub(crate) fn project(&self, z: &mut [f64]) {
+        let Some(inv) = &self.null_gram else {
+            return;
+        };
+        let d = V::DIM;
+        let bs = 1 + d;
+        let m = d * bs;
+        let kk = null_count(d);
+        for al in 0..d {
+            let mut c = vec![0.0; kk];
+            for i in 0..self.p.len() {
+                for (k, ck) in c.iter_mut().enumerate() {
+                    *ck += (0..bs)
+                        .map(|e| self.null_entry(k, i, e) * z[i * m + al * bs + e])
+                        .sum::<f64>();
+                }
+            }
+            let coef: Vec<f64> = (0..kk)
+                .map(|k| (0..kk).map(|l| inv[k * kk + l] * c[l]).sum())
+                .collect();
+            for i in 0..self.p.len() {
+                for e in 0..bs {
+                    z[i * m + al * bs + e] -= (0..kk)
+                        .map(|k| coef[k] * self.null_entry(k, i, e))
+                        .sum::<f64>();
+                }
+            }
         }
     }
 
@@ -404,8 +530,10 @@ impl<'a, 'p, V: Vector> System<'a, 'p, V> {
             .map(|i| {
                 let xi = p.positions[i];
                 let wi = p.volumes[i];
-                let mut zero = V::ZERO;
-                let mut first = V::Matrix::ZERO;
+                let (mut zero, mut first) = match self.targets {
+                    Some(t) => (t.zero[i] * wi, t.first[i] * wi),
+                    None => (V::ZERO, V::Matrix::ZERO),
+                };
                 for (k, &j) in p.neighbors.range(i).zip(p.neighbors.neighbors(i)) {
                     let j = j as usize;
                     let s = p.domain.displacement(p.positions[j], xi);
@@ -426,6 +554,23 @@ impl<'a, 'p, V: Vector> System<'a, 'p, V> {
             })
             .reduce(|| (0.0, 0.0), |a, b| (a.0.max(b.0), a.1.max(b.1)))
     }
+}
+
+/// The number of null vectors per right-hand side of a tied system: `1 + d + d(d+1)/2`.
+fn null_count(d: usize) -> usize {
+    1 + d + d * (d + 1) / 2
+}
+
+/// The pair `(β, γ)`, `β ≤ γ`, of index `k` in the order (0,0), (0,1), …, (1,1), ….
+fn sym_pair(d: usize, k: usize) -> (usize, usize) {
+    let mut k = k;
+    for b in 0..d {
+        if k < d - b {
+            return (b, b + k);
+        }
+        k -= d - b;
+    }
+    unreachable!("pair index beyond d(d+1)/2")
 }
 
 /// Checks that the pairs with `ω_ij > 0` connect all particles (union–find over the pairs).

@@ -19,7 +19,7 @@ pub(crate) fn with_random_system(n: usize, f: impl FnOnce(&System<'_, '_, DVec2>
     let p = Particles::new(&domain, &x, &w, &nl, &kernel);
     let b = Renormalization::compute(&p, Default::default()).unwrap();
     let mut a = Vec::new();
-    f(&System::new(&p, &b, &mut a).unwrap());
+    f(&System::with_targets(&p, &b, &mut a, None).unwrap());
 }
 
 /// A fixed vector of `len` values in about `[−1.7, 1.7]`, different for each `seed`.

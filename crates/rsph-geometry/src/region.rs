@@ -182,6 +182,19 @@ fn segments_meet(a: [f64; 2], b: [f64; 2], c: [f64; 2], d: [f64; 2]) -> bool {
         || (d4 == 0.0 && on(a, b, d))
 }
 
+/// The crossing point of the segments `[a, b]` and `[c, d]` when they cross at one point.
+fn segment_crossing(a: [f64; 2], b: [f64; 2], c: [f64; 2], d: [f64; 2]) -> Option<[f64; 2]> {
+    let (e, f) = (sub(b, a), sub(d, c));
+    let den = cross(e, f);
+    if den == 0.0 {
+        return None;
+    }
+    let t = cross(sub(c, a), f) / den;
+    let u = cross(sub(c, a), e) / den;
+    ((0.0..=1.0).contains(&t) && (0.0..=1.0).contains(&u))
+        .then(|| [a[0] + t * e[0], a[1] + t * e[1]])
+}
+
 /// The distance from `x` to the segment `[a, b]` and the closest point.
 fn segment_closest(x: [f64; 2], a: [f64; 2], b: [f64; 2]) -> (f64, [f64; 2]) {
     let e = sub(b, a);
@@ -308,7 +321,7 @@ impl Shape {
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
         match self {
             Shape::Disk { center, radius } => {
-                if !finite(center) || !(*radius > 0.0 && radius.is_finite()) {
+                if !(finite(center) && *radius > 0.0 && radius.is_finite()) {
                     return Err(format!(
                         "a disk needs a finite centre and a positive radius (centre {center:?}, radius {radius})"
                     ));
@@ -319,15 +332,14 @@ impl Shape {
                 inner,
                 outer,
             } => {
-                if !finite(center) || !(*inner > 0.0 && inner < outer && outer.is_finite()) {
+                if !(finite(center) && *inner > 0.0 && inner < outer && outer.is_finite()) {
                     return Err(format!(
                         "an annulus needs a finite centre and radii 0 < inner < outer (centre {center:?}, inner {inner}, outer {outer})"
                     ));
                 }
             }
             Shape::Rectangle { lower, upper } => {
-                if !finite(lower) || !finite(upper) || !(lower[0] < upper[0] && lower[1] < upper[1])
-                {
+                if !(finite(lower) && finite(upper) && lower[0] < upper[0] && lower[1] < upper[1]) {
                     return Err(format!(
                         "a rectangle needs finite corners with lower < upper on both axes (lower {lower:?}, upper {upper:?})"
                     ));
@@ -740,7 +752,7 @@ impl<V: Vector> Region<V> {
             let scale = c.length() * 1e-7;
             let inner = V::from_fn(|a| x[a] - scale * n[a]);
             let outer = V::from_fn(|a| x[a] + scale * n[a]);
-            if !(region.contains(inner) && !region.contains(outer)) {
+            if !region.contains(inner) || region.contains(outer) {
                 return bad(format!(
                     "the boundary of {} does not bound the region: it lies inside a removed shape, outside every kept shape, or inside another kept shape",
                     name(*k, &region.shapes[*k])
@@ -846,6 +858,69 @@ impl<V: Vector> Region<V> {
             }
         }
         (if any_inside { kept } else { cell }) - removed
+    }
+
+    /// `max |y − x|²` over `y ∈ Ω ∩ C` for a convex polygon `C` listed counter-clockwise
+    /// (0 when they do not meet): the reach of a clipped Voronoi cell. The farthest point is a
+    /// vertex of `C` in `Ω`, a crossing of an edge of `C` with a curve, a polygon vertex of the
+    /// boundary inside `C`, or the point of a circle farthest from `x` when it lies in `C`
+    /// (the distance to `x` along a circle has one maximum).
+    pub fn reach_squared_in(&self, c: &[[f64; 2]], x: [f64; 2]) -> f64 {
+        let d2 = |y: [f64; 2]| {
+            let r = sub(y, x);
+            dot(r, r)
+        };
+        let inside_cell = |y: [f64; 2]| edges(c).all(|(a, b)| cross(sub(b, a), sub(y, a)) >= 0.0);
+        let mut best = 0.0f64;
+        for &v in c {
+            if self.contains(V::from_fn(|a| v[a])) {
+                best = best.max(d2(v));
+            }
+        }
+        for (curve, _) in &self.curves {
+            match curve {
+                Curve::Polyline(w) => {
+                    for &v in w {
+                        if inside_cell(v) {
+                            best = best.max(d2(v));
+                        }
+                    }
+                    for (a, b) in edges(c) {
+                        for (p, q) in edges(w) {
+                            if let Some(y) = segment_crossing(a, b, p, q) {
+                                best = best.max(d2(y));
+                            }
+                        }
+                    }
+                }
+                Curve::Circle { center, radius, .. } => {
+                    let r = sub(*center, x);
+                    let l = norm(r);
+                    let far = if l > 0.0 {
+                        [center[0] + radius * r[0] / l, center[1] + radius * r[1] / l]
+                    } else {
+                        [center[0] + radius, center[1]]
+                    };
+                    if inside_cell(far) {
+                        best = best.max(d2(far));
+                    }
+                    for (a, b) in edges(c) {
+                        let (p, e) = (sub(a, *center), sub(b, a));
+                        let (aa, bb, cc) = (dot(e, e), dot(p, e), dot(p, p) - radius * radius);
+                        let disc = bb * bb - aa * cc;
+                        if aa > 0.0 && disc >= 0.0 {
+                            let s = disc.sqrt();
+                            for t in [(-bb - s) / aa, (-bb + s) / aa] {
+                                if (0.0..=1.0).contains(&t) {
+                                    best = best.max(d2([a[0] + t * e[0], a[1] + t * e[1]]));
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        best
     }
 
     /// The closest point of the curved boundary to `x` (`None` without shapes).

@@ -371,6 +371,9 @@ pub struct BoundaryVectors<V: Vector> {
     image_offsets: Vec<usize>,
     images: Vec<ImageVector<V>>,
     gradients: Vec<GradientMatrices<V>>,
+    /// With a curved boundary ([`BoundaryVectors::with_curved`]): the index of its first tag
+    /// among the entries' faces (the number of box faces).
+    first_curved: Option<usize>,
 }
 
 /// What [`BoundaryVectors::compute`] finds at one particle.
@@ -514,6 +517,58 @@ impl<V: Vector> BoundaryVectors<V> {
             }
         }
         out
+    }
+
+    /// Adds the entries of a curved boundary (`docs/theory.md` §13): `vectors(i)` lists
+    /// `(tag, b_i, p_i)` for particle `i` (of [`CurvedVector`](crate::CurvedVector)s), which
+    /// become entries whose `face` is `first + tag`, `first` the number of box faces; entries
+    /// with `b_i = 0` are dropped. Curved entries always have brackets, with or without a
+    /// reconstruction ([`BoundaryVectors::is_curved`]).
+    pub fn with_curved(
+        mut self,
+        particles: usize,
+        first: usize,
+        vectors: impl Fn(usize) -> Vec<(u16, V, V)> + Sync,
+    ) -> Self {
+        let added: Vec<Vec<BoundaryVector<V>>> = (0..particles)
+            .into_par_iter()
+            .with_min_len(MIN_LEN)
+            .map(|i| {
+                vectors(i)
+                    .into_iter()
+                    .filter_map(|(tag, b, point)| {
+                        let len = b.norm();
+                        (len > 0.0).then_some(BoundaryVector {
+                            face: first + tag as usize,
+                            b,
+                            len,
+                            point,
+                        })
+                    })
+                    .collect()
+            })
+            .collect();
+        let mut entries =
+            Vec::with_capacity(self.entries.len() + added.iter().map(Vec::len).sum::<usize>());
+        let mut offsets = Vec::with_capacity(particles + 1);
+        offsets.push(0);
+        for (i, extra) in added.into_iter().enumerate() {
+            if self.offsets.len() == particles + 1 {
+                entries.extend_from_slice(&self.entries[self.offsets[i]..self.offsets[i + 1]]);
+            }
+            entries.extend(extra);
+            offsets.push(entries.len());
+        }
+        self.entries = entries;
+        self.offsets = offsets;
+        self.first_curved = Some(first);
+        self
+    }
+
+    /// Whether entry `e` belongs to a curved boundary ([`BoundaryVectors::with_curved`]).
+    #[inline]
+    pub fn is_curved(&self, e: &BoundaryVector<V>) -> bool {
+        self.first_curved.is_some_and(|f| e.face >= f)
     }
 
     /// Whether the images are neighbours of their own (a reconstruction,
@@ -662,6 +717,9 @@ pub fn face_integral<V: Vector>(
         _ => unreachable!("dimension {} is not 1, 2 or 3", V::DIM),
     }
 }
+
+mod curved;
+pub use curved::{CurvedBoundary, CurvedVector};
 
 #[cfg(test)]
 mod tests;

@@ -42,7 +42,8 @@ mod renormalization;
 mod volumes;
 
 pub use boundary::{
-    BoundaryVector, BoundaryVectors, Exterior, GradientMatrices, ImageVector, face_integral,
+    BoundaryVector, BoundaryVectors, CurvedBoundary, CurvedVector, Exterior, GradientMatrices,
+    ImageVector, face_integral,
 };
 pub use derivative::{adjoint, derivative, pair_derivative, sph_derivative, zero_order_defect};
 pub use field::Field;
@@ -53,7 +54,7 @@ pub use renormalization::{
 };
 pub use volumes::{
     kernel_sum_volumes, kernel_sum_volumes_with_exterior, retain_widened_pairs, voronoi_volumes,
-    voronoi_volumes_1d, voronoi_widths,
+    voronoi_volumes_1d, voronoi_volumes_in, voronoi_widths, voronoi_widths_in,
 };
 
 use rsph_geometry::{Domain, NeighborList, Vector};

@@ -3,7 +3,7 @@
 
 use crate::{Exterior, OperatorError, Particles};
 use rayon::prelude::*;
-use rsph_geometry::{Domain, NeighborList, Vector};
+use rsph_geometry::{Domain, NeighborList, Region, Vector};
 use rsph_kernels::Kernel;
 
 /// The kernel-sum estimate `w_i = 1 / Σ_j ζ^ε(x_i − x_j)`, the self term `ζ^ε(0)` included
@@ -113,9 +113,54 @@ pub fn voronoi_volumes<V: Vector>(
     domain: &Domain<V>,
     positions: &[V],
 ) -> Result<Vec<f64>, OperatorError> {
-    Ok(voronoi_cells(domain, positions)?
+    Ok(voronoi_cells(domain, positions, None)?
         .iter()
         .map(|c| c.area)
+        .collect())
+}
+
+/// The Voronoi cells of [`voronoi_volumes`] clipped by a region (`docs/theory.md` §13,
+/// "Filling"): `w_i = |V_i ∩ Ω|`, exact for the shapes of [`Region`], so that `Σ w_i = |Ω|`
+/// to round-off; the search radius grows until the farthest point of every clipped cell is
+/// certified.
+///
+/// # Errors
+/// As [`voronoi_volumes`], and [`OperatorError::InvalidOption`] naming the first particle
+/// outside the region.
+pub fn voronoi_volumes_in<V: Vector>(
+    region: &Region<V>,
+    positions: &[V],
+) -> Result<Vec<f64>, OperatorError> {
+    Ok(voronoi_cells(region.domain(), positions, Some(region))?
+        .iter()
+        .map(|c| c.area)
+        .collect())
+}
+
+/// [`voronoi_widths`] of the cells clipped by a region ([`voronoi_volumes_in`]), with the mean
+/// spacing `h = (|Ω|/N)^{1/d}` of the region.
+///
+/// # Errors
+/// As [`voronoi_volumes_in`].
+pub fn voronoi_widths_in<V: Vector>(
+    region: &Region<V>,
+    positions: &[V],
+) -> Result<Vec<f64>, OperatorError> {
+    widths(
+        region.area(),
+        V::DIM,
+        &voronoi_cells(region.domain(), positions, Some(region))?,
+        positions.len(),
+    )
+}
+
+/// `s_i = max(1, ℓ_i / (√d h))` from the cells' reaches.
+fn widths(volume: f64, dim: usize, cells: &[Cell], n: usize) -> Result<Vec<f64>, OperatorError> {
+    let h = (volume / n.max(1) as f64).powf(1.0 / dim as f64);
+    let unit = (dim as f64).sqrt() * h;
+    Ok(cells
+        .iter()
+        .map(|c| (2.0 * c.reach_squared.sqrt() / unit).max(1.0))
         .collect())
 }
 
@@ -130,13 +175,12 @@ pub fn voronoi_widths<V: Vector>(
     domain: &Domain<V>,
     positions: &[V],
 ) -> Result<Vec<f64>, OperatorError> {
-    let n = positions.len().max(1) as f64;
-    let h = (domain.volume() / n).powf(1.0 / V::DIM as f64);
-    let unit = (V::DIM as f64).sqrt() * h;
-    Ok(voronoi_cells(domain, positions)?
-        .iter()
-        .map(|c| (2.0 * c.reach_squared.sqrt() / unit).max(1.0))
-        .collect())
+    widths(
+        domain.volume(),
+        V::DIM,
+        &voronoi_cells(domain, positions, None)?,
+        positions.len(),
+    )
 }
 
 /// Keeps the pairs of `neighbors` inside their own support `κ ε max(s_i, s_j)` (a list built
@@ -159,7 +203,17 @@ pub fn retain_widened_pairs<V: Vector>(
 fn voronoi_cells<V: Vector>(
     domain: &Domain<V>,
     positions: &[V],
+    region: Option<&Region<V>>,
 ) -> Result<Vec<Cell>, OperatorError> {
+    let region = region.filter(|r| !r.is_box());
+    if let Some(r) = region
+        && let Some(i) = positions.iter().position(|&x| !r.contains(x))
+    {
+        return Err(OperatorError::InvalidOption(format!(
+            "particle {i} at {:?} is outside the region",
+            positions[i].to_array3()
+        )));
+    }
     match V::DIM {
         1 => {
             let d1 = Domain::new(
@@ -182,7 +236,7 @@ fn voronoi_cells<V: Vector>(
                 }
             })
         }
-        2 => voronoi_cells_2d(domain, positions),
+        2 => voronoi_cells_2d(domain, positions, region),
         d => Err(OperatorError::InvalidOption(format!(
             "Voronoi volumes are computed in 1D and 2D, not in {d}D"
         ))),
@@ -201,6 +255,7 @@ fn largest_radius<V: Vector>(domain: &Domain<V>) -> f64 {
 fn voronoi_cells_2d<V: Vector>(
     domain: &Domain<V>,
     positions: &[V],
+    region: Option<&Region<V>>,
 ) -> Result<Vec<Cell>, OperatorError> {
     let n = positions.len();
     let mut w: Vec<Option<Cell>> = vec![None; n];
@@ -218,7 +273,9 @@ fn voronoi_cells_2d<V: Vector>(
             .with_min_len(256)
             .map_init(
                 || (Vec::with_capacity(16), Vec::with_capacity(16)),
-                |(poly, scratch), &i| cell_2d(domain, positions, &neighbors, i, poly, scratch),
+                |(poly, scratch), &i| {
+                    cell_2d(domain, positions, &neighbors, i, region, poly, scratch)
+                },
             )
             .collect();
         let mut next = Vec::new();
@@ -254,12 +311,14 @@ struct Cell {
 
 /// The cell of particle `i` among its listed neighbours, in coordinates relative to `x_i`:
 /// the square `[−R, R]²` cut by the walls of closed axes, then by every bisector half-plane
-/// `y·s ≤ |s|²/2`, `s = x_j − x_i` (Sutherland–Hodgman on a convex polygon).
+/// `y·s ≤ |s|²/2`, `s = x_j − x_i` (Sutherland–Hodgman on a convex polygon); with a region,
+/// its area and reach are those of the cell's part inside the region.
 fn cell_2d<V: Vector>(
     domain: &Domain<V>,
     positions: &[V],
     neighbors: &NeighborList,
     i: usize,
+    region: Option<&Region<V>>,
     poly: &mut Vec<[f64; 2]>,
     scratch: &mut Vec<[f64; 2]>,
 ) -> Result<Cell, OperatorError> {
@@ -299,6 +358,17 @@ fn cell_2d<V: Vector>(
         clip(poly, scratch, s, 0.5 * s2);
         std::mem::swap(poly, scratch);
         reach_squared = reach(poly);
+    }
+    if let Some(r) = region
+        && r.closest(xi)
+            .is_some_and(|c| c.distance * c.distance < reach_squared)
+    {
+        let x = [xi.get(0), xi.get(1)];
+        let cell: Vec<[f64; 2]> = poly.iter().map(|v| [v[0] + x[0], v[1] + x[1]]).collect();
+        return Ok(Cell {
+            area: r.area_in(&cell),
+            reach_squared: r.reach_squared_in(&cell, x),
+        });
     }
     Ok(Cell {
         area: area(poly),

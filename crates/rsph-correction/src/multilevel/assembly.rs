@@ -318,7 +318,7 @@ mod tests {
         let p = Particles::new(&domain, set.positions(), set.volumes(), &nl, &kernel);
         let b = Renormalization::compute(&p, Default::default()).unwrap();
         let mut a = Vec::new();
-        let sys = System::new(&p, &b, &mut a).unwrap();
+        let sys = System::with_targets(&p, &b, &mut a, None).unwrap();
         let s = Splines::new(&p, ratio).unwrap();
         let (want, got) = (probed(&sys, &s), assembled(&sys, &s));
         // Both sum the same ~10² products per entry in different orders: 1e-12 of the

@@ -19,5 +19,5 @@ pub(crate) fn with_jittered_system<V: Vector>(n: usize, f: impl FnOnce(&System<'
     let p = Particles::new(&domain, set.positions(), set.volumes(), &nl, &kernel);
     let b = Renormalization::compute(&p, Default::default()).unwrap();
     let mut a = Vec::new();
-    f(&System::new(&p, &b, &mut a).unwrap());
+    f(&System::with_targets(&p, &b, &mut a, None).unwrap());
 }

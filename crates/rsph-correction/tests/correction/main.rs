@@ -216,6 +216,7 @@ fn consistency_errors<V: Vector>(fx: &Fixture<V>, pairs: &ConsistentPairs<V>) ->
 }
 
 mod bounded;
+mod curved;
 mod exactness;
 mod solvers;
 mod usage;
