@@ -97,17 +97,87 @@ pub struct RunConfig {
     /// What is written, and when.
     #[serde(default)]
     pub output: OutputConfig,
-    /// `[[boundary]]`: the conditions on the faces of the axes that are not periodic.
+    /// `[[boundary]]`: the conditions on the faces of the axes that are not periodic and on
+    /// the tags of the shapes.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub boundary: Vec<BoundaryConfig>,
+    /// `[[shape]]`: shapes that cut the box into the region the particles fill (2D,
+    /// `docs/theory.md` §13).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub shape: Vec<ShapeConfig>,
 }
 
-/// One `[[boundary]]` entry: a condition on a group of faces.
+/// The kind of a `[[shape]]`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ShapeKind {
+    /// `center`, `radius`.
+    Disk,
+    /// `center`, `inner`, `outer`.
+    Annulus,
+    /// `lower`, `upper`.
+    Rectangle,
+    /// `vertices`, or `file` (a CSV with header `x,y`, or a `.vtp` whose points are the
+    /// vertices in order).
+    Polygon,
+}
+
+/// Whether a `[[shape]]` is kept or removed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RoleChoice {
+    /// The region lies inside the union of the kept shapes.
+    Inside,
+    /// The shape is removed from the region (a hole, a scatterer).
+    Outside,
+}
+
+/// One `[[shape]]` entry.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ShapeConfig {
+    /// `disk`, `annulus`, `rectangle` or `polygon`.
+    pub kind: ShapeKind,
+    /// `inside` (kept) or `outside` (removed).
+    pub role: RoleChoice,
+    /// The tag of its boundary (`[[boundary]] tags = [...]`).
+    pub tag: String,
+    /// Disk, annulus: the centre.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub center: Option<Vec<f64>>,
+    /// Disk: the radius.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub radius: Option<f64>,
+    /// Annulus: the inner radius.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub inner: Option<f64>,
+    /// Annulus: the outer radius.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub outer: Option<f64>,
+    /// Rectangle: the lower corner.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lower: Option<Vec<f64>>,
+    /// Rectangle: the upper corner.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub upper: Option<Vec<f64>>,
+    /// Polygon: the vertices.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vertices: Option<Vec<Vec<f64>>>,
+    /// Polygon: a file of vertices (relative paths are relative to the configuration file).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub file: Option<PathBuf>,
+}
+
+/// One `[[boundary]]` entry: a condition on a group of faces and tags.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BoundaryConfig {
     /// Face names: `x-`, `x+`, `y-`, `y+`, `z-`, `z+`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub faces: Vec<String>,
+    /// Tags of `[[shape]]` entries.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub tags: Vec<String>,
     /// The condition (`rsph models` lists each model's).
     pub condition: String,
     /// The data of a characteristic condition: `"exact"` (the run's exact solution) or one
@@ -190,9 +260,13 @@ pub struct ParticlesConfig {
     pub file: Option<PathBuf>,
     /// The volumes `w_i` (default: those of the generator or the file; with
     /// `scheme.pair_correction = "consistent"`, Voronoi cells in 1D and 2D on sets other than
-    /// lattices).
+    /// lattices; with `[[shape]]`, Voronoi cells clipped by the region).
     #[serde(default)]
     pub volumes: VolumesChoice,
+    /// With `[[shape]]`: generated particles closer than this fraction of the spacing to the
+    /// region's curves are dropped (default 0.25, `docs/theory.md` §13, "Filling").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub boundary_gap: Option<f64>,
 }
 
 /// `[kernel]`.
@@ -421,6 +495,15 @@ impl RunConfig {
         {
             config.particles.file = Some(dir.join(file));
         }
+        if let Some(dir) = path.parent() {
+            for shape in &mut config.shape {
+                if let Some(f) = &shape.file
+                    && f.is_relative()
+                {
+                    shape.file = Some(dir.join(f));
+                }
+            }
+        }
         Ok(config)
     }
 
@@ -535,6 +618,19 @@ impl RunConfig {
             );
         }
         check_len("initial.modes", i.modes.as_ref().map(Vec::len))?;
+        if !self.shape.is_empty() && d != 2 {
+            return invalid("shape", format!("shapes cut 2D boxes; this one is {d}D"));
+        }
+        if let Some(g) = p.boundary_gap
+            && !(g.is_finite() && (0.0..1.0).contains(&g))
+        {
+            return invalid("particles.boundary_gap", format!("{g} is not in [0, 1)"));
+        }
+        for (k, b) in self.boundary.iter().enumerate() {
+            if b.faces.is_empty() && b.tags.is_empty() {
+                return invalid(&format!("boundary[{k}]"), "names no face and no tag");
+            }
+        }
         Ok(())
     }
 }

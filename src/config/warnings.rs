@@ -46,6 +46,10 @@ impl RunConfig {
     /// the cells) and the solver to `two-level` (with the `sparse-cholesky` feature), the
     /// recipe of `docs/theory.md` §11.
     pub(crate) fn resolve_dependent_defaults(&mut self, volumes_set: bool, solver_set: bool) {
+        // The generator's volumes do not partition a region cut by shapes.
+        if !volumes_set && !self.shape.is_empty() && self.domain.dimension == 2 {
+            self.particles.volumes = VolumesChoice::Voronoi;
+        }
         if self.scheme.pair_correction != PairCorrectionChoice::Consistent {
             return;
         }

@@ -7,7 +7,7 @@
 use super::initial::Formula;
 use crate::config::{BoundaryDataConfig, RunConfig};
 use anyhow::{Result, bail};
-use rsph_geometry::{Domain, Face, Vector};
+use rsph_geometry::{Face, Region, Vector};
 use rsph_models::{Condition, ExactSolution};
 use rsph_solver::{Boundary, BoundaryData};
 use std::sync::Arc;
@@ -34,43 +34,65 @@ fn names(conditions: &[Condition]) -> String {
         .join(", ")
 }
 
-/// The boundary of `c` on `domain`; `None` for a box periodic on every axis.
+/// The boundary of `c` on `region` (its box's faces and its shapes' tags); `None` for a box
+/// periodic on every axis without shapes.
 ///
 /// # Errors
-/// Faces, conditions and data that do not exist or do not fit, each under its key
-/// (`boundary[k].faces`, `.condition`, `.data`), and a bounded box without `[[boundary]]`
-/// (`domain.periodic`).
+/// Faces, tags, conditions and data that do not exist or do not fit, each under its key
+/// (`boundary[k].faces`, `.tags`, `.condition`, `.data`), and a bounded box or a region
+/// without `[[boundary]]` (`domain.periodic`, `shape`).
 pub(crate) fn boundary<V: Vector, const P: usize>(
     c: &RunConfig,
-    domain: &Domain<V>,
+    region: &Region<V>,
     exact: Option<&Arc<dyn ExactSolution<V, P>>>,
 ) -> Result<Option<Boundary<V, P>>> {
+    let domain = region.domain();
     let faces = domain.faces();
+    let tags = region.tags();
     let accepted = accepted(&c.model.name);
     if c.boundary.is_empty() {
-        if faces.is_empty() {
+        if faces.is_empty() && tags.is_empty() {
             return Ok(None);
         }
-        let listed: Vec<String> = faces.iter().map(Face::to_string).collect();
+        if !faces.is_empty() {
+            let listed: Vec<String> = faces.iter().map(Face::to_string).collect();
+            bail!(
+                "key `domain.periodic`: faces {} are not periodic and have no condition: add \
+                 [[boundary]] entries (faces = [\"{}\"], condition = one of {})",
+                listed.join(", "),
+                listed[0],
+                names(&accepted)
+            );
+        }
         bail!(
-            "key `domain.periodic`: faces {} are not periodic and have no condition: add \
-             [[boundary]] entries (faces = [\"{}\"], condition = one of {})",
-            listed.join(", "),
-            listed[0],
+            "key `shape`: the tags {} have no condition: add [[boundary]] entries (tags = \
+             [\"{}\"], condition = one of {})",
+            tags.join(", "),
+            tags[0],
             names(&accepted)
         );
     }
-    if faces.is_empty() {
-        bail!(
-            "key `boundary`: the box is periodic on every axis, so it has no faces (set \
-             domain.periodic to false on the axes with conditions)"
-        );
-    }
     let mut b = Boundary::new();
+    if !region.is_box() {
+        b = b.in_region(region.clone());
+    }
     for (k, entry) in c.boundary.iter().enumerate() {
         let key = format!("boundary[{k}]");
-        if entry.faces.is_empty() {
-            bail!("key `{key}.faces`: no face named");
+        if !entry.faces.is_empty() && faces.is_empty() {
+            bail!(
+                "key `{key}.faces`: the box is periodic on every axis, so it has no faces (set \
+                 domain.periodic to false on the axes with conditions)"
+            );
+        }
+        if let Some(t) = entry.tags.iter().find(|t| !tags.contains(t)) {
+            bail!(
+                "key `{key}.tags`: no [[shape]] has the tag '{t}' ({})",
+                if tags.is_empty() {
+                    "there are no shapes".to_owned()
+                } else {
+                    format!("the tags are {}", tags.join(", "))
+                }
+            );
         }
         let condition = Condition::parse(&entry.condition)
             .filter(|c| accepted.contains(c))
@@ -82,10 +104,8 @@ pub(crate) fn boundary<V: Vector, const P: usize>(
                     names(&accepted)
                 )
             })?;
-        for name in &entry.faces {
-            let face =
-                Face::parse(name, V::DIM).map_err(|e| anyhow::anyhow!("key `{key}.faces`: {e}"))?;
-            let data: Option<BoundaryData<V, P>> = match (&entry.data, condition.has_data()) {
+        let data = || -> Result<Option<BoundaryData<V, P>>> {
+            Ok(match (&entry.data, condition.has_data()) {
                 (None, false) => None,
                 (Some(_), false) => {
                     bail!("key `{key}.data`: condition '{condition}' takes no data")
@@ -112,8 +132,15 @@ pub(crate) fn boundary<V: Vector, const P: usize>(
                     let f = Formula::<P>::parse(texts, V::DIM, &format!("{key}.data"))?;
                     Some(Box::new(move |x, t| f.value(x, t)))
                 }
-            };
-            b = b.with(face, condition, data);
+            })
+        };
+        for name in &entry.faces {
+            let face =
+                Face::parse(name, V::DIM).map_err(|e| anyhow::anyhow!("key `{key}.faces`: {e}"))?;
+            b = b.with(face, condition, data()?);
+        }
+        for tag in &entry.tags {
+            b = b.with_tag(tag, condition, data()?);
         }
     }
     Ok(Some(b))
@@ -122,7 +149,7 @@ pub(crate) fn boundary<V: Vector, const P: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rsph_geometry::DVec2;
+    use rsph_geometry::{DVec2, Domain};
 
     fn config(extra: &str) -> RunConfig {
         let text = format!(
@@ -136,7 +163,9 @@ mod tests {
     fn error(extra: &str) -> String {
         let c = config(extra);
         let d = Domain::new(DVec2::ZERO, DVec2::ONE, [false, true, true]).unwrap();
-        let e = boundary::<DVec2, 3>(&c, &d, None).err().expect("accepted");
+        let e = boundary::<DVec2, 3>(&c, &Region::new(d, vec![]).unwrap(), None)
+            .err()
+            .expect("accepted");
         format!("{e:#}")
     }
 
@@ -180,7 +209,9 @@ mod tests {
     fn entries_become_conditions_per_face() {
         let c = config("[[boundary]]\nfaces = [\"x-\", \"x+\"]\ncondition = \"slip-wall\"");
         let d = Domain::new(DVec2::ZERO, DVec2::ONE, [false, true, true]).unwrap();
-        let b = boundary::<DVec2, 3>(&c, &d, None).unwrap().unwrap();
+        let b = boundary::<DVec2, 3>(&c, &Region::new(d, vec![]).unwrap(), None)
+            .unwrap()
+            .unwrap();
         let got: Vec<(String, Condition)> = b.faces().map(|(f, c)| (f.to_string(), c)).collect();
         assert_eq!(
             got,
@@ -192,6 +223,10 @@ mod tests {
         // A periodic box: no boundary.
         let d = Domain::<DVec2>::unit_periodic();
         let c = config("");
-        assert!(boundary::<DVec2, 3>(&c, &d, None).unwrap().is_none());
+        assert!(
+            boundary::<DVec2, 3>(&c, &Region::new(d, vec![]).unwrap(), None)
+                .unwrap()
+                .is_none()
+        );
     }
 }

@@ -141,7 +141,8 @@ impl Frames {
 }
 
 /// Writes `boundary.vtu`: the boundary points of `sim` (where the boundary vectors act) with
-/// `normal`, `area`, `particle`, `face` (0 for `x-`, 1 for `x+`, … 5 for `z+`) and `condition`
+/// `normal`, `area`, `particle`, `face` (0 for `x-`, 1 for `x+`, … 5 for `z+`, `6 + k` for the
+/// `k`-th tag of the `[[shape]]` entries in order of first appearance) and `condition`
 /// (the index in `rsph_models::Condition::ALL`: 0 characteristic, 1 absorbing, 2 outflow,
 /// 3 wall, 4 pressure-release, 5 pec, 6 pmc, 7 traction-free, 8 clamped). For moving particles
 /// the file shows the initial state.
@@ -149,12 +150,22 @@ pub(crate) fn write_boundary(dir: &Path, sim: &dyn DynSimulation, c: &RunConfig)
     let Some(b) = sim.boundary_points() else {
         return Ok(());
     };
+    let tags: Vec<&str> = c.shape.iter().map(|s| s.tag.as_str()).collect();
     let face: Vec<u32> = b
         .faces
         .iter()
-        .map(|f| {
-            let axis = u32::from(f.as_bytes()[0] - b'x');
-            2 * axis + u32::from(f.ends_with('+'))
+        .map(|f| match rsph_geometry::Face::parse(f, 3) {
+            Ok(face) => 2 * face.axis as u32 + u32::from(f.ends_with('+')),
+            // Tags: 6 + their index in order of first appearance in [[shape]].
+            Err(_) => {
+                let mut seen: Vec<&str> = Vec::new();
+                for t in &tags {
+                    if !seen.contains(t) {
+                        seen.push(t);
+                    }
+                }
+                6 + seen.iter().position(|t| t == f).unwrap_or(0) as u32
+            }
         })
         .collect();
     let condition: Vec<u32> = b

@@ -139,9 +139,30 @@ fn formula<V: Vector, const P: usize>(c: &RunConfig) -> Result<Initial<V, P>> {
     })
 }
 
+/// The operators of formulas: exmex's floating-point operators and constants (`PI`, `E`),
+/// and the Bessel functions `besselj0(x)` … `besselj4(x)` of the first kind
+/// (`rsph_models::special::bessel_j`), for the modes of curved cavities.
+#[derive(Clone, Debug)]
+struct Ops;
+
+impl exmex::MakeOperators<f64> for Ops {
+    fn make<'a>() -> Vec<exmex::Operator<'a, f64>> {
+        use rsph_models::special::bessel_j;
+        let mut ops = exmex::FloatOpsFactory::<f64>::make();
+        ops.extend([
+            exmex::Operator::make_unary("besselj0", |x| bessel_j(0, x)),
+            exmex::Operator::make_unary("besselj1", |x| bessel_j(1, x)),
+            exmex::Operator::make_unary("besselj2", |x| bessel_j(2, x)),
+            exmex::Operator::make_unary("besselj3", |x| bessel_j(3, x)),
+            exmex::Operator::make_unary("besselj4", |x| bessel_j(4, x)),
+        ]);
+        ops
+    }
+}
+
 /// Parsed formulas; variables are mapped to `x`, `y`, `z`, `t` by name.
 pub(crate) struct Formula<const P: usize> {
-    exprs: Vec<(exmex::FlatEx<f64>, Vec<usize>)>,
+    exprs: Vec<(exmex::FlatEx<f64, Ops>, Vec<usize>)>,
     has_time: bool,
 }
 
@@ -161,7 +182,8 @@ impl<const P: usize> Formula<P> {
             .iter()
             .enumerate()
             .map(|(k, text)| {
-                let e = exmex::parse::<f64>(text).map_err(|e| anyhow!("key `{key}[{k}]`: {e}"))?;
+                let e = exmex::FlatEx::<f64, Ops>::parse(text)
+                    .map_err(|e| anyhow!("key `{key}[{k}]`: {e}"))?;
                 let slots = e
                     .var_names()
                     .iter()
@@ -225,5 +247,10 @@ mod tests {
                 .unwrap()
                 .has_time
         );
+        // The Bessel functions: J_0(2.5) + J_1(1) from their tables (A&S 9.1):
+        // −0.048383776468197996 + 0.44005058574493355.
+        let b = Formula::<1>::parse(&["besselj0(2.5*x) + besselj1(x)".into()], 1, "f").unwrap();
+        let v: State<1> = ExactSolution::<f64, 1>::value(&b, 1.0, 0.0);
+        assert!((v[0] - (-0.048_383_776_468_198 + 0.440_050_585_744_933_6)).abs() < 1e-14);
     }
 }

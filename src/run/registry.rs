@@ -124,7 +124,7 @@ impl Builder for SimulationBuilder<'_> {
         let s = setup::<V>(c, &admit, self.warnings)?;
         let init = initial(c, &model, manufactured)?;
         let h = s.particles.spacing();
-        let bounded = boundary::<V, P>(c, &s.domain, init.exact.as_ref())?;
+        let bounded = boundary::<V, P>(c, &s.region, init.exact.as_ref())?;
         let u0 = init.u0;
         let abs_mass: f64 = s
             .particles

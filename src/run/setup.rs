@@ -5,10 +5,12 @@
 use super::Warnings;
 use crate::config::{
     CorrectionSolverChoice, DistributionName, PairCorrectionChoice, ReconstructionChoice,
-    RunConfig, SingularChoice, VolumesChoice,
+    RoleChoice, RunConfig, ShapeKind, SingularChoice, VolumesChoice,
 };
 use anyhow::{Context, Result, anyhow, bail};
-use rsph_geometry::{Distribution, Domain, NeighborList, ParticleSet, Vector};
+use rsph_geometry::{
+    Distribution, Domain, NeighborList, ParticleSet, Region, Role, Shape, TaggedShape, Vector,
+};
 use rsph_kernels::Kernel;
 use rsph_solver::{
     CorrectionOptions, CorrectionSolver, PairCorrection, Reconstruction, RenormalizationOptions,
@@ -18,6 +20,8 @@ use rsph_solver::{
 /// Everything of a run that does not depend on the model.
 pub(crate) struct Setup<V: Vector> {
     pub domain: Domain<V>,
+    /// The box cut by the `[[shape]]` entries (the box itself without them).
+    pub region: Region<V>,
     pub particles: ParticleSet<V>,
     pub kernel: Kernel,
     pub solver: SolverOptions,
@@ -51,12 +55,15 @@ pub(crate) fn setup<V: Vector>(
              finite positive number"
         );
     }
+    let region = region(c, &domain)?;
     let particles = particle_set(c, &domain, admit, warnings)?;
     let eps = c.kernel.eta * particles.spacing();
+    let particles = fill(c, &region, particles)?;
     let kernel = Kernel::new(c.kernel.name, V::DIM, eps).context("key `kernel.eta`")?;
-    let particles = volumes(c, &domain, &kernel, particles)?;
+    let particles = volumes(c, &region, &kernel, particles)?;
     Ok(Setup {
         domain,
+        region,
         particles,
         kernel,
         solver: solver_options(c),
@@ -193,14 +200,118 @@ fn wrap_into<V: Vector>(
     x.into_iter().map(|p| domain.wrap(p)).collect()
 }
 
+/// The box cut by the `[[shape]]` entries of `c` (`docs/theory.md` §13).
+///
+/// # Errors
+/// A shape without the keys of its kind, a polygon file that cannot be read, and the region's
+/// own errors (shapes that cross or leave the box), under `shape[k]` or `shape`.
+pub(crate) fn region<V: Vector>(c: &RunConfig, domain: &Domain<V>) -> Result<Region<V>> {
+    let mut shapes = Vec::with_capacity(c.shape.len());
+    for (k, s) in c.shape.iter().enumerate() {
+        let key = format!("shape[{k}]");
+        let point = |name: &str, v: &Option<Vec<f64>>| -> Result<[f64; 2]> {
+            match v.as_deref() {
+                Some([x, y]) => Ok([*x, *y]),
+                Some(v) => bail!(
+                    "key `{key}.{name}`: {} entries, a point of the plane has 2",
+                    v.len()
+                ),
+                None => bail!("key `{key}.{name}` is required for a {:?}", s.kind),
+            }
+        };
+        let number = |name: &str, v: Option<f64>| -> Result<f64> {
+            v.ok_or_else(|| anyhow!("key `{key}.{name}` is required for a {:?}", s.kind))
+        };
+        let shape = match s.kind {
+            ShapeKind::Disk => Shape::Disk {
+                center: point("center", &s.center)?,
+                radius: number("radius", s.radius)?,
+            },
+            ShapeKind::Annulus => Shape::Annulus {
+                center: point("center", &s.center)?,
+                inner: number("inner", s.inner)?,
+                outer: number("outer", s.outer)?,
+            },
+            ShapeKind::Rectangle => Shape::Rectangle {
+                lower: point("lower", &s.lower)?,
+                upper: point("upper", &s.upper)?,
+            },
+            ShapeKind::Polygon => {
+                let vertices = match (&s.vertices, &s.file) {
+                    (Some(v), None) => v
+                        .iter()
+                        .enumerate()
+                        .map(|(j, p)| match p.as_slice() {
+                            [x, y] => Ok([*x, *y]),
+                            _ => bail!(
+                                "key `{key}.vertices[{j}]`: {} entries, a vertex has 2",
+                                p.len()
+                            ),
+                        })
+                        .collect::<Result<Vec<_>>>()?,
+                    (None, Some(f)) => {
+                        rsph_io::read_polygon(f).with_context(|| format!("key `{key}.file`"))?
+                    }
+                    _ => bail!("key `{key}`: a polygon needs exactly one of `vertices` and `file`"),
+                };
+                Shape::Polygon { vertices }
+            }
+        };
+        shapes.push(TaggedShape {
+            shape,
+            role: match s.role {
+                RoleChoice::Inside => Role::Inside,
+                RoleChoice::Outside => Role::Outside,
+            },
+            tag: s.tag.clone(),
+        });
+    }
+    Region::new(*domain, shapes).context("key `shape`")
+}
+
+/// The particles of a region: a generated set clipped to it, `particles.boundary_gap` times
+/// the spacing away from its curves; a file's set as it is, every particle inside.
+fn fill<V: Vector>(
+    c: &RunConfig,
+    region: &Region<V>,
+    set: ParticleSet<V>,
+) -> Result<ParticleSet<V>> {
+    if region.is_box() {
+        return Ok(set);
+    }
+    if c.particles.distribution == DistributionName::File {
+        if let Some(i) = set.positions().iter().position(|&x| !region.contains(x)) {
+            let file = c
+                .particles
+                .file
+                .as_ref()
+                .map_or(String::new(), |f| f.display().to_string());
+            bail!(
+                "key `particles.file`: particle {i} of {file} at {:?} is outside the region of \
+                 the [[shape]] entries",
+                set.positions()[i].to_array3()
+            );
+        }
+        return Ok(set);
+    }
+    let gap = c.particles.boundary_gap.unwrap_or(0.25) * set.spacing();
+    region.clip(set, gap).context("key `shape`")
+}
+
 fn volumes<V: Vector>(
     c: &RunConfig,
-    domain: &Domain<V>,
+    region: &Region<V>,
     kernel: &Kernel,
     set: ParticleSet<V>,
 ) -> Result<ParticleSet<V>> {
+    let domain = region.domain();
     let w = match c.particles.volumes {
         VolumesChoice::Given => return Ok(set),
+        VolumesChoice::KernelSum if !region.is_box() => bail!(
+            "key `particles.volumes`: kernel-sum volumes miss the part of the kernel beyond the \
+             region's curves; use \"voronoi\" (the default with [[shape]]: cells clipped by \
+             the region)"
+        ),
         VolumesChoice::KernelSum => {
             let nl = NeighborList::build(domain, set.positions(), kernel.support_radius())
                 .context("key `particles.volumes`")?;
@@ -213,7 +324,7 @@ fn volumes<V: Vector>(
             }
             rsph_operators::kernel_sum_volumes_with_exterior(&p, Some(&exterior))
         }
-        VolumesChoice::Voronoi => rsph_operators::voronoi_volumes(domain, set.positions())
+        VolumesChoice::Voronoi => rsph_operators::voronoi_volumes_in(region, set.positions())
             .context("key `particles.volumes`")?,
     };
     ParticleSet::new(set.positions().to_vec(), w).context("key `particles.volumes`")

@@ -67,6 +67,7 @@ pub(crate) fn conjugate_gradient<V: Vector>(
         if iterations >= max_iterations {
             return Err(not_converged(iterations, res));
         }
+        sys.project(&mut r);
         sys.precondition(&r, &mut z);
         coarse(&r, &mut z)?;
         sys.project(&mut z);
@@ -106,6 +107,7 @@ pub(crate) fn conjugate_gradient<V: Vector>(
                     done[al] = res[al] <= tolerance;
                 }
             }
+            sys.project(&mut r);
             sys.precondition(&r, &mut z);
             coarse(&r, &mut z)?;
             sys.project(&mut z);

@@ -261,7 +261,9 @@ impl<'a, 'p, V: Vector> System<'a, 'p, V> {
 
     /// Removes from `z` (every right-hand side) its components along the null vectors when
     /// the rows are tied, so that round-off cannot grow the multipliers along them (serial
-    /// sums: the same bits for any thread count).
+    /// sums: the same bits for any thread count). The conjugate gradient projects the residual
+    /// before the preconditioner and the preconditioned residual after it, which keeps the
+    /// preconditioner symmetric (`Π M⁻¹ Π`).
     pub(crate) fn project(&self, z: &mut [f64]) {
         let Some(inv) = &self.null_gram else {
             return;
@@ -290,6 +292,12 @@ impl<'a, 'p, V: Vector> System<'a, 'p, V> {
                 }
             }
         }
+    }
+
+    /// Whether the rows are tied (a bounded set with the boundary's terms): the system has
+    /// the null vectors of [`System::project`] besides the constant.
+    pub(crate) fn is_tied(&self) -> bool {
+        self.null_gram.is_some()
     }
 
     /// Heap bytes of the weights, right-hand sides, scales and preconditioner.

@@ -53,6 +53,7 @@ mod checkpoint;
 mod csv;
 mod error;
 mod particles;
+mod polygon;
 mod pvd;
 mod util;
 mod vtu;
@@ -61,6 +62,7 @@ pub use checkpoint::{CHECKPOINT_VERSION, Checkpoint};
 pub use csv::{CsvSeriesWriter, write_particles_csv};
 pub use error::{CheckpointProblem, CsvProblem, IoError, Result, VtuProblem};
 pub use particles::{ParticleData, read_particles, read_particles_csv, read_particles_vtu};
+pub use polygon::read_polygon;
 pub use pvd::{PvdEntry, PvdWriter, read_pvd};
 pub use vtu::{
     ArrayValues, Encoding, PointArray, PointData, VtuArray, VtuData, read_vtu, write_vtu,

@@ -64,6 +64,7 @@ mod model;
 pub mod models;
 pub mod parameters;
 pub mod registry;
+pub mod special;
 
 pub use boundary::Condition;
 pub use error::{ModelError, SYMMETRY_TOL, check_symmetric};

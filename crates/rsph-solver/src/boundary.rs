@@ -14,16 +14,19 @@
 use crate::SolverError;
 use crate::muscl::Slopes;
 use rayon::prelude::*;
-use rsph_geometry::{Domain, Face, Matrix, Vector};
+use rsph_geometry::{Domain, Face, Matrix, Region, Vector};
 use rsph_models::{Condition, Model, State};
 use rsph_operators::{BoundaryVectors, Exterior, ImageVector, MIN_LEN};
 
 /// Boundary data `g(x, t)` of a characteristic condition.
 pub type BoundaryData<V, const P: usize> = Box<dyn Fn(V, f64) -> State<P> + Send + Sync>;
 
-/// The conditions on the faces of a box.
+/// The conditions on the faces of a box and on the tagged curves of a region
+/// (`docs/theory.md` §13).
 pub struct Boundary<V: Vector, const P: usize> {
     faces: Vec<(Face, Condition, Option<BoundaryData<V, P>>)>,
+    region: Option<Region<V>>,
+    tags: Vec<(String, Condition, Option<BoundaryData<V, P>>)>,
 }
 
 impl<V: Vector, const P: usize> Default for Boundary<V, P> {
@@ -35,7 +38,35 @@ impl<V: Vector, const P: usize> Default for Boundary<V, P> {
 impl<V: Vector, const P: usize> Boundary<V, P> {
     /// No conditions yet.
     pub fn new() -> Self {
-        Self { faces: Vec::new() }
+        Self {
+            faces: Vec::new(),
+            region: None,
+            tags: Vec::new(),
+        }
+    }
+
+    /// The particles fill `region` (a box cut by shapes, [`Region`]): its curves get their
+    /// conditions by tag ([`Boundary::with_tag`]).
+    pub fn in_region(mut self, region: Region<V>) -> Self {
+        self.region = Some(region);
+        self
+    }
+
+    /// Adds `condition` on the curves tagged `tag`, with its data when the condition takes
+    /// data.
+    pub fn with_tag(
+        mut self,
+        tag: &str,
+        condition: Condition,
+        data: Option<BoundaryData<V, P>>,
+    ) -> Self {
+        self.tags.push((tag.to_owned(), condition, data));
+        self
+    }
+
+    /// The region, if any.
+    pub fn region(&self) -> Option<&Region<V>> {
+        self.region.as_ref()
     }
 
     /// Adds `condition` on `face`, with its data when the condition takes data.
@@ -66,8 +97,14 @@ enum Ghost<V: Vector, const P: usize> {
 /// boundary pass.
 pub(crate) struct Conditions<V: Vector, const P: usize> {
     ghosts: Vec<Ghost<V, P>>,
-    /// The condition of each face.
+    /// The condition of each face, then of each tag of the region.
     pub(crate) kinds: Vec<Condition>,
+    /// The name of each face, then each tag.
+    pub(crate) names: Vec<String>,
+    /// The region with curves, if any.
+    pub(crate) region: Option<Region<V>>,
+    /// The number of box faces (the tags' ghosts follow theirs).
+    faces: usize,
     /// Per boundary particle: `(i, β_i)`.
     scratch: Vec<(usize, State<P>)>,
 }
@@ -106,6 +143,38 @@ impl<const P: usize> BoundaryFlux<P> {
         Self {
             mass: std::array::from_fn(|k| c * a.mass[k] + (1.0 - c) * b.mass[k]),
             energy: c * a.energy + (1.0 - c) * b.energy,
+        }
+    }
+}
+
+/// The ghost state of `condition` on `what` (a face or a tag), checked against the model and
+/// the data.
+fn ghost_of<V: Vector, M: Model<V, P>, const P: usize>(
+    model: &M,
+    what: &str,
+    condition: Condition,
+    data: Option<BoundaryData<V, P>>,
+) -> Result<Ghost<V, P>, SolverError> {
+    let bad = |message: String| SolverError::BadOption {
+        option: "boundary",
+        message,
+    };
+    match (condition, data) {
+        (Condition::Characteristic, Some(g)) => Ok(Ghost::Data(g)),
+        (Condition::Characteristic, None) => Err(bad(format!(
+            "{what}: condition '{condition}' needs data (the exact solution or a formula)"
+        ))),
+        (c, Some(_)) => Err(bad(format!("{what}: condition '{c}' takes no data"))),
+        (Condition::Absorbing, None) => Ok(Ghost::Zero),
+        (c, None) => {
+            let n = V::from_fn(|a| f64::from(u8::from(a == 0)));
+            if model.ghost_state(c, n, &[0.0; P]).is_none() {
+                return Err(bad(format!(
+                    "{what}: model '{}' has no condition '{c}'",
+                    model.name()
+                )));
+            }
+            Ok(Ghost::Model(c))
         }
     }
 }
@@ -169,7 +238,7 @@ impl<V: Vector, const P: usize> Conditions<V, P> {
             slots[k] = Some(ghost);
             kinds[k] = condition;
         }
-        let ghosts = slots
+        let mut ghosts = slots
             .into_iter()
             .zip(&faces)
             .map(|(g, f)| {
@@ -181,9 +250,45 @@ impl<V: Vector, const P: usize> Conditions<V, P> {
                 })
             })
             .collect::<Result<Vec<_>, _>>()?;
+        let mut names: Vec<String> = faces.iter().map(|f| f.to_string()).collect();
+        let region = boundary.region.filter(|r| !r.curves().is_empty());
+        let known: &[String] = region.as_ref().map_or(&[], |r| r.tags());
+        let mut tagged: Vec<Option<(Ghost<V, P>, Condition)>> =
+            known.iter().map(|_| None).collect();
+        for (tag, condition, data) in boundary.tags {
+            let Some(k) = known.iter().position(|t| *t == tag) else {
+                return Err(bad(if known.is_empty() {
+                    format!("tag '{tag}': the run has no region with tagged shapes")
+                } else {
+                    format!(
+                        "no shape has the tag '{tag}' (the region's tags: {})",
+                        known.join(", ")
+                    )
+                }));
+            };
+            if tagged[k].is_some() {
+                return Err(bad(format!("tag '{tag}' has two conditions")));
+            }
+            let what = format!("tag '{tag}'");
+            tagged[k] = Some((ghost_of(model, &what, condition, data)?, condition));
+        }
+        for (k, t) in tagged.into_iter().enumerate() {
+            let Some((g, c)) = t else {
+                return Err(bad(format!(
+                    "tag '{}' has no condition (every tag of the region needs one)",
+                    known[k]
+                )));
+            };
+            ghosts.push(g);
+            kinds.push(c);
+            names.push(known[k].clone());
+        }
         Ok(Self {
             ghosts,
             kinds,
+            names,
+            region,
+            faces: faces.len(),
             scratch: Vec::new(),
         })
     }
@@ -214,6 +319,7 @@ impl<V: Vector, const P: usize> Conditions<V, P> {
     pub(crate) fn valued_faces(&self) -> u8 {
         self.ghosts
             .iter()
+            .take(self.faces)
             .enumerate()
             .filter(|(_, g)| match g {
                 Ghost::Data(_) => true,
@@ -381,9 +487,22 @@ impl<V: Vector, const P: usize> Conditions<V, P> {
                     }
                     return;
                 };
+                // Curved boundaries (docs/theory.md §13): the bracket of the state
+                // reconstructed at the boundary point and its ghost.
+                for e in vectors.of(i).iter().filter(|e| vectors.is_curved(e)) {
+                    let ub = s.at_point(i, e.point - xi, &ui);
+                    let n = e.b * (1.0 / e.len);
+                    let g = this.ghost(model, e.face, e.point, t, n, &ub);
+                    let sum: State<P> = std::array::from_fn(|k| ub[k] + g[k]);
+                    let jump: State<P> = std::array::from_fn(|k| g[k] - ub[k]);
+                    let f = model.pair_flux(e.point, t, e.b, e.len, 1.0 / e.len, &sum, &jump);
+                    for k in 0..P {
+                        beta[k] += f[k];
+                    }
+                }
                 // Absorbing faces: the images carry the continued state (below), and the
                 // bracket keeps the condition, |b| (|M(n_b)| − M(n_b)) u_b = −2|b| M⁻(n_b) u_b.
-                for e in vectors.of(i) {
+                for e in vectors.of(i).iter().filter(|e| !vectors.is_curved(e)) {
                     if matches!(this.ghosts[e.face], Ghost::Zero) {
                         let ub = s.at_point(i, e.point - xi, &ui);
                         let minus: State<P> = std::array::from_fn(|k| -ub[k]);
@@ -440,7 +559,11 @@ impl<V: Vector, const P: usize> Conditions<V, P> {
             let mut centred = 0.0;
             // The brackets' centred part with one bracket per face, the images' with MUSCL
             // (which add up to it, `docs/theory.md` §12).
-            for e in vectors.of(i).iter().filter(|_| !vectors.with_images()) {
+            for e in vectors
+                .of(i)
+                .iter()
+                .filter(|e| !vectors.with_images() || vectors.is_curved(e))
+            {
                 let mu = model.normal_flux(e.point, t, e.b, &ui);
                 centred += (0..P).map(|k| ui[k] * mu[k]).sum::<f64>();
             }
@@ -476,7 +599,7 @@ pub(crate) fn cfl_share<V: Vector, M: Model<V, P>, const P: usize>(
     let brackets = vectors
         .of(i)
         .iter()
-        .filter(|_| !vectors.with_images())
+        .filter(|e| !vectors.with_images() || vectors.is_curved(e))
         .fold((0.0, 0.0f64), |(l, s), e| {
             (
                 l + e.len,

@@ -12,13 +12,13 @@ use crate::{
     SolverOptions, TimeStepBounds,
 };
 use rayon::prelude::*;
-use rsph_correction::{ConsistentPairs, CorrectionReport};
+use rsph_correction::{BoundaryTargets, ConsistentPairs, CorrectionReport};
 use rsph_geometry::{CellGrid, Domain, NeighborList, ParticleSet, Vector};
 use rsph_kernels::Kernel;
 use rsph_models::{Model, State};
 use rsph_operators::{
-    BoundaryVectors, Exterior, MIN_LEN, Pairs, Particles, Renormalization, retain_widened_pairs,
-    voronoi_widths,
+    BoundaryVectors, CurvedBoundary, Exterior, MIN_LEN, Pairs, Particles, Renormalization,
+    retain_widened_pairs, voronoi_widths,
 };
 
 /// An exact solution `u(x, t)` owned by a simulation (for error norms).
@@ -80,6 +80,8 @@ struct Geometry<V: Vector> {
     /// The mirror images across the box's faces and the boundary vectors `b_i`
     /// (`docs/theory.md` §12), with boundary conditions.
     boundary: Option<(Exterior<V>, BoundaryVectors<V>)>,
+    /// The curved boundary of a region (`docs/theory.md` §13), with its conditions.
+    curved: Option<CurvedBoundary<V>>,
 }
 
 /// A run of the scheme on one particle set: the model, the kernel, the particles and their
@@ -232,6 +234,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             widths,
             pairs: None,
             boundary: None,
+            curved: None,
         };
         geometry.list(&domain, &kernel, &x)?;
         update_renormalization(&domain, &kernel, &x, &w, &mut geometry, &options)?;
@@ -666,6 +669,17 @@ fn refresh_geometry<V: Vector, const P: usize>(
     update_renormalization(domain, kernel, &s.x, &s.w, g, options)
 }
 
+/// Whether some pair of `p` crosses a seam of its periodic box.
+fn reaches_across_seams<V: Vector>(p: &Particles<'_, V>) -> bool {
+    (0..p.len()).into_par_iter().any(|i| {
+        let xi = p.positions[i];
+        p.neighbors.neighbors(i).iter().any(|&j| {
+            let xj = p.positions[j as usize];
+            (p.domain.displacement(xj, xi) - (xj - xi)).norm_squared() > 0.0
+        })
+    })
+}
+
 fn update_renormalization<V: Vector>(
     domain: &Domain<V>,
     kernel: &Kernel,
@@ -677,6 +691,9 @@ fn update_renormalization<V: Vector>(
     let p = Particles::new(domain, x, w, &g.neighbors, kernel).with_widths(g.widths.as_deref());
     if let Some((exterior, _)) = &mut g.boundary {
         exterior.rebuild(&p)?;
+    }
+    if let Some(c) = &mut g.curved {
+        c.rebuild(&p)?;
     }
     let exterior = g.boundary.as_ref().map(|(e, _)| e);
     if options.renormalize {
@@ -690,6 +707,37 @@ fn update_renormalization<V: Vector>(
         PairCorrection::Paper => None,
     };
     match (&mut g.boundary, consistent) {
+        // A region with a curved boundary (docs/theory.md §13): the constraints with the
+        // boundary's terms, the shared boundary vectors.
+        (Some((exterior, vectors)), Some(c)) if g.curved.is_some() => {
+            let curved = g.curved.as_ref().expect("matched");
+            let shared: Vec<Vec<rsph_operators::CurvedVector<V>>> = (0..p.len())
+                .into_par_iter()
+                .with_min_len(MIN_LEN)
+                .map(|i| curved.vectors(&p, i))
+                .collect();
+            let targets = BoundaryTargets::new(
+                &p,
+                shared
+                    .iter()
+                    .enumerate()
+                    .flat_map(|(i, v)| v.iter().map(move |e| (i, e.shared, e.point))),
+            );
+            g.pairs = Some(ConsistentPairs::build_with_boundary(
+                &p, &g.renorm, &c, &targets,
+            )?);
+            let first = exterior.faces().len();
+            *vectors = BoundaryVectors::compute(&p, &g.renorm, exterior).with_curved(
+                p.len(),
+                first,
+                |i| {
+                    shared[i]
+                        .iter()
+                        .map(|e| (e.tag, e.shared, e.point))
+                        .collect()
+                },
+            );
+        }
         // The consistent vectors of a bounded box: the interior pairs and the images from the
         // unfolded box (docs/theory.md §12, "Consistent pair coefficients").
         (Some((exterior, vectors)), Some(c)) => {
@@ -711,10 +759,18 @@ fn update_renormalization<V: Vector>(
         }
         (Some((exterior, vectors)), None) => {
             *vectors = BoundaryVectors::compute(&p, &g.renorm, exterior);
+            if let Some(curved) = &g.curved {
+                let first = exterior.faces().len();
+                *vectors = std::mem::take(vectors)
+                    .with_curved(p.len(), first, |i| curved.paper_vectors(&p, &g.renorm, i));
+            }
         }
         // A bounded box without conditions yet: the consistent vectors wait for them
         // (`Simulation::with_boundary`); stepping without them is refused.
         (None, Some(_)) if (0..V::DIM).any(|a| !domain.is_periodic(a)) => g.pairs = None,
+        // A set that does not reach across the seams is bounded (a region's particles): its
+        // constraints are incompatible without the boundary's terms (docs/theory.md §13).
+        (None, Some(_)) if !reaches_across_seams(&p) => g.pairs = None,
         (None, Some(c)) => match &mut g.pairs {
             Some((pairs, report)) => *report = pairs.rebuild(&p, &g.renorm, &c)?,
             None => g.pairs = Some(ConsistentPairs::build(&p, &g.renorm, &c)?),

@@ -261,6 +261,30 @@ impl Grid {
         quotient
     }
 
+    /// Makes the matrix of a bounded set (a region's particles, whose system has more null
+    /// vectors than the constant, `docs/theory.md` §13) positive definite: a node no particle
+    /// reaches (an all-zero row) gets a unit diagonal, which decouples it, and every other
+    /// diagonal entry grows by `tau` times itself. A preconditioner only needs to be positive
+    /// definite; the null vectors are projected out of the iteration.
+    pub(crate) fn regularize(&mut self, tau: f64) {
+        let d = self.d;
+        let band = self.band();
+        let width = self.width();
+        let Some(centre) = (0..band).find(|&e| {
+            let off = digits(e, width, d);
+            (0..d).all(|a| off[a] == self.reach[a])
+        }) else {
+            return;
+        };
+        for row in self.values.chunks_mut(band) {
+            if row.iter().all(|&v| v == 0.0) {
+                row[centre] = 1.0;
+            } else {
+                row[centre] *= 1.0 + tau;
+            }
+        }
+    }
+
     /// The diagonal `A[K, K]` (the offsets that land on `K`) and the Gershgorin bound
     /// `max_K Σ_L |A[K, L]| / A[K, K] ≥ λ_max(D⁻¹ A)`; `None` if a diagonal entry is not
     /// positive.

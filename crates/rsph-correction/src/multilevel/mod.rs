@@ -52,6 +52,9 @@ struct Level {
 const FIRST_LEVEL_SMOOTHING: (usize, f64) = (1, 1.6);
 const LEVEL_SMOOTHING: (usize, f64) = (2, 4.0 / 3.0);
 
+/// The relative diagonal shift of the coarse matrix of a bounded set ([`Grid::regularize`]).
+const TIED_SHIFT: f64 = 1e-10;
+
 /// Power iterations behind the damping of a level's smoother.
 const POWER_STEPS: usize = 10;
 
@@ -94,6 +97,9 @@ impl Coarse {
             return Ok(None);
         };
         let mut grid = space.matrix(sys);
+        if sys.is_tied() {
+            grid.regularize(TIED_SHIFT);
+        }
         let mut levels = Vec::new();
         while grid.nodes > coarsest {
             let Some(next) = grid.coarsen() else {

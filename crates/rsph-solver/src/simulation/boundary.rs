@@ -2,11 +2,12 @@
 //! of the box, and what the run reports of them.
 
 use super::Simulation;
+use crate::PairCorrection;
 use crate::SolverError;
 use crate::boundary::{Boundary, BoundaryFlux, Conditions};
 use rsph_geometry::Vector;
 use rsph_models::Model;
-use rsph_operators::{BoundaryVectors, Exterior};
+use rsph_operators::{BoundaryVectors, CurvedBoundary, Exterior};
 
 impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
     /// Puts boundary conditions on the faces of the box (`docs/theory.md` §12): the particles
@@ -23,6 +24,39 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
     /// renormalization errors.
     pub fn with_boundary(mut self, boundary: Boundary<V, P>) -> Result<Self, SolverError> {
         let conditions = Conditions::new(boundary, &self.domain, &self.model)?;
+        let bad = |message: String| SolverError::BadOption {
+            option: "boundary",
+            message,
+        };
+        if let Some(region) = &conditions.region {
+            if self.moving {
+                return Err(bad(
+                    "moving particles in a region with curved boundaries are not available: \
+                     the particles must be fixed"
+                        .into(),
+                ));
+            }
+            if let Some(i) = self.state.x.iter().position(|&x| !region.contains(x)) {
+                return Err(bad(format!(
+                    "particle {i} at {:?} is outside the region",
+                    self.state.x[i].to_array3()
+                )));
+            }
+            if matches!(self.options.pair_correction, PairCorrection::Consistent(_))
+                && !self.domain.faces().is_empty()
+            {
+                return Err(bad(
+                    "the consistent pair coefficients with both box faces and curved \
+                     boundaries are not available: make the box periodic (the shapes then \
+                     bound the region) or use the paper's pair vectors"
+                        .into(),
+                ));
+            }
+            self.geometry.curved = Some(CurvedBoundary::new(
+                region,
+                self.kernel.smoothing_length() / 3.0,
+            ));
+        }
         let mut exterior = Exterior::new(&self.domain);
         if self.slopes.is_some() {
             exterior = exterior.with_image_neighbours(conditions.valued_faces());
@@ -43,7 +77,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         let Some((exterior, vectors)) = &self.geometry.boundary else {
             return Ok(());
         };
-        for e in vectors.entries() {
+        for e in vectors.entries().iter().filter(|e| !vectors.is_curved(e)) {
             let face = exterior.faces()[e.face];
             if let Some((a, _)) = self.model.transport(e.point, self.time) {
                 let an = a.get(face.axis);
@@ -71,7 +105,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
     /// The boundary points with their normals, areas and conditions, for output; `None`
     /// without boundaries.
     pub fn boundary_points(&self) -> Option<crate::BoundaryPoints> {
-        let (exterior, vectors) = self.geometry.boundary.as_ref()?;
+        let (_, vectors) = self.geometry.boundary.as_ref()?;
         let kinds = &self.conditions.as_ref()?.kinds;
         let mut out = crate::BoundaryPoints::default();
         for (i, e) in vectors.particles().zip(vectors.entries()) {
@@ -79,7 +113,8 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             out.normals.push((e.b * (1.0 / e.len)).to_array3());
             out.areas.push(2.0 * self.state.w[i] * e.len);
             out.particles.push(i as u32);
-            out.faces.push(exterior.faces()[e.face].to_string());
+            out.faces
+                .push(self.conditions.as_ref()?.names[e.face].clone());
             out.conditions.push(kinds[e.face]);
         }
         Some(out)

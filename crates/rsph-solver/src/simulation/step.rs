@@ -84,15 +84,19 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         if matches!(self.options.pair_correction, PairCorrection::Consistent(_))
             && self.geometry.pairs.is_none()
         {
-            let axis = (0..V::DIM)
-                .find(|&a| !self.domain.is_periodic(a))
-                .unwrap_or(0);
-            return Err(SolverError::BadOption {
-                option: "pair_correction",
-                message: format!(
+            let message = match (0..V::DIM).find(|&a| !self.domain.is_periodic(a)) {
+                Some(axis) => format!(
                     "the consistent pair coefficients of a box whose axis {axis} is not \
                      periodic need the conditions on its faces (Simulation::with_boundary)"
                 ),
+                None => "no pair of particles reaches across a seam of the periodic box: the \
+                         set is bounded, and its consistent pair coefficients need the \
+                         conditions on its boundary (Simulation::with_boundary with a region)"
+                    .to_owned(),
+            };
+            return Err(SolverError::BadOption {
+                option: "pair_correction",
+                message,
             });
         }
         let t = self.time;

@@ -7,6 +7,7 @@
 mod boundary;
 mod common;
 mod consistent;
+mod curved;
 mod muscl;
 mod scheme;
 mod stiff;
