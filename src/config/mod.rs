@@ -105,6 +105,19 @@ pub struct RunConfig {
     /// `docs/theory.md` §13).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub shape: Vec<ShapeConfig>,
+    /// `[[probe]]`: points where the state is written after every step (`probes.csv`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub probe: Vec<ProbeConfig>,
+}
+
+/// One `[[probe]]` entry.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProbeConfig {
+    /// The name (the prefix of its columns in `probes.csv`).
+    pub name: String,
+    /// The point, d coordinates.
+    pub point: Vec<f64>,
 }
 
 /// The kind of a `[[shape]]`.
@@ -625,6 +638,36 @@ impl RunConfig {
             && !(g.is_finite() && (0.0..1.0).contains(&g))
         {
             return invalid("particles.boundary_gap", format!("{g} is not in [0, 1)"));
+        }
+        for (k, probe) in self.probe.iter().enumerate() {
+            let key = format!("probe[{k}]");
+            if probe.name.is_empty()
+                || !probe
+                    .name
+                    .chars()
+                    .all(|c| c.is_alphanumeric() || c == '_' || c == '-')
+            {
+                return invalid(
+                    &format!("{key}.name"),
+                    format!(
+                        "'{}' is not a name of letters, digits, '_' and '-'",
+                        probe.name
+                    ),
+                );
+            }
+            if self.probe[..k].iter().any(|q| q.name == probe.name) {
+                return invalid(
+                    &format!("{key}.name"),
+                    format!("'{}' is used twice", probe.name),
+                );
+            }
+            check_len(&format!("{key}.point"), Some(probe.point.len()))?;
+            if probe.point.iter().any(|x| !x.is_finite()) {
+                return invalid(
+                    &format!("{key}.point"),
+                    "has a coordinate that is not finite",
+                );
+            }
         }
         for (k, b) in self.boundary.iter().enumerate() {
             if b.faces.is_empty() && b.tags.is_empty() {

@@ -15,6 +15,7 @@ mod frames;
 mod initial;
 mod observer;
 mod outdir;
+mod probes;
 mod registry;
 mod resources;
 mod series;
@@ -256,8 +257,12 @@ pub fn check(config: &RunConfig, warn: Option<fn(&str)>) -> Result<String> {
             .available
             .map_or_else(|| "unknown".to_owned(), |a| resources::Bytes(a).to_string())
     );
+    let geometry = built
+        .geometry
+        .as_ref()
+        .map_or_else(String::new, |g| format!("\n{g}"));
     Ok(format!(
-        "{}\n{memory}",
+        "{}{geometry}\n{memory}",
         summary::describe(&*built.sim, built.h)
     ))
 }
@@ -266,6 +271,7 @@ pub fn check(config: &RunConfig, warn: Option<fn(&str)>) -> Result<String> {
 struct Outputs {
     dir: PathBuf,
     series: series::Series,
+    probes: Option<probes::Probes>,
     frames: frames::Frames,
     checkpoints: checkpoint::Checkpoints,
 }
@@ -297,13 +303,26 @@ impl Outputs {
         Ok(Self {
             dir: dir.to_owned(),
             series: series::Series::open(dir, sim, &variables, resume.map(|_| sim.steps()))?,
+            probes: probes::Probes::open(
+                dir,
+                &c.probe,
+                sim,
+                &variables,
+                resume.map(|_| sim.steps()),
+            )?,
             frames: frames::Frames::open(c, dir, schedule, variables, resume)?,
             checkpoints: checkpoint::Checkpoints::new(dir, text, c.output.checkpoint),
         })
     }
 
-    fn observers(&mut self) -> [&mut dyn Observer; 3] {
-        [&mut self.series, &mut self.frames, &mut self.checkpoints]
+    fn observers(&mut self) -> Vec<&mut dyn Observer> {
+        let mut v: Vec<&mut dyn Observer> = vec![&mut self.series];
+        if let Some(p) = self.probes.as_mut() {
+            v.push(p);
+        }
+        v.push(&mut self.frames);
+        v.push(&mut self.checkpoints);
+        v
     }
 
     fn write_summary(&self, summary: &RunSummary) -> Result<()> {

@@ -29,6 +29,8 @@ pub(crate) struct Built {
     pub memory: MemoryEstimate,
     /// The memory available when the build started (`None` where it cannot be read).
     pub available: Option<f64>,
+    /// With `[[shape]]`: the region's summary for `rsph check`.
+    pub geometry: Option<String>,
 }
 
 /// Builds the simulation of a configuration.
@@ -125,6 +127,7 @@ impl Builder for SimulationBuilder<'_> {
         let init = initial(c, &model, manufactured)?;
         let h = s.particles.spacing();
         let bounded = boundary::<V, P>(c, &s.region, init.exact.as_ref())?;
+        let geometry = (!s.region.is_box()).then(|| geometry_summary(&s.region, &s.particles, h));
         let u0 = init.u0;
         let abs_mass: f64 = s
             .particles
@@ -159,8 +162,42 @@ impl Builder for SimulationBuilder<'_> {
             abs_mass,
             memory: estimate.get(),
             available,
+            geometry,
         })
     }
+}
+
+/// The region of `[[shape]]` for `rsph check`: its shapes, the length of each tag's curves,
+/// its area against the particles' volumes, and the smallest distance of a particle to the
+/// curves.
+fn geometry_summary<V: Vector>(
+    region: &rsph_geometry::Region<V>,
+    set: &rsph_geometry::ParticleSet<V>,
+    h: f64,
+) -> String {
+    let tags: Vec<String> = region
+        .tags()
+        .iter()
+        .zip(region.lengths())
+        .map(|(t, l)| format!("'{t}' {l:.4e}"))
+        .collect();
+    let nearest = set
+        .positions()
+        .iter()
+        .filter_map(|&x| region.closest(x).map(|c| c.distance))
+        .fold(f64::INFINITY, f64::min);
+    format!(
+        "region: {} shape(s), {} curve(s), boundary length per tag {}; area {:.6e} (volumes add \
+         up to {:.6e}); {} particles, the nearest {:.3e} = {:.2} h from a curve",
+        region.shapes().len(),
+        region.curves().len(),
+        tags.join(", "),
+        region.area(),
+        set.total_volume(),
+        set.len(),
+        nearest,
+        nearest / h
+    )
 }
 
 #[cfg(test)]

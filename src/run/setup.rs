@@ -59,6 +59,10 @@ pub(crate) fn setup<V: Vector>(
     let particles = particle_set(c, &domain, admit, warnings)?;
     let eps = c.kernel.eta * particles.spacing();
     let particles = fill(c, &region, particles)?;
+    if !region.is_box() {
+        // The estimate of the kept particles (the box's set was admitted before it was made).
+        admit(particles.len() as f64, "particles.per_side")?;
+    }
     let kernel = Kernel::new(c.kernel.name, V::DIM, eps).context("key `kernel.eta`")?;
     let particles = volumes(c, &region, &kernel, particles)?;
     Ok(Setup {

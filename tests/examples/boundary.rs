@@ -67,13 +67,45 @@ pub fn check_boundary_points(name: &str, cfg: &RunConfig, out: &Path) {
     let d = cfg.domain.dimension;
     let length = cfg.domain.length();
     let mut sums = [[0.0f64; 3]; 6];
+    // The curves of [[shape]] entries (face 6 + tag): their closed sum and their length.
+    let (mut curve, mut curve_area) = ([0.0f64; 3], 0.0);
     for k in 0..b.len() {
         let n = &normal[3 * k..3 * k + 3];
         let norm = n.iter().map(|v| v * v).sum::<f64>().sqrt();
         assert!((norm - 1.0).abs() < 1e-12, "{name}: normal {n:?}");
         for a in 0..3 {
-            sums[face[k] as usize][a] += area[k] * n[a];
+            if face[k] >= 6.0 {
+                curve[a] += area[k] * n[a];
+            } else {
+                sums[face[k] as usize][a] += area[k] * n[a];
+            }
         }
+        if face[k] >= 6.0 {
+            curve_area += area[k];
+        }
+    }
+    if curve_area > 0.0 {
+        // A closed curve: Σ 2 w_i b_i = ∫ ν dS = 0 for the shared vectors of the consistent
+        // coefficients (to round-off), and the areas add up to about its length (the shared
+        // vectors are ½ ∫ φ_i ν with Σ_i w_i φ_i = 1 on it; measured within 2 % on the disk).
+        let length: f64 = cfg
+            .shape
+            .iter()
+            .map(|s| match (s.radius, s.inner, s.outer) {
+                (Some(r), _, _) => std::f64::consts::TAU * r,
+                (None, Some(a), Some(b)) => std::f64::consts::TAU * (a + b),
+                _ => f64::NAN,
+            })
+            .sum();
+        let closed = curve.iter().map(|v| v * v).sum::<f64>().sqrt();
+        assert!(
+            closed < 1e-12 * curve_area,
+            "{name}: Σ area normal over the curves {curve:?}"
+        );
+        assert!(
+            (curve_area / length - 1.0).abs() < 0.05,
+            "{name}: curve areas {curve_area} against the length {length}"
+        );
     }
     for (f, sum) in sums.iter().enumerate() {
         let axis = f / 2;

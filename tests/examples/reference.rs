@@ -8,7 +8,8 @@
 /// commit and says why. Tolerance `1e-12 |ref| + 1e-15`: 1e-12 relative, with an absolute floor
 /// for the Lagrangian example, whose error is round-off (1.2e-15). The six bounded examples
 /// (`[[boundary]]`) were added with the boundary conditions and pinned from their first runs, as
-/// was `acoustics-2d-rigid-box-jittered` with the consistent coefficients of bounded boxes.
+/// was `acoustics-2d-rigid-box-jittered` with the consistent coefficients of bounded boxes, and
+/// `acoustics-2d-rigid-disk` with the curved boundaries of regions.
 pub const REFERENCE: &[(&str, usize, Option<f64>, f64)] = &[
     (
         "acoustics-2d",
@@ -40,6 +41,12 @@ pub const REFERENCE: &[(&str, usize, Option<f64>, f64)] = &[
         70,
         Some(0.002829377261443755),
         0.9969364335652163,
+    ),
+    (
+        "acoustics-2d-rigid-disk",
+        42,
+        Some(0.03663834816364437),
+        0.9437723591535658,
     ),
     ("acoustics-2d-room", 196, None, 0.10937556399201605),
     (

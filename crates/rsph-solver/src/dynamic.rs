@@ -86,6 +86,10 @@ pub trait DynSimulation: Send {
     fn states(&self) -> &[f64];
     /// The per-particle kernel width factors, if any.
     fn kernel_widths(&self) -> Option<&[f64]>;
+    /// The kernel.
+    fn kernel(&self) -> &rsph_kernels::Kernel;
+    /// The box: lower corner, edge lengths (padded to 3) and periodicity.
+    fn domain_box(&self) -> ([f64; 3], [f64; 3], [bool; 3]);
     /// `u_i − u(x_i, t)` at the current time, `N × p` values, with an exact solution.
     fn errors(&self) -> Option<Vec<f64>>;
     /// Diagnostics of the current state.
@@ -196,6 +200,17 @@ impl<V: Vector, M: Model<V, P> + 'static, const P: usize> DynSimulation for Simu
     }
     fn kernel_widths(&self) -> Option<&[f64]> {
         Simulation::kernel_widths(self)
+    }
+    fn kernel(&self) -> &rsph_kernels::Kernel {
+        Simulation::kernel(self)
+    }
+    fn domain_box(&self) -> ([f64; 3], [f64; 3], [bool; 3]) {
+        let d = Simulation::domain(self);
+        (
+            d.lower().to_array3(),
+            d.length().to_array3(),
+            d.periodicity(),
+        )
     }
     fn errors(&self) -> Option<Vec<f64>> {
         let exact = self.exact_solution()?;

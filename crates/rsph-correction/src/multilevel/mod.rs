@@ -83,7 +83,15 @@ impl Coarse {
         sys: &System<'_, '_, V>,
         ratio: f64,
     ) -> Result<Option<Self>, CorrectionError> {
-        Self::build_to(sys, ratio, coarsest_nodes(V::DIM))
+        // A bounded set (a region's particles) keeps a coarsest level four times larger: its
+        // V-cycle, with the shifted coarse matrices, took 542 iterations where the factorised
+        // level took 73 (lattice-clipped disks of 18 000 and 8 000 particles).
+        let coarsest = if sys.is_tied() {
+            4 * coarsest_nodes(V::DIM)
+        } else {
+            coarsest_nodes(V::DIM)
+        };
+        Self::build_to(sys, ratio, coarsest)
     }
 
     /// [`Coarse::build`] with the coarsest level at most `coarsest` nodes (where the grid
