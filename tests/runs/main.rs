@@ -6,6 +6,7 @@ mod consistent;
 mod keys;
 mod limits;
 mod outdir;
+mod probes;
 mod restart;
 mod stiff;
 mod warnings;

@@ -6,6 +6,7 @@ mod checkpoint;
 mod fuzz;
 mod mutate;
 mod particles;
+mod polygon;
 mod series;
 mod vtu;
 
