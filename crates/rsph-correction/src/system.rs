@@ -296,6 +296,7 @@ impl<'a, 'p, V: Vector> System<'a, 'p, V> {
 
     /// Whether the rows are tied (a bounded set with the boundary's terms): the system has
     /// the null vectors of [`System::project`] besides the constant.
+    #[cfg(feature = "sparse-cholesky")]
     pub(crate) fn is_tied(&self) -> bool {
         self.null_gram.is_some()
     }

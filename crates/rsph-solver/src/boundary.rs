@@ -16,7 +16,7 @@ use crate::muscl::Slopes;
 use rayon::prelude::*;
 use rsph_geometry::{Domain, Face, Matrix, Region, Vector};
 use rsph_models::{Condition, Model, State};
-use rsph_operators::{BoundaryVectors, Exterior, ImageVector, MIN_LEN};
+use rsph_operators::{BoundaryVector, BoundaryVectors, Exterior, ImageVector, MIN_LEN};
 
 /// Boundary data `g(x, t)` of a characteristic condition.
 pub type BoundaryData<V, const P: usize> = Box<dyn Fn(V, f64) -> State<P> + Send + Sync>;
@@ -313,6 +313,23 @@ impl<V: Vector, const P: usize> Conditions<V, P> {
         }
     }
 
+    /// The boundary bracket `|b| [M(n_b)(u + ĝ) − |M(n_b)|(ĝ − u)]` of entry `e` for the state
+    /// `u` at its point (`docs/theory.md` §12), `ĝ` the ghost of `u`.
+    #[inline]
+    fn bracket<M: Model<V, P>>(
+        &self,
+        model: &M,
+        e: &BoundaryVector<V>,
+        t: f64,
+        u: &State<P>,
+    ) -> State<P> {
+        let n = e.b * (1.0 / e.len);
+        let g = self.ghost(model, e.face, e.point, t, n, u);
+        let sum: State<P> = std::array::from_fn(|k| u[k] + g[k]);
+        let jump: State<P> = std::array::from_fn(|k| g[k] - u[k]);
+        model.pair_flux(e.point, t, e.b, e.len, 1.0 / e.len, &sum, &jump)
+    }
+
     /// With MUSCL (`docs/theory.md` §12), the faces (bit `f` for face `f`) whose mirror images
     /// have states for the gradients: the faces with data and the reflecting ones (not outflow
     /// and absorbing, whose images carry the continued state of the particle).
@@ -476,11 +493,7 @@ impl<V: Vector, const P: usize> Conditions<V, P> {
                 let Some(s) = slopes else {
                     // The paper's scheme: one bracket per face.
                     for e in vectors.of(i) {
-                        let n = e.b * (1.0 / e.len);
-                        let g = this.ghost(model, e.face, e.point, t, n, &ui);
-                        let sum: State<P> = std::array::from_fn(|k| ui[k] + g[k]);
-                        let jump: State<P> = std::array::from_fn(|k| g[k] - ui[k]);
-                        let f = model.pair_flux(e.point, t, e.b, e.len, 1.0 / e.len, &sum, &jump);
+                        let f = this.bracket(model, e, t, &ui);
                         for k in 0..P {
                             beta[k] += f[k];
                         }
@@ -490,12 +503,7 @@ impl<V: Vector, const P: usize> Conditions<V, P> {
                 // Curved boundaries (docs/theory.md §13): the bracket of the state
                 // reconstructed at the boundary point and its ghost.
                 for e in vectors.of(i).iter().filter(|e| vectors.is_curved(e)) {
-                    let ub = s.at_point(i, e.point - xi, &ui);
-                    let n = e.b * (1.0 / e.len);
-                    let g = this.ghost(model, e.face, e.point, t, n, &ub);
-                    let sum: State<P> = std::array::from_fn(|k| ub[k] + g[k]);
-                    let jump: State<P> = std::array::from_fn(|k| g[k] - ub[k]);
-                    let f = model.pair_flux(e.point, t, e.b, e.len, 1.0 / e.len, &sum, &jump);
+                    let f = this.bracket(model, e, t, &s.at_point(i, e.point - xi, &ui));
                     for k in 0..P {
                         beta[k] += f[k];
                     }
