@@ -229,6 +229,28 @@ fn inside_polyline(v: &[[f64; 2]], x: [f64; 2]) -> bool {
     inside
 }
 
+/// The convex polygon `c` without the vertices within `1e-12` of its size of the previous
+/// one: a cell clipped by half-planes through its vertices can keep two copies of a vertex a
+/// round-off apart, whose edge, pointing backwards, would stand for a wrong half-plane.
+fn without_slivers(c: &[[f64; 2]]) -> Vec<[f64; 2]> {
+    let size = c
+        .iter()
+        .flat_map(|p| p.iter())
+        .fold(0.0f64, |m, v| m.max(v.abs()))
+        .max(f64::MIN_POSITIVE);
+    let tol = 1e-12 * size;
+    let mut out: Vec<[f64; 2]> = Vec::with_capacity(c.len());
+    for &p in c {
+        if out.last().is_none_or(|&q| norm(sub(p, q)) > tol) {
+            out.push(p);
+        }
+    }
+    while out.len() > 1 && norm(sub(out[0], out[out.len() - 1])) <= tol {
+        out.pop();
+    }
+    out
+}
+
 /// `|C ∩ disk(c, r)|` for a polygon `C` listed counter-clockwise: the sum over its edges of the
 /// signed areas of the triangles `(c, a, b)` cut by the disk (triangles inside, sectors
 /// outside).
@@ -844,6 +866,7 @@ impl<V: Vector> Region<V> {
     /// `|Ω ∩ C|` for a convex polygon `C` inside the box, listed counter-clockwise (a clipped
     /// Voronoi cell): exact for disks, annuli and polygons (module documentation).
     pub fn area_in(&self, c: &[[f64; 2]]) -> f64 {
+        let c = &without_slivers(c);
         let cell = polygon_area(c);
         let mut any_inside = false;
         let mut kept = 0.0;
@@ -866,6 +889,7 @@ impl<V: Vector> Region<V> {
     /// boundary inside `C`, or the point of a circle farthest from `x` when it lies in `C`
     /// (the distance to `x` along a circle has one maximum).
     pub fn reach_squared_in(&self, c: &[[f64; 2]], x: [f64; 2]) -> f64 {
+        let c = &without_slivers(c);
         let d2 = |y: [f64; 2]| {
             let r = sub(y, x);
             dot(r, r)

@@ -47,6 +47,37 @@ fn disk_areas_in_cells_are_the_exact_circular_pieces() {
 }
 
 #[test]
+fn round_off_copies_of_a_vertex_do_not_empty_a_cell() {
+    // A Voronoi cell as the bisector clipping leaves it: its top-left vertex twice, 1e-16
+    // apart, the second to the right of the first (a backward sliver edge). Its part inside
+    // the room below y = 0.1 ... 0.1667: the strip [0.75, 0.7917] × [0.1, 0.1667].
+    let room = Shape::Polygon {
+        vertices: vec![
+            [0.1, 0.1],
+            [1.9, 0.1],
+            [1.9, 0.9],
+            [1.0, 0.9],
+            [1.0, 1.9],
+            [0.1, 1.9],
+        ],
+    };
+    let region = Region::new(square(0.0, 2.0), vec![shape(room, Role::Inside, "walls")]).unwrap();
+    let (top, bottom) = (0.166_666_666_666_666_66, -0.023_197_517_612_370_017);
+    let cell = vec![
+        [0.749_999_999_999_999_9, top],
+        [0.75, top],
+        [0.749_999_999_999_999_9, bottom],
+        [0.791_666_666_666_666_6, bottom],
+        [0.791_666_666_666_666_6, top],
+    ];
+    let exact = (0.791_666_666_666_666_6 - 0.75) * (top - 0.1);
+    let a = region.area_in(&cell);
+    assert!((a - exact).abs() < 1e-15, "{a} against {exact}");
+    let reach = region.reach_squared_in(&cell, [0.770_833_333_333_333_3, 0.145_833_333_333_333_3]);
+    assert!(reach > 0.0);
+}
+
+#[test]
 fn a_non_convex_polygon_clipped_by_a_cell_has_the_area_of_the_intersection() {
     // The L-shape [0,2]² ∖ [1,2]² (area 3) in the cell [0.5, 1.5] × [0, 2]: the strip
     // [0.5, 1.5] × [0, 1] (area 1) plus [0.5, 1] × [1, 2] (area 0.5).
