@@ -293,6 +293,12 @@ fn default_cfl() -> f64 {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SchemeConfig {
+    /// A named set of defaults for the other keys of the scheme, the kernel width and the time
+    /// step ([`PRESETS`]): `paper` (the paper's first-order scheme, the defaults) or `fast`
+    /// (the MUSCL reconstruction, MC limiter, SSP-RK3 at a large CFL number, and the kernel
+    /// width for the particle set). Keys given explicitly take precedence.
+    #[serde(default)]
+    pub preset: Option<String>,
     /// Renormalize the kernel gradient (default true); false gives the plain SPH gradient B = I.
     #[serde(default = "yes")]
     pub renormalize: bool,
@@ -331,6 +337,75 @@ pub struct SchemeConfig {
     /// Iteration limit of `cg` and `two-level` (default 20000).
     #[serde(default = "default_correction_iterations")]
     pub correction_max_iterations: usize,
+    /// Store the pair geometry of fixed particles and evaluate each undirected pair once
+    /// (default true; the same results, faster, about 64 B more per undirected pair in 2D).
+    #[serde(default = "yes")]
+    pub store_pairs: bool,
+}
+
+/// The presets of `scheme.preset` and the keys they set: `(key, value on lattices, value on
+/// other sets)`. `fast` is the fastest combination measured to reach a given L2 error on the
+/// 2D acoustic plane wave (`cargo xtask bench --accuracy`, `docs/performance.md` "Time to
+/// accuracy"): η = 1 on lattices (8 neighbours in 2D), where the renormalized operator is
+/// already consistent; a wider kernel on disordered sets, whose renormalization and
+/// reconstruction need more neighbours; CFL 2 with SSP-RK3, the largest value measured
+/// stable on lattices and jittered sets ([`rsph_solver::Integrator::max_cfl`]).
+pub const PRESETS: &[(&str, &[(&str, &str, &str, &str)])] = &[
+    ("paper", &[]),
+    (
+        "fast",
+        &[
+            ("scheme", "reconstruction", "muscl", "muscl"),
+            ("scheme", "limiter", "mc", "mc"),
+            ("scheme", "bounded", "false", "false"),
+            ("time", "integrator", "ssp-rk3", "ssp-rk3"),
+            ("time", "cfl", "2.0", "2.0"),
+            ("kernel", "eta", "1.0", "1.2"),
+        ],
+    ),
+];
+
+/// Fills in the keys of `scheme.preset` that the table does not give.
+fn apply_preset(table: &mut toml::Table) -> Result<(), ConfigError> {
+    let Some(value) = table
+        .get("scheme")
+        .and_then(toml::Value::as_table)
+        .and_then(|t| t.get("preset"))
+    else {
+        return Ok(());
+    };
+    let known = || PRESETS.iter().map(|p| p.0).collect::<Vec<_>>().join(", ");
+    let name = value.as_str().ok_or_else(|| ConfigError::Invalid {
+        key: "scheme.preset".to_owned(),
+        message: format!("expected a preset name ({}), found {value}", known()),
+    })?;
+    let Some((_, keys)) = PRESETS.iter().find(|p| p.0 == name) else {
+        return Err(ConfigError::Invalid {
+            key: "scheme.preset".to_owned(),
+            message: format!("unknown preset \"{name}\" (known: {})", known()),
+        });
+    };
+    let lattice = table
+        .get("particles")
+        .and_then(toml::Value::as_table)
+        .and_then(|t| t.get("distribution"))
+        .and_then(toml::Value::as_str)
+        == Some("lattice");
+    for (section, key, on_lattice, elsewhere) in keys.iter() {
+        let v = if lattice { on_lattice } else { elsewhere };
+        let value = format!("v = {v}")
+            .parse::<toml::Table>()
+            .ok()
+            .and_then(|mut t| t.remove("v"))
+            .unwrap_or_else(|| toml::Value::String((*v).to_owned()));
+        let entry = table
+            .entry((*section).to_owned())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        if let toml::Value::Table(t) = entry {
+            t.entry((*key).to_owned()).or_insert(value);
+        }
+    }
+    Ok(())
 }
 
 fn yes() -> bool {
@@ -355,6 +430,7 @@ fn default_correction_iterations() -> usize {
 impl Default for SchemeConfig {
     fn default() -> Self {
         Self {
+            preset: None,
             renormalize: true,
             min_rcond: default_rcond(),
             singular: SingularChoice::default(),
@@ -367,6 +443,7 @@ impl Default for SchemeConfig {
             correction_solver: CorrectionSolverChoice::default(),
             correction_tolerance: default_correction_tolerance(),
             correction_max_iterations: default_correction_iterations(),
+            store_pairs: true,
         }
     }
 }
@@ -445,7 +522,8 @@ impl RunConfig {
     ///
     /// # Errors
     /// [`ConfigError`] naming the key.
-    pub fn from_table(table: toml::Table, origin: &str) -> Result<Self, ConfigError> {
+    pub fn from_table(mut table: toml::Table, origin: &str) -> Result<Self, ConfigError> {
+        apply_preset(&mut table)?;
         let given = |section: &str, key: &str| {
             table
                 .get(section)

@@ -263,6 +263,7 @@ pub(crate) fn solver_options(c: &RunConfig) -> SolverOptions {
             }),
         },
         kernel_width: c.kernel.width,
+        store_pairs: s.store_pairs,
     }
 }
 

@@ -14,6 +14,7 @@ pub fn run(args: &[String]) -> Result<()> {
     let mut steps = 20usize;
     let mut integrator = Integrator::Euler;
     let mut reconstruction = Reconstruction::Constant;
+    let mut store_pairs = true;
     let mut it = args.iter();
     while let Some(a) = it.next() {
         let mut value = || it.next().with_context(|| format!("{a} needs a value"));
@@ -21,6 +22,7 @@ pub fn run(args: &[String]) -> Result<()> {
             "--per-side" => per_side = value()?.parse().context("--per-side")?,
             "--steps" => steps = value()?.parse().context("--steps")?,
             "--integrator" => integrator = value()?.parse().context("--integrator")?,
+            "--recompute-pairs" => store_pairs = false,
             "--muscl" => {
                 reconstruction = Reconstruction::Muscl {
                     limiter: value()?.parse().context("--muscl")?,
@@ -41,6 +43,7 @@ pub fn run(args: &[String]) -> Result<()> {
     let options = SolverOptions {
         integrator,
         reconstruction,
+        store_pairs,
         ..SolverOptions::default()
     };
     let u0 = |x: DVec2| {
@@ -63,11 +66,12 @@ pub fn run(args: &[String]) -> Result<()> {
         Integrator::SspRk3 => 3.0,
     };
     println!(
-        "2D acoustics, {per_side}² jittered lattice (±0.2h), Wendland C2, eta 1.5, {integrator}, reconstruction {}, {steps} steps",
+        "2D acoustics, {per_side}² jittered lattice (±0.2h), Wendland C2, eta 1.5, {integrator}, reconstruction {}, {steps} steps, pair geometry {}",
         match reconstruction {
             Reconstruction::Constant => "none".to_owned(),
             Reconstruction::Muscl { limiter, .. } => format!("muscl ({limiter}, bounded)"),
-        }
+        },
+        if store_pairs { "stored" } else { "recomputed" }
     );
     println!(
         "threads                     {}",

@@ -10,7 +10,7 @@ mod doc;
 mod fit;
 mod generate;
 mod output;
-mod plot;
+pub(crate) mod plot;
 mod study;
 
 use anyhow::{Context, Result, bail};

@@ -1,5 +1,6 @@
 //! `cargo xtask bench` and `cargo xtask convergence`.
 
+mod accuracy;
 mod bench;
 mod convergence;
 
@@ -15,6 +16,7 @@ fn main() {
 fn real_main() -> Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     match args.first().map(String::as_str) {
+        Some("bench") if args.iter().any(|a| a == "--accuracy") => accuracy::run(&args[1..]),
         Some("bench") => bench::run(&args[1..]),
         Some("convergence") => convergence::run(&args[1..]),
         Some("help") | Some("--help") | None => {
@@ -32,5 +34,14 @@ const USAGE: &str = "usage: cargo xtask <task>
         --quick runs the reduced levels and fails when a fitted order leaves its band;
         --doc runs every study in full and writes docs/convergence.md and docs/convergence/
   bench [--per-side N] [--steps N] [--integrator euler|ssp-rk2|ssp-rk3] [--muscl LIMITER]
+        [--recompute-pairs]
         2D acoustics on a jittered lattice (default 1000 × 1000, 20 Euler steps): particle-steps/s,
-        pair interactions/s, memory; --muscl adds the bounded MUSCL reconstruction with LIMITER";
+        pair interactions/s, memory; --muscl adds the bounded MUSCL reconstruction with LIMITER;
+        --recompute-pairs recomputes the pair geometry at every stage (the loop before stored pairs)
+  bench --accuracy [--only TEXT ...] [--target E] [--repeat R] [--cap S] [--max-n N] [--no-peer]
+        [--out DIR] [--at N --compare KEY=V1,V2]
+        wall time to L2 <= E (default 1.58e-3) on the 2D acoustic plane wave for the scheme's
+        options, the error-time Pareto front, and Clawpack on the same problem when python3
+        imports clawpack (ratio of the times to the target); results in DIR (target/accuracy);
+        --at N runs the selected variants at N only, the values of --compare (default
+        scheme.store_pairs=true) interleaved over --repeat rounds";

@@ -183,6 +183,15 @@ impl<'a, V: Vector> Pairs<'a, V> {
         }
     }
 
+    /// The renormalization of the paper's vectors `A_ij = B_ij ∇ζ^ε(x_i − x_j)`; `None` when
+    /// the vectors are stored ([`Pairs::stored`]).
+    pub fn renormalization(&self) -> Option<&'a Renormalization<V>> {
+        match self.source {
+            Source::Paper(r) => Some(r),
+            Source::Stored(_) => None,
+        }
+    }
+
     /// For the neighbours `j = block[k]` of particle `i`, whose first pair has CSR index
     /// `first`: the pair vectors of the block's [`PairBlock`], and the displacements unless
     /// `R` is false and the vectors are stored (`len` and `inv` are scratch).

@@ -39,6 +39,7 @@
 mod boundary;
 mod diagnostics;
 mod dynamic;
+mod fixed;
 mod muscl;
 mod scheme;
 mod simulation;
@@ -82,6 +83,20 @@ impl Integrator {
             Integrator::SspRk3 => "ssp-rk3",
         }
     }
+
+    /// The largest CFL number [`SolverOptions::validate`] accepts with this integrator: the
+    /// largest value of the scan of `docs/performance.md` ("CFL number": 2D acoustics, 48²
+    /// particles, 4000 first-order and 1000 MUSCL steps) that was stable on the lattice and on
+    /// the jittered sets with every reconstruction. Explicit Euler and SSP-RK2: 1.5 (both fail
+    /// at 2); SSP-RK3: 2 (stable on the lattice and on jittered sets with and without MUSCL;
+    /// random sets with the bounded MUSCL reconstruction fail at 2 and need 1.5). The paper's
+    /// sufficient condition is `CFL < 1` (Lanson & Vila 2005, eq. (9); `docs/theory.md` §7).
+    pub fn max_cfl(self) -> f64 {
+        match self {
+            Integrator::Euler | Integrator::SspRk2 => 1.5,
+            Integrator::SspRk3 => 2.0,
+        }
+    }
 }
 
 impl fmt::Display for Integrator {
@@ -117,7 +132,7 @@ pub struct TimeStepBounds {
     pub propagation: f64,
     /// `‖B0‖ = max_i ‖B0(x_i, t)‖₂`, 0 without a zero-order term.
     pub damping_norm: f64,
-    /// `CFL · 2 / ‖B0‖` ([`DAMPING_REACH`]); infinite without a zero-order term.
+    /// `min(CFL, 1) · 2 / ‖B0‖` ([`DAMPING_REACH`]); infinite without a zero-order term.
     pub damping: f64,
 }
 
@@ -203,8 +218,9 @@ impl PairCorrection {
 /// Options of a run.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SolverOptions {
-    /// The CFL number `1 − β` of Lanson & Vila 2005, eq. (9), in (0, 1]. Default 0.5: the largest
-    /// value measured stable on lattices and disordered sets with a margin (`docs/theory.md` §7).
+    /// The CFL number `1 − β` of Lanson & Vila 2005, eq. (9), in `(0, Integrator::max_cfl]`
+    /// (1.5 for Euler and SSP-RK2, 2 for SSP-RK3). Default 0.5: stable with a margin on
+    /// lattices and disordered sets (`docs/theory.md` §7, `docs/performance.md` "CFL number").
     pub cfl: f64,
     /// The time integrator.
     pub integrator: Integrator,
@@ -224,6 +240,10 @@ pub struct SolverOptions {
     pub pair_correction: PairCorrection,
     /// The smoothing length of each pair: `ε` (default) or per-particle Voronoi widths.
     pub kernel_width: KernelWidth,
+    /// Store the pair geometry of fixed particles and evaluate each undirected pair's flux
+    /// once (default `true`; bitwise the same results, `docs/performance.md` "Time to
+    /// accuracy"), at about 64 B per undirected pair (2D first order) more memory.
+    pub store_pairs: bool,
 }
 
 /// The smoothing length of each pair (`docs/theory.md` §3).
@@ -266,6 +286,7 @@ impl Default for SolverOptions {
             reconstruction: Reconstruction::Constant,
             pair_correction: PairCorrection::Paper,
             kernel_width: KernelWidth::Uniform,
+            store_pairs: true,
         }
     }
 }
@@ -282,8 +303,16 @@ impl SolverOptions {
         if let PairCorrection::Consistent(c) = &self.pair_correction {
             c.validate()?;
         }
-        if !(self.cfl.is_finite() && self.cfl > 0.0 && self.cfl <= 1.0) {
-            return bad("cfl", format!("{} is outside (0, 1]", self.cfl));
+        let max_cfl = self.integrator.max_cfl();
+        if !(self.cfl.is_finite() && self.cfl > 0.0 && self.cfl <= max_cfl) {
+            return bad(
+                "cfl",
+                format!(
+                    "{} is outside (0, {max_cfl}], the range measured stable with the {} \
+                     integrator (docs/performance.md, \"CFL number\"; ssp-rk3 allows up to 2)",
+                    self.cfl, self.integrator
+                ),
+            );
         }
         if !(self.skin.is_finite() && self.skin >= 0.0) {
             return bad("skin", format!("{} is not a finite number ≥ 0", self.skin));

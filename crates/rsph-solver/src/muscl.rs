@@ -195,6 +195,19 @@ impl<V: Vector, const P: usize> Slopes<V, P> {
 }
 
 impl<V: Vector, const P: usize> Slopes<V, P> {
+    /// Sets every particle's gradient and room from `each(i) = (∇u_i, [u_i − M_i, u_i − m_i])`
+    /// (the stored pair geometry's pass, `crate::fixed`), in parallel.
+    #[allow(clippy::type_complexity)]
+    pub(crate) fn fill(&mut self, each: impl Fn(usize) -> ([V; P], [[f64; 2]; P]) + Sync) {
+        self.slopes
+            .par_iter_mut()
+            .with_min_len(MIN_LEN)
+            .enumerate()
+            .for_each(|(i, s)| (s.grad, s.room) = each(i));
+    }
+}
+
+impl<V: Vector, const P: usize> Slopes<V, P> {
     /// The state of particle `i` at the boundary point `x_i + d` (`docs/theory.md` §12):
     /// `u_i + d·∇u_i` per component, clipped to the local range `[m_i, M_i]` when bounded (no
     /// limiter: beyond the face there is no neighbour to compare the slope with).

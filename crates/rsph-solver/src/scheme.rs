@@ -240,7 +240,7 @@ impl<V: Vector, const P: usize> PairStates<V, P> for Constant {
 
 /// `−acc + S_i − B0_i u_i`.
 #[inline]
-fn finish<V: Vector, M: Model<V, P>, const P: usize>(
+pub(crate) fn finish<V: Vector, M: Model<V, P>, const P: usize>(
     model: &M,
     xi: V,
     t: f64,

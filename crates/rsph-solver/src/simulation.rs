@@ -2,6 +2,7 @@
 
 use crate::boundary::{BoundaryFlux, Conditions, cfl_share};
 use crate::diagnostics::{self, Diagnostics};
+use crate::fixed::FixedPairs;
 use crate::muscl::Slopes;
 use crate::scheme;
 
@@ -105,6 +106,9 @@ pub struct Simulation<V: Vector, M: Model<V, P>, const P: usize> {
     /// Per-pair `M⁺`, `M⁻` for models without closed-form `|M|` (fixed particles, constant
     /// coefficients).
     pair_cache: Option<scheme::PairCache<P>>,
+    /// The stored geometry of the undirected pairs (fixed particles, constant coefficients,
+    /// closed-form models, [`SolverOptions::store_pairs`]).
+    fixed_pairs: Option<FixedPairs<V, P>>,
     /// Gradients and local bounds of the MUSCL reconstruction (`docs/theory.md` §10).
     slopes: Option<Slopes<V, P>>,
     rhs: Vec<State<P>>,
@@ -270,6 +274,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             moving,
             cached_cfl: None,
             pair_cache: None,
+            fixed_pairs: None,
             slopes: match options.reconstruction {
                 Reconstruction::Constant => None,
                 Reconstruction::Muscl { limiter, bounded } => {
@@ -302,6 +307,14 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             self.cached_cfl = Some(self.cfl_quantities());
             // A constant condition: the cache is compiled only for the models that need it.
             if M::CLOSED_FORM {
+                self.fixed_pairs = None;
+                if self.options.store_pairs {
+                    let p = self
+                        .geometry
+                        .particles(&self.domain, &self.kernel, &self.state);
+                    let muscl = self.slopes.is_some();
+                    self.fixed_pairs = FixedPairs::build(&self.geometry.pairs(p), muscl);
+                }
                 return;
             }
             let p = self
@@ -423,6 +436,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             + self.geometry.neighbors.memory_bytes()
             + std::mem::size_of_val(self.geometry.renorm.matrices())
             + self.pair_cache.as_ref().map_or(0, |c| c.memory_bytes())
+            + self.fixed_pairs.as_ref().map_or(0, |c| c.memory_bytes())
             + self.slopes.as_ref().map_or(0, |s| s.memory_bytes())
             + self.geometry.reference.capacity() * std::mem::size_of::<V>()
             + self
@@ -569,7 +583,8 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             },
             damping_norm: damping,
             damping: if damping > 0.0 {
-                cfl * DAMPING_REACH / damping
+                // Euler's reach along the negative axis is 2 whatever the CFL number.
+                cfl.min(1.0) * DAMPING_REACH / damping
             } else {
                 f64::INFINITY
             },
@@ -634,15 +649,40 @@ impl<V: Vector> Geometry<V> {
 
     /// Lists the neighbours within the search radius; with per-particle widths, keeps the pairs
     /// inside their support `κ ε max(s_i, s_j)`.
+    ///
+    /// Without a skin or widths, pairs whose distance is within [`EDGE_TOLERANCE`] of the
+    /// support radius are dropped as well: they lie on the edge of the support up to the
+    /// round-off of the positions, and whether the search keeps them depends on that round-off
+    /// (on a lattice at `η = 1` the pairs at distance `2h = κε` are kept at some resolutions and
+    /// not at others: 12 instead of 8 neighbours at 144²).
     fn list(&mut self, domain: &Domain<V>, kernel: &Kernel, x: &[V]) -> Result<(), SolverError> {
         self.grid
             .build(domain, x, self.radius, &mut self.neighbors)?;
         if let Some(s) = &self.widths {
             retain_widened_pairs(&mut self.neighbors, domain, x, kernel, s);
+        } else if self.radius == kernel.support_radius() {
+            let edge = self.radius * (1.0 - EDGE_TOLERANCE);
+            let edge2 = edge * edge;
+            self.neighbors
+                .retain(|i, j| domain.displacement(x[i], x[j]).norm_squared() < edge2);
         }
         Ok(())
     }
 }
+
+/// Relative distance to the support radius under which a pair counts as lying on the edge of
+/// the support and is left out of the lists of fixed particles ([`Geometry::list`]).
+///
+/// Why 1e-9: the round-off of a distance between two positions of size `L` is about
+/// `1e-16 L`, i.e. `1e-16 L/r` relative to a distance `r`; with `r ≥ 2h` that stays below
+/// 1e-10 up to 10⁶ particles per side, so every pair on the edge up to round-off falls inside
+/// the tolerance. What a dropped pair carried is the kernel gradient near the edge of the
+/// support: for the Wendland and B-spline kernels `φ'(q)` vanishes there like `(1 − q/κ)^m`
+/// with `m ≥ 2` (Wendland C2: `m = 3`; cubic spline: `m = 2`), so its share is at most
+/// `(1e-9)²` of a pair inside — far below the round-off of the sums. The truncated Gaussian
+/// (`docs/theory.md` §3) does not vanish at its cut; there the pairs dropped are the ones whose
+/// presence was decided by round-off anyway.
+pub(crate) const EDGE_TOLERANCE: f64 = 1e-9;
 
 /// Rebuilds the neighbour lists when a particle moved more than half the skin since the last
 /// build, then recomputes `B_i` (and `Ã_ij`).

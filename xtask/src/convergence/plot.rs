@@ -11,10 +11,10 @@ use std::path::Path;
 use std::sync::OnceLock;
 
 static FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
-const FAMILY: &str = "sans-serif";
+pub(crate) const FAMILY: &str = "sans-serif";
 
 /// Line colours of the variants (colour-blind friendly, then a few more).
-const COLORS: [RGBColor; 10] = [
+pub(crate) const COLORS: [RGBColor; 10] = [
     RGBColor(0, 114, 178),
     RGBColor(213, 94, 0),
     RGBColor(0, 158, 115),
@@ -34,7 +34,7 @@ const REFERENCES: [(f64, &str, u32, u32); 3] = [
     (0.125, "h^1/8 (Theorem 5.1)", 2, 4),
 ];
 
-fn font() -> Result<()> {
+pub(crate) fn font() -> Result<()> {
     static DONE: OnceLock<bool> = OnceLock::new();
     let ok = *DONE
         .get_or_init(|| plotters::style::register_font(FAMILY, FontStyle::Normal, FONT).is_ok());
@@ -52,7 +52,7 @@ fn plot_err<E: std::fmt::Debug>(path: &Path) -> impl Fn(E) -> anyhow::Error + '_
 }
 
 /// `1e-3`, `2e-3`, … for log axes.
-fn sci(v: f64) -> String {
+pub(crate) fn sci(v: f64) -> String {
     if !(v > 0.0) {
         return format!("{v}");
     }
@@ -68,7 +68,7 @@ fn sci(v: f64) -> String {
 
 /// Tick marks of a log axis on `[lo, hi]`: the 1-2-5 values of each decade, or every integer
 /// multiple of the powers of ten when that gives fewer than four.
-fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
+pub(crate) fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
     if !(lo > 0.0 && hi > lo && hi.is_finite()) {
         return Vec::new();
     }

@@ -149,7 +149,10 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         let fr = self.geometry.pairs(p);
         let (model, out) = (&self.model, &mut self.rhs);
         if let Some(slopes) = &mut self.slopes {
-            slopes.compute(&fr, &from.u);
+            match &self.fixed_pairs {
+                Some(fx) => fx.slopes(&fr, &from.u, slopes),
+                None => slopes.compute(&fr, &from.u),
+            }
             if let (Some(c), Some((exterior, vectors))) =
                 (&self.conditions, &self.geometry.boundary)
             {
@@ -160,9 +163,11 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         // The pair cache exists only for models without a closed form; the condition is a
         // constant, so the cache's loops are compiled for those models only.
         if M::CLOSED_FORM {
-            match &self.slopes {
-                None => scheme::rhs(&fr, model, &scheme::Constant, t, &from.u, out),
-                Some(slopes) => scheme::rhs(&fr, model, slopes, t, &from.u, out),
+            match (&mut self.fixed_pairs, &self.slopes) {
+                (Some(fx), None) => fx.rhs(&fr, model, &scheme::Constant, t, &from.u, out),
+                (Some(fx), Some(slopes)) => fx.rhs(&fr, model, slopes, t, &from.u, out),
+                (None, None) => scheme::rhs(&fr, model, &scheme::Constant, t, &from.u, out),
+                (None, Some(slopes)) => scheme::rhs(&fr, model, slopes, t, &from.u, out),
             }
         } else {
             match (&self.pair_cache, &self.slopes) {

@@ -10,3 +10,4 @@ mod consistent;
 mod muscl;
 mod scheme;
 mod stiff;
+mod stored;
