@@ -346,10 +346,12 @@ pub struct SchemeConfig {
 /// The presets of `scheme.preset` and the keys they set: `(key, value on lattices, value on
 /// other sets)`. `fast` is the fastest combination measured to reach a given L2 error on the
 /// 2D acoustic plane wave (`cargo xtask bench --accuracy`, `docs/performance.md` "Time to
-/// accuracy"): η = 1 on lattices (8 neighbours in 2D), where the renormalized operator is
-/// already consistent; a wider kernel on disordered sets, whose renormalization and
-/// reconstruction need more neighbours; CFL 2 with SSP-RK3, the largest value measured
-/// stable on lattices and jittered sets ([`rsph_solver::Integrator::max_cfl`]).
+/// accuracy"): η = 0.75 on lattices (support 1.5h: the 8 nearest neighbours in 2D, 26 in 3D,
+/// the diagonal ones with a small weight), where the renormalized operator is consistent
+/// without a correction; η = 1.2 on other sets, whose consistent pair coefficients need more
+/// neighbours (at η = 1 the correction's solver does not converge on a ±0.2h jittered 144²
+/// set); CFL 2 with SSP-RK3, the largest value measured stable on lattices and jittered sets
+/// ([`rsph_solver::Integrator::max_cfl`]).
 pub const PRESETS: &[(&str, &[(&str, &str, &str, &str)])] = &[
     ("paper", &[]),
     (
@@ -360,7 +362,7 @@ pub const PRESETS: &[(&str, &[(&str, &str, &str, &str)])] = &[
             ("scheme", "bounded", "false", "false"),
             ("time", "integrator", "ssp-rk3", "ssp-rk3"),
             ("time", "cfl", "2.0", "2.0"),
-            ("kernel", "eta", "1.0", "1.2"),
+            ("kernel", "eta", "0.75", "1.2"),
         ],
     ),
 ];

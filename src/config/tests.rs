@@ -135,3 +135,43 @@ fn library_choices_read_and_print_the_same_names() {
         assert_eq!(read("kernel.width", w.name()).unwrap().kernel.width, w);
     }
 }
+
+#[test]
+fn the_fast_preset_fills_in_the_keys_not_given() {
+    let fast = |extra: &[&str]| {
+        let mut o: Vec<String> = vec!["scheme.preset=fast".into()];
+        o.extend(extra.iter().map(|s| s.to_string()));
+        RunConfig::from_toml(BASE, "base", &o).unwrap()
+    };
+    // On a lattice: MUSCL, MC, unbounded, SSP-RK3 at CFL 2, η = 0.75.
+    let c = fast(&[]);
+    assert_eq!(c.scheme.reconstruction, ReconstructionChoice::Muscl);
+    assert_eq!(c.scheme.limiter, Limiter::Mc);
+    assert!(!c.scheme.bounded);
+    assert_eq!(c.time.integrator, Integrator::SspRk3);
+    assert_eq!(c.time.cfl, 2.0);
+    assert_eq!(c.kernel.eta, 0.75);
+    // On other sets the wider kernel; keys given explicitly are kept.
+    let c = fast(&["particles.distribution=jittered", "time.cfl=1.5"]);
+    assert_eq!(c.kernel.eta, 1.2);
+    assert_eq!(c.time.cfl, 1.5);
+    // The written configuration reads back equal.
+    let again = RunConfig::from_toml(&c.to_toml(), "written", &[]).unwrap();
+    assert_eq!(again, c);
+    // "paper" changes nothing.
+    let paper = RunConfig::from_toml(BASE, "base", &["scheme.preset=paper".into()]).unwrap();
+    let plain = RunConfig::from_toml(BASE, "base", &[]).unwrap();
+    assert_eq!(paper.scheme.reconstruction, plain.scheme.reconstruction);
+    assert_eq!(
+        (paper.time.cfl, paper.kernel.eta),
+        (plain.time.cfl, plain.kernel.eta)
+    );
+    // Unknown names are refused under the key, with the known ones.
+    let e = RunConfig::from_toml(BASE, "base", &["scheme.preset=quick".into()])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("scheme.preset") && e.contains("quick") && e.contains("paper, fast"),
+        "{e}"
+    );
+}

@@ -106,6 +106,10 @@ impl Builder for SimulationBuilder<'_> {
             pair_matrices: model.constant_flux() && !M::CLOSED_FORM && !model.has_transport(),
             slopes: c.scheme.reconstruction != ReconstructionChoice::None,
             consistent: c.scheme.pair_correction != PairCorrectionChoice::None,
+            stored_pairs: c.scheme.store_pairs
+                && model.constant_flux()
+                && M::CLOSED_FORM
+                && !model.has_transport(),
         };
         let available = available_memory();
         let estimate = std::cell::Cell::new(MemoryEstimate::new(0.0, shape));

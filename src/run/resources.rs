@@ -38,6 +38,9 @@ pub(crate) struct Shape {
     pub slopes: bool,
     /// Consistent pair vectors (one vector per pair, multipliers and solver work per particle).
     pub consistent: bool,
+    /// The stored pair geometry of fixed particles (`scheme.store_pairs`, closed-form models
+    /// with constant coefficients).
+    pub stored_pairs: bool,
 }
 
 impl MemoryEstimate {
@@ -70,6 +73,13 @@ impl MemoryEstimate {
         }
         if s.consistent {
             bytes += neighbors * (vector + 24.0) + 8.0 * (d + 1.0) * 6.0;
+        }
+        if s.stored_pairs {
+            // Per undirected pair (half the neighbours): indices, A_ij, |A_ij| and 1/|A_ij|,
+            // the flux, and r_ij and F_ij with MUSCL; 4 B per directed pair.
+            let per_pair =
+                8.0 + vector + 16.0 + 8.0 * p + if s.slopes { vector + 8.0 } else { 0.0 };
+            bytes += 0.5 * neighbors * per_pair + 4.0 * neighbors;
         }
         // While the set is built: the generated set, the search's sorted copy of it and the
         // neighbours found before they are packed into the lists.
@@ -197,6 +207,7 @@ mod tests {
             pair_matrices: false,
             slopes: false,
             consistent: false,
+            stored_pairs: false,
         }
     }
 
@@ -225,6 +236,10 @@ mod tests {
             },
             Shape {
                 slopes: true,
+                ..shape(2)
+            },
+            Shape {
+                stored_pairs: true,
                 ..shape(2)
             },
             shape(3),

@@ -276,7 +276,8 @@ fn a_bad_configuration_names_the_key() {
     };
     for (set, key) in [
         (&["kernel.eta=-1"][..], "kernel.eta"),
-        (&["time.cfl=1.5"], "time.cfl"),
+        // Euler is measured stable up to CFL 1.5 (`Integrator::max_cfl`).
+        (&["time.cfl=1.6"], "time.cfl"),
         (&["scheme.skin=-1"], "scheme.skin"),
         (&["time.max_dt=0"], "time.max_dt"),
         (&["scheme.min_rcond=2"], "scheme.min_rcond"),
@@ -317,8 +318,8 @@ fn a_bad_configuration_names_the_key() {
         let e = checked(set);
         assert!(e.contains(&format!("key `{key}`")), "{set:?}: {e}");
     }
-    let e = checked(&["time.cfl=1.5"]);
-    assert!(e.contains("1.5 is outside (0, 1]"), "{e}");
+    let e = checked(&["time.cfl=1.6"]);
+    assert!(e.contains("1.6 is outside (0, 1.5]"), "{e}");
     let cfg = RunConfig::from_file(&file, &["model.speed=2".into()]).unwrap();
     let e = format!("{:#}", run(&cfg, &RunOptions::default()).unwrap_err());
     assert!(e.contains("model.speed") && e.contains("c0"), "{e}");

@@ -146,6 +146,43 @@ const VARIANTS: &[Variant] = &[
         ],
     },
     Variant {
+        name: "muscl mc unbounded, rk3, eta 0.75, cfl 2.0",
+        set: "lattice",
+        overrides: &[
+            "scheme.reconstruction=muscl",
+            "scheme.limiter=mc",
+            "scheme.bounded=false",
+            "time.integrator=ssp-rk3",
+            "kernel.eta=0.75",
+            "time.cfl=2.0",
+        ],
+    },
+    Variant {
+        name: "muscl mc unbounded, rk3, eta 0.75, cfl 1.5",
+        set: "lattice",
+        overrides: &[
+            "scheme.reconstruction=muscl",
+            "scheme.limiter=mc",
+            "scheme.bounded=false",
+            "time.integrator=ssp-rk3",
+            "kernel.eta=0.75",
+            "time.cfl=1.5",
+        ],
+    },
+    Variant {
+        name: "muscl mc unbounded, rk3, eta 0.75, cfl 2.0, wendland-c4",
+        set: "lattice",
+        overrides: &[
+            "scheme.reconstruction=muscl",
+            "scheme.limiter=mc",
+            "scheme.bounded=false",
+            "time.integrator=ssp-rk3",
+            "kernel.eta=0.75",
+            "kernel.name=wendland-c4",
+            "time.cfl=2.0",
+        ],
+    },
+    Variant {
         name: "muscl mc unbounded, rk3, eta 1.2, cfl 2.0",
         set: "lattice",
         overrides: &[
@@ -505,7 +542,11 @@ fn run_level(v: &Variant, n: usize, extra: &[String]) -> Result<Point> {
     // time step, integrator and kernel width.
     let base: String = if v.overrides.iter().any(|o| o.starts_with("scheme.preset")) {
         BASE.lines()
-            .filter(|l| !["cfl", "integrator", "eta"].iter().any(|k| l.starts_with(k)))
+            .filter(|l| {
+                !["cfl", "integrator", "eta"]
+                    .iter()
+                    .any(|k| l.starts_with(k))
+            })
             .map(|l| format!("{l}\n"))
             .collect()
     } else {
@@ -737,20 +778,23 @@ fn draw_plot<DB: DrawingBackend>(
 ) -> Result<()> {
     let e = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("{e:?}");
     root.fill(&WHITE).map_err(e)?;
+    // Errors above 1 are unstable runs: they would only stretch the axis.
+    let shown = |p: &Point| p.wall > 0.0 && p.l2 > 0.0 && p.l2 <= 1.0;
     let mut all: Vec<(f64, f64)> = ladders
         .iter()
-        .flat_map(|l| l.points.iter().map(|p| (p.wall, p.l2)))
+        .flat_map(|l| l.points.iter().filter(|p| shown(p)).map(|p| (p.wall, p.l2)))
         .chain(peer.iter().map(|p| (p.wall, p.l2)))
-        .filter(|(t, e)| *t > 0.0 && *e > 0.0)
         .collect();
     all.push((f64::NAN, target));
     let (t0, t1) = all
         .iter()
         .filter(|p| p.0.is_finite())
-        .fold((f64::INFINITY, 0.0f64), |(a, b), p| (a.min(p.0), b.max(p.0)));
-    let (e0, e1) = all
-        .iter()
-        .fold((f64::INFINITY, 0.0f64), |(a, b), p| (a.min(p.1), b.max(p.1)));
+        .fold((f64::INFINITY, 0.0f64), |(a, b), p| {
+            (a.min(p.0), b.max(p.0))
+        });
+    let (e0, e1) = all.iter().fold((f64::INFINITY, 0.0f64), |(a, b), p| {
+        (a.min(p.1), b.max(p.1))
+    });
     if !(t0.is_finite() && t1 > 0.0) {
         return Ok(());
     }
@@ -792,7 +836,11 @@ fn draw_plot<DB: DrawingBackend>(
         let v = &VARIANTS[l.variant];
         series.push((
             format!("{} [{}]", v.name, v.set),
-            l.points.iter().map(|p| (p.wall, p.l2)).collect(),
+            l.points
+                .iter()
+                .filter(|p| shown(p))
+                .map(|p| (p.wall, p.l2))
+                .collect(),
             COLORS[c % COLORS.len()],
         ));
     }

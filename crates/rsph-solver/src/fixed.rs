@@ -217,6 +217,10 @@ impl<V: Vector, const P: usize> FixedPairs<V, P> {
                     let e = base + q;
                     let [len, inv] = len_inv[e];
                     if len == 0.0 {
+                        // The per-pair loop skips these pairs; adding w_j · 0 instead leaves
+                        // its sums bitwise unchanged (a sum that starts at +0 is never −0, and
+                        // s + ±0 = s for every other s).
+                        *gq = [0.0; P];
                         continue;
                     }
                     let [i, j] = ij[e];
@@ -236,20 +240,13 @@ impl<V: Vector, const P: usize> FixedPairs<V, P> {
             .for_each(|(i, o)| {
                 let mut acc = [0.0; P];
                 for (&d, &j) in dir[nb.range(i)].iter().zip(nb.neighbors(i)) {
-                    let e = (d & !SWAPPED) as usize;
-                    if len_inv[e][0] == 0.0 {
-                        continue;
-                    }
-                    let g = &flux[e];
+                    let g = &flux[(d & !SWAPPED) as usize];
+                    // ±1 from the flag, without a branch: `w (s g)` is bitwise `w G_ij` of the
+                    // per-pair loop (`s g` is exactly `g` or `−g`).
+                    let s = f64::from_bits(1f64.to_bits() | (u64::from(d & SWAPPED) << 32));
                     let w = volumes[j as usize];
-                    if d & SWAPPED == 0 {
-                        for k in 0..P {
-                            acc[k] += w * g[k];
-                        }
-                    } else {
-                        for k in 0..P {
-                            acc[k] += w * -g[k];
-                        }
+                    for k in 0..P {
+                        acc[k] += w * (s * g[k]);
                     }
                 }
                 *o = finish(model, positions[i], t, &u[i], acc);
@@ -294,7 +291,10 @@ impl<V: Vector, const P: usize> FixedPairs<V, P> {
                 }
                 None => acc,
             };
-            (grad, std::array::from_fn(|k| [ui[k] - hi[k], ui[k] - lo[k]]))
+            (
+                grad,
+                std::array::from_fn(|k| [ui[k] - hi[k], ui[k] - lo[k]]),
+            )
         });
     }
 }

@@ -563,7 +563,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         (dx, speed, damping)
     }
 
-    /// The time step `Δt = CFL · min(min_i Δx_i / max_ij ρ(M_ij), 2 / ‖B0‖)`: the CFL
+    /// The time step `Δt = min(CFL · min_i Δx_i / max_ij ρ(M_ij), min(CFL, 1) · 2 / ‖B0‖)`: the CFL
     /// condition of Lanson & Vila 2005, eq. (9) (`CFL = 1 − β`), and the damping bound of
     /// `docs/theory.md` §7 ("Damping and the time step"). Infinite when nothing propagates and
     /// nothing is damped.

@@ -458,7 +458,8 @@ fn bad_options_and_initial_data_are_rejected() {
         c: 1.0,
         lagrangian: false,
     };
-    let e = Simulation::new(m, d, k, s.clone(), |_| [0.0], opts(1.5, Integrator::Euler))
+    // Explicit Euler is measured stable up to CFL 1.5 (`Integrator::max_cfl`).
+    let e = Simulation::new(m, d, k, s.clone(), |_| [0.0], opts(1.6, Integrator::Euler))
         .err()
         .unwrap();
     assert!(e.to_string().contains("cfl"), "{e}");

@@ -64,12 +64,54 @@ fn stored_pairs_give_the_bits_of_the_recomputed_loop_for_any_thread_count() {
         warm_start: true,
     });
     let cases = [
-        (Distribution::Lattice, 1.0, Reconstruction::Constant, Integrator::Euler, PairCorrection::Paper, 1.5),
-        (jittered, 1.5, Reconstruction::Constant, Integrator::SspRk2, PairCorrection::Paper, 1.0),
-        (Distribution::Lattice, 1.0, muscl(Limiter::Mc, false), Integrator::SspRk3, PairCorrection::Paper, 2.0),
-        (jittered, 1.5, muscl(Limiter::VanLeer, true), Integrator::SspRk3, PairCorrection::Paper, 0.5),
-        (jittered, 1.5, muscl(Limiter::Mc, false), Integrator::SspRk3, consistent, 1.5),
-        (jittered, 1.5, Reconstruction::Constant, Integrator::Euler, consistent, 0.5),
+        (
+            Distribution::Lattice,
+            1.0,
+            Reconstruction::Constant,
+            Integrator::Euler,
+            PairCorrection::Paper,
+            1.5,
+        ),
+        (
+            jittered,
+            1.5,
+            Reconstruction::Constant,
+            Integrator::SspRk2,
+            PairCorrection::Paper,
+            1.0,
+        ),
+        (
+            Distribution::Lattice,
+            1.0,
+            muscl(Limiter::Mc, false),
+            Integrator::SspRk3,
+            PairCorrection::Paper,
+            2.0,
+        ),
+        (
+            jittered,
+            1.5,
+            muscl(Limiter::VanLeer, true),
+            Integrator::SspRk3,
+            PairCorrection::Paper,
+            0.5,
+        ),
+        (
+            jittered,
+            1.5,
+            muscl(Limiter::Mc, false),
+            Integrator::SspRk3,
+            consistent,
+            1.5,
+        ),
+        (
+            jittered,
+            1.5,
+            Reconstruction::Constant,
+            Integrator::Euler,
+            consistent,
+            0.5,
+        ),
     ];
     for (set, eta, reconstruction, integrator, pair_correction, cfl) in cases {
         let options = |store_pairs| SolverOptions {
@@ -98,7 +140,7 @@ fn lattice_lists_hold_the_lattice_points_strictly_inside_the_support() {
     // a² + b² < (κη)²: 8 for η = 1 (radius 2h; the four at distance exactly 2h lie on the edge)
     // and 24 for η = 1.5 (radius 3h; (±3, 0), (0, ±3) on the edge), at every resolution —
     // the points on the edge are not kept by the round-off of some resolutions.
-    for (eta, expected) in [(1.0, 8), (1.5, 24)] {
+    for (eta, expected) in [(0.75, 8), (1.0, 8), (1.5, 24)] {
         for n in [64, 100, 128, 144, 160, 200] {
             let d = Domain::<DVec2>::unit_periodic();
             let s = Distribution::Lattice.generate(&d, &[n, n]).unwrap();
@@ -114,7 +156,11 @@ fn lattice_lists_hold_the_lattice_points_strictly_inside_the_support() {
             .unwrap();
             let nb = sim.neighbors();
             for i in 0..nb.len() {
-                assert_eq!(nb.neighbors(i).len(), expected, "η {eta}, {n}², particle {i}");
+                assert_eq!(
+                    nb.neighbors(i).len(),
+                    expected,
+                    "η {eta}, {n}², particle {i}"
+                );
             }
         }
     }
