@@ -352,7 +352,7 @@ pub struct SchemeConfig {
 /// neighbours (at η = 1 the correction's solver does not converge on a ±0.2h jittered 144²
 /// set); CFL 2 with SSP-RK3, the largest value measured stable on lattices and jittered sets
 /// ([`rsph_solver::Integrator::max_cfl`]).
-pub const PRESETS: &[(&str, &[(&str, &str, &str, &str)])] = &[
+pub const PRESETS: &[(&str, &[PresetKey])] = &[
     ("paper", &[]),
     (
         "fast",
@@ -366,6 +366,9 @@ pub const PRESETS: &[(&str, &[(&str, &str, &str, &str)])] = &[
         ],
     ),
 ];
+
+/// One key of a preset: `(section, key, value on lattices, value on other sets)`.
+pub type PresetKey = (&'static str, &'static str, &'static str, &'static str);
 
 /// Fills in the keys of `scheme.preset` that the table does not give.
 fn apply_preset(table: &mut toml::Table) -> Result<(), ConfigError> {

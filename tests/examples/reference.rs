@@ -8,7 +8,8 @@
 /// commit and says why. Tolerance `1e-12 |ref| + 1e-15`: 1e-12 relative, with an absolute floor
 /// for the Lagrangian example, whose error is round-off (1.2e-15). The six bounded examples
 /// (`[[boundary]]`) were added with the boundary conditions and pinned from their first runs, as
-/// was `acoustics-2d-rigid-box-jittered` with the consistent coefficients of bounded boxes.
+/// was `acoustics-2d-rigid-box-jittered` with the consistent coefficients of bounded boxes, and
+/// `acoustics-2d-fast` with `scheme.preset = "fast"`.
 pub const REFERENCE: &[(&str, usize, Option<f64>, f64)] = &[
     (
         "acoustics-2d",
@@ -22,6 +23,12 @@ pub const REFERENCE: &[(&str, usize, Option<f64>, f64)] = &[
         32,
         Some(0.027304091232595685),
         0.978598815491118,
+    ),
+    (
+        "acoustics-2d-fast",
+        64,
+        Some(0.001779716291698088),
+        0.9985108167252281,
     ),
     (
         "acoustics-2d-muscl",

@@ -749,6 +749,9 @@ fn report(ladders: &[Ladder], peer: &[Point], a: &Args) -> Result<()> {
     Ok(())
 }
 
+/// A plotted line: label, points, colour.
+type Line = (String, Vec<(f64, f64)>, RGBColor);
+
 /// Log–log error against wall time, one line per variant (and Clawpack), the target dashed.
 fn plot(ladders: &[Ladder], peer: &[Point], target: f64, stem: &Path) -> Result<()> {
     font()?;
@@ -831,7 +834,7 @@ fn draw_plot<DB: DrawingBackend>(
         .map_err(e)?
         .label(format!("target {}", sci(target)))
         .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK));
-    let mut series: Vec<(String, Vec<(f64, f64)>, RGBColor)> = Vec::new();
+    let mut series: Vec<Line> = Vec::new();
     for (c, l) in ladders.iter().enumerate() {
         let v = &VARIANTS[l.variant];
         series.push((
