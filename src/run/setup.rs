@@ -378,6 +378,7 @@ pub(crate) fn solver_options(c: &RunConfig) -> SolverOptions {
             }),
         },
         kernel_width: c.kernel.width,
+        store_pairs: s.store_pairs,
     }
 }
 

@@ -9,7 +9,8 @@
 /// for the Lagrangian example, whose error is round-off (1.2e-15). The six bounded examples
 /// (`[[boundary]]`) were added with the boundary conditions and pinned from their first runs, as
 /// was `acoustics-2d-rigid-box-jittered` with the consistent coefficients of bounded boxes, and
-/// `acoustics-2d-rigid-disk` with the curved boundaries of regions.
+/// `acoustics-2d-rigid-disk` with the curved boundaries of regions and `acoustics-2d-fast` with
+/// `scheme.preset = "fast"`.
 pub const REFERENCE: &[(&str, usize, Option<f64>, f64)] = &[
     (
         "acoustics-2d",
@@ -23,6 +24,12 @@ pub const REFERENCE: &[(&str, usize, Option<f64>, f64)] = &[
         32,
         Some(0.027304091232595685),
         0.978598815491118,
+    ),
+    (
+        "acoustics-2d-fast",
+        64,
+        Some(0.001779716291698088),
+        0.9985108167252281,
     ),
     (
         "acoustics-2d-muscl",

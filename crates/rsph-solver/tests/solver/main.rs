@@ -11,3 +11,4 @@ mod curved;
 mod muscl;
 mod scheme;
 mod stiff;
+mod stored;
