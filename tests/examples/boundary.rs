@@ -87,16 +87,38 @@ pub fn check_boundary_points(name: &str, cfg: &RunConfig, out: &Path) {
     if curve_area > 0.0 {
         // A closed curve: Σ 2 w_i b_i = ∫ ν dS = 0 for the shared vectors of the consistent
         // coefficients (to round-off), and the areas add up to about its length (the shared
-        // vectors are ½ ∫ φ_i ν with Σ_i w_i φ_i = 1 on it; measured within 2 % on the disk).
+        // vectors are ½ ∫ φ_i ν with Σ_i w_i φ_i = 1 on it; measured 0.13 % short on the disk,
+        // where the directions of φ_i ν vary little within a support; at a polygon's corners
+        // they do, and |∫ φ_i ν| < ∫ φ_i). The paper's vectors do not close a curve (7 % of the
+        // length left over on the polygon room, docs/theory.md §13).
+        let perimeter = |v: &[[f64; 2]]| -> f64 {
+            (0..v.len())
+                .map(|k| {
+                    let (a, b) = (v[k], v[(k + 1) % v.len()]);
+                    ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt()
+                })
+                .sum()
+        };
         let length: f64 = cfg
             .shape
             .iter()
-            .map(|s| match (s.radius, s.inner, s.outer) {
-                (Some(r), _, _) => std::f64::consts::TAU * r,
-                (None, Some(a), Some(b)) => std::f64::consts::TAU * (a + b),
-                _ => f64::NAN,
-            })
+            .map(
+                |s| match (s.radius, s.inner, s.outer, &s.vertices, &s.file) {
+                    (Some(r), _, _, _, _) => std::f64::consts::TAU * r,
+                    (None, Some(a), Some(b), _, _) => std::f64::consts::TAU * (a + b),
+                    (_, _, _, Some(v), _) => {
+                        perimeter(&v.iter().map(|p| [p[0], p[1]]).collect::<Vec<_>>())
+                    }
+                    (_, _, _, _, Some(f)) => perimeter(&rsph::io::read_polygon(f).unwrap()),
+                    _ => f64::NAN,
+                },
+            )
             .sum();
+        assert!(
+            cfg.scheme.pair_correction == rsph::config::PairCorrectionChoice::Consistent,
+            "{name}: the curved examples use the consistent coefficients, whose shared vectors \
+             close the boundary"
+        );
         let closed = curve.iter().map(|v| v * v).sum::<f64>().sqrt();
         assert!(
             closed < 1e-12 * curve_area,
