@@ -52,6 +52,10 @@ fn the_examples_have_no_warnings() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples");
     for entry in std::fs::read_dir(dir).unwrap() {
         let path = entry.unwrap().path();
+        // The configurations; examples/ also holds the data files they read.
+        if path.extension().is_none_or(|e| e != "toml") {
+            continue;
+        }
         let cfg = RunConfig::from_file(&path, &[]).unwrap();
         assert_eq!(cfg.warnings(), Vec::<String>::new(), "{path:?}");
         let written = RunConfig::from_toml(&cfg.to_toml(), "config.toml", &[]).unwrap();
