@@ -1,7 +1,8 @@
-//! `probes.csv`: the state at the `[[probe]]` points after every step (and at the start), by the
-//! kernel's Shepard interpolation `u(y) = Σ_j w_j ζ(y − x_j) u_j / Σ_j w_j ζ(y − x_j)` over the
-//! particles within the support of `y` (`docs/io.md`, "Probes"): exact for constant fields, and
-//! a smoothing of width ε otherwise (an `O(h²)`-accurate average on a lattice).
+//! `probes.csv`: the state at the `[[probe]]` points after every step (and at the start), by a
+//! kernel-weighted least-squares fit of a quadratic polynomial to the particles around each
+//! point (`docs/io.md`, "Probes"): exact for polynomials of degree 2, so the interpolation error
+//! is `O(R³)` for a stencil of radius `R` (a Shepard average would smooth the field by `O(ε²)`).
+//! The stencil and its weights are computed once for fixed particles.
 
 use super::observer::Observer;
 use crate::config::ProbeConfig;
@@ -14,6 +15,8 @@ use std::path::Path;
 pub(crate) struct Probes {
     writer: rsph_io::CsvSeriesWriter,
     points: Vec<(String, [f64; 3])>,
+    /// The stencils, kept when the particles do not move.
+    stencils: Option<Vec<Stencil>>,
 }
 
 impl Probes {
@@ -40,15 +43,19 @@ impl Probes {
                 (p.name.clone(), x)
             })
             .collect();
+        let mut stencils = Vec::with_capacity(points.len());
         for (k, (name, y)) in points.iter().enumerate() {
-            if interpolate(sim, *y).is_none() {
-                bail!(
-                    "key `probe[{k}]`: probe '{name}' at {y:?} has no particle within a kernel \
-                     support (ε κ = {:.4e})",
+            match Stencil::new(sim, *y) {
+                Some(s) => stencils.push(s),
+                None => bail!(
+                    "key `probe[{k}]`: probe '{name}' at {y:?} has no particle within {:.4e} \
+                     ({GROWTH_STEPS} times 1.25 the kernel's support ε κ = {:.4e})",
+                    sim.kernel().support_radius() * 1.25f64.powi(GROWTH_STEPS),
                     sim.kernel().support_radius()
-                );
+                ),
             }
         }
+        let stencils = (!sim.moving()).then_some(stencils);
         let mut columns = vec!["step".to_owned(), "time".to_owned()];
         for (name, _) in &points {
             for v in variables {
@@ -67,14 +74,30 @@ impl Probes {
             None => rsph_io::CsvSeriesWriter::create(&path, &columns),
         }
         .with_context(|| format!("opening {}", path.display()))?;
-        Ok(Some(Self { writer, points }))
+        Ok(Some(Self {
+            writer,
+            points,
+            stencils,
+        }))
     }
 
     fn row(&mut self, sim: &dyn DynSimulation) -> Result<()> {
         let mut row = vec![sim.steps() as f64, sim.time()];
-        for (_, y) in &self.points {
-            let u = interpolate(sim, *y).unwrap_or_else(|| vec![f64::NAN; sim.components()]);
-            row.extend(u);
+        let u = sim.states();
+        let p = sim.components();
+        for (k, (_, y)) in self.points.iter().enumerate() {
+            let fresh;
+            let stencil = match &self.stencils {
+                Some(s) => Some(&s[k]),
+                None => {
+                    fresh = Stencil::new(sim, *y);
+                    fresh.as_ref()
+                }
+            };
+            match stencil {
+                Some(s) => row.extend((0..p).map(|c| s.apply(u, p, c))),
+                None => row.extend(std::iter::repeat_n(f64::NAN, p)),
+            }
         }
         self.writer
             .write_row(&row)
@@ -82,36 +105,158 @@ impl Probes {
     }
 }
 
-/// The Shepard interpolation of the states at `y` (`None` when no particle's support reaches
-/// it): one pass over the particles, which costs less than a step.
-pub(crate) fn interpolate(sim: &dyn DynSimulation, y: [f64; 3]) -> Option<Vec<f64>> {
-    let (_, length, periodic) = sim.domain_box();
-    let d = sim.dimension();
-    let p = sim.components();
-    let kernel = sim.kernel();
-    let radius = kernel.support_radius();
-    let x = sim.positions_flat();
-    let (w, u) = (sim.volumes(), sim.states());
-    let mut sum = 0.0;
-    let mut acc = vec![0.0; p];
-    for j in 0..sim.len() {
-        let mut r2 = 0.0;
-        for a in 0..d {
-            let mut r = y[a] - x[j * d + a];
-            if periodic[a] {
-                r -= length[a] * (r / length[a]).round();
-            }
-            r2 += r * r;
+/// How many times a stencil's radius may grow by 1.25 from the kernel's support to hold
+/// [`NEIGHBOURS_PER_TERM`] particles per polynomial coefficient.
+const GROWTH_STEPS: i32 = 3;
+
+/// Particles per coefficient of the fitted polynomial (6 in 2D, 10 in 3D) that a stencil
+/// gathers before it stops growing.
+const NEIGHBOURS_PER_TERM: usize = 3;
+
+/// The interpolation at one point `y`: `u(y) = Σ_k c_k u_{j_k}`, from the weighted
+/// least-squares fit of `u_j ≈ q(x_j − y)` over the polynomials `q` of degree ≤ 2 with weights
+/// `w_j ζ(|x_j − y| ε κ / R)` (the kernel stretched to the stencil's radius `R`):
+/// `c_k = ω_k p(δ_k)ᵀ M⁻¹ e_0`, `M = Σ_k ω_k p(δ_k) p(δ_k)ᵀ`, `δ_k = (x_{j_k} − y)/R`, with the
+/// monomials `p = (1, δ_a, δ_a δ_b)`. Where the neighbours cannot determine a quadratic (too
+/// few, or on a line), the fit falls back to degree 1, then to the Shepard average (degree 0).
+pub(crate) struct Stencil {
+    particles: Vec<usize>,
+    coefficients: Vec<f64>,
+}
+
+impl Stencil {
+    /// The stencil at `y`; `None` when no particle lies within the largest radius.
+    pub(crate) fn new(sim: &dyn DynSimulation, y: [f64; 3]) -> Option<Self> {
+        let (_, length, periodic) = sim.domain_box();
+        let d = sim.dimension();
+        let kernel = sim.kernel();
+        let support = kernel.support_radius();
+        let x = sim.positions_flat();
+        let offsets: Vec<(usize, [f64; 3], f64)> = {
+            let reach = support * 1.25f64.powi(GROWTH_STEPS);
+            (0..sim.len())
+                .filter_map(|j| {
+                    let mut r = [0.0; 3];
+                    for a in 0..d {
+                        r[a] = x[j * d + a] - y[a];
+                        if periodic[a] {
+                            r[a] -= length[a] * (r[a] / length[a]).round();
+                        }
+                    }
+                    let r2: f64 = r.iter().map(|v| v * v).sum();
+                    (r2 < reach * reach).then_some((j, r, r2.sqrt()))
+                })
+                .collect()
+        };
+        if offsets.is_empty() {
+            return None;
         }
-        if r2 < radius * radius {
-            let z = w[j] * kernel.value(r2.sqrt());
-            sum += z;
-            for c in 0..p {
-                acc[c] += z * u[j * p + c];
+        let terms = |degree: usize| match degree {
+            0 => 1,
+            1 => 1 + d,
+            _ => 1 + d + d * (d + 1) / 2,
+        };
+        let mut radius = support;
+        for _ in 0..GROWTH_STEPS {
+            if offsets.iter().filter(|o| o.2 < radius).count() >= NEIGHBOURS_PER_TERM * terms(2) {
+                break;
             }
+            radius *= 1.25;
+        }
+        let w = sim.volumes();
+        let near: Vec<(usize, [f64; 3], f64)> = offsets
+            .into_iter()
+            .filter(|o| o.2 < radius)
+            .map(|(j, r, len)| {
+                (
+                    j,
+                    r.map(|v| v / radius),
+                    w[j] * kernel.value(len * support / radius),
+                )
+            })
+            .filter(|o| o.2 > 0.0)
+            .collect();
+        if near.is_empty() {
+            return None;
+        }
+        (0..=2).rev().find_map(|degree| {
+            let m = terms(degree);
+            let basis = |r: &[f64; 3]| -> Vec<f64> {
+                let mut b = Vec::with_capacity(m);
+                b.push(1.0);
+                if degree >= 1 {
+                    b.extend_from_slice(&r[..d]);
+                }
+                if degree >= 2 {
+                    for a in 0..d {
+                        for c in a..d {
+                            b.push(r[a] * r[c]);
+                        }
+                    }
+                }
+                b
+            };
+            let mut gram = vec![0.0; m * m];
+            for (_, r, omega) in &near {
+                let b = basis(r);
+                for i in 0..m {
+                    for k in 0..m {
+                        gram[i * m + k] += omega * b[i] * b[k];
+                    }
+                }
+            }
+            let z = solve_first_column(&mut gram, m)?;
+            let coefficients = near
+                .iter()
+                .map(|(_, r, omega)| {
+                    omega * basis(r).iter().zip(&z).map(|(b, z)| b * z).sum::<f64>()
+                })
+                .collect();
+            Some(Self {
+                particles: near.iter().map(|o| o.0).collect(),
+                coefficients,
+            })
+        })
+    }
+
+    /// `Σ_k c_k u_{j_k, c}` for component `c` of states with `p` components per particle.
+    fn apply(&self, u: &[f64], p: usize, c: usize) -> f64 {
+        self.particles
+            .iter()
+            .zip(&self.coefficients)
+            .map(|(&j, &k)| k * u[j * p + c])
+            .sum()
+    }
+}
+
+/// `M⁻¹ e_0` for the symmetric positive semi-definite `m × m` matrix `M` (overwritten) by
+/// Cholesky factorisation; `None` when a pivot falls below `1e-10` of the largest diagonal
+/// entry (the neighbours do not determine the polynomial).
+fn solve_first_column(a: &mut [f64], m: usize) -> Option<Vec<f64>> {
+    let scale = (0..m).map(|i| a[i * m + i]).fold(0.0, f64::max);
+    for j in 0..m {
+        let pivot = a[j * m + j] - (0..j).map(|k| a[j * m + k] * a[j * m + k]).sum::<f64>();
+        if !(pivot > 1e-10 * scale) {
+            return None;
+        }
+        let l = pivot.sqrt();
+        a[j * m + j] = l;
+        for i in j + 1..m {
+            let s = a[i * m + j] - (0..j).map(|k| a[i * m + k] * a[j * m + k]).sum::<f64>();
+            a[i * m + j] = s / l;
         }
     }
-    (sum > 0.0).then(|| acc.into_iter().map(|a| a / sum).collect())
+    let mut z = vec![0.0; m];
+    z[0] = 1.0;
+    for i in 0..m {
+        let s = z[i] - (0..i).map(|k| a[i * m + k] * z[k]).sum::<f64>();
+        z[i] = s / a[i * m + i];
+    }
+    for i in (0..m).rev() {
+        let s = z[i] - (i + 1..m).map(|k| a[k * m + i] * z[k]).sum::<f64>();
+        z[i] = s / a[i * m + i];
+    }
+    Some(z)
 }
 
 impl Observer for Probes {

@@ -9,7 +9,8 @@
 /// for the Lagrangian example, whose error is round-off (1.2e-15). The six bounded examples
 /// (`[[boundary]]`) were added with the boundary conditions and pinned from their first runs, as
 /// was `acoustics-2d-rigid-box-jittered` with the consistent coefficients of bounded boxes, and
-/// `acoustics-2d-rigid-disk` and `acoustics-2d-polygon-room` with the curved boundaries of regions
+/// `acoustics-2d-rigid-disk`, `acoustics-2d-polygon-room` and `acoustics-2d-cylinder` with the
+/// curved boundaries of regions
 /// and `acoustics-2d-fast` with
 /// `scheme.preset = "fast"`.
 pub const REFERENCE: &[(&str, usize, Option<f64>, f64)] = &[
@@ -50,6 +51,7 @@ pub const REFERENCE: &[(&str, usize, Option<f64>, f64)] = &[
         Some(0.002829377261443755),
         0.9969364335652163,
     ),
+    ("acoustics-2d-cylinder", 131, None, 0.22399883010099964),
     ("acoustics-2d-polygon-room", 396, None, 0.4666223738800311),
     (
         "acoustics-2d-rigid-disk",

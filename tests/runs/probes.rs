@@ -29,10 +29,10 @@ fn table(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
 
 #[test]
 fn probes_follow_the_exact_solution_and_keep_constants() {
-    // The rigid disk's mode at the centre and off it: the Shepard average over a support of
-    // radius 2ε = 0.15 differs from the point value by about k² ε² / 8 ≈ 0.016 relative at the
-    // centre (J0 ≈ 1 − (kr)²/4, k = 4.79), on top of the run's own error (L2 3.7e-2 over the
-    // disk); the bound 0.05 holds both with a margin.
+    // The rigid disk's mode at the centre and off it: the quadratic fit over a stencil of
+    // radius R ≈ 0.15–0.2 misses the cubic and quartic terms of J0(kr) (k = 4.79), about
+    // (kR)⁴ / 64 ≈ 0.01 at most, on top of the run's own error (L2 3.7e-2 over the disk); the
+    // bound 0.05 holds both with a margin.
     let mut cfg = example("acoustics-2d-rigid-disk", &[]);
     cfg.probe = vec![probe("centre", [0.0, 0.0]), probe("off", [0.4, -0.2])];
     let dir = scratch("probes-mode");
@@ -88,14 +88,47 @@ fn probes_follow_the_exact_solution_and_keep_constants() {
     let dir = scratch("probes-constant");
     run_into(&cfg, &dir, How::default()).unwrap();
     let (_, rows) = table(&dir.join("probes.csv"));
-    // At t = 0 the interpolation alone: exact to round-off. Later the state itself drifts by
-    // the constraint residual of the consistent coefficients (1e-12 relative per step, measured
-    // 1.3e-13 after 5 steps), which bounds the later rows.
+    // At t = 0 the interpolation alone: exact to round-off (the coefficients sum to 1 up to
+    // the round-off of a 6 × 6 solve). Later the state itself drifts by the constraint residual
+    // of the consistent coefficients (1e-12 relative per step, measured 1.3e-13 after 5 steps),
+    // which bounds the later rows.
     for (k, row) in rows.iter().enumerate() {
-        let tol = if k == 0 { 1e-15 } else { 1e-11 };
+        let tol = if k == 0 { 1e-13 } else { 1e-11 };
         assert!(
             (row[2] - 1.25).abs() < tol && row[3].abs() < tol && row[4].abs() < tol,
             "{row:?}"
+        );
+    }
+}
+
+#[test]
+fn probes_are_exact_for_quadratic_fields() {
+    // A quadratic pressure at t = 0, at a point inside and at one 0.05 from the wall (a
+    // one-sided stencil): the fit reproduces polynomials of degree 2, so only round-off
+    // remains (the 6 × 6 solve on coordinates scaled to the stencil: 1e-12 is 1e4 ulps).
+    let q = |x: f64, y: f64| 1.0 + x - 2.0 * y + 3.0 * x * x - x * y + 0.5 * y * y;
+    let mut cfg = example(
+        "acoustics-2d-rigid-disk",
+        &[
+            "initial.formula=[\"1 + x - 2*y + 3*x^2 - x*y + 0.5*y^2\", \"0\", \"0\"]",
+            "time.final=0.01",
+        ],
+    );
+    let points = [[0.4, -0.2], [0.0, 0.745], [-0.52, -0.52]];
+    cfg.probe = points
+        .iter()
+        .enumerate()
+        .map(|(k, &p)| probe(&format!("p{k}"), p))
+        .collect();
+    let dir = scratch("probes-quadratic");
+    run_into(&cfg, &dir, How::default()).unwrap();
+    let (_, rows) = table(&dir.join("probes.csv"));
+    for (k, [x, y]) in points.iter().enumerate() {
+        let got = rows[0][2 + 3 * k];
+        assert!(
+            (got - q(*x, *y)).abs() < 1e-12,
+            "probe {k}: {got} against {}",
+            q(*x, *y)
         );
     }
 }

@@ -882,7 +882,7 @@ fn draw_plot<DB: DrawingBackend>(
 }
 
 /// The `model name` of `/proc/cpuinfo`.
-fn cpu_model() -> Option<String> {
+pub(crate) fn cpu_model() -> Option<String> {
     let s = std::fs::read_to_string("/proc/cpuinfo").ok()?;
     let line = s.lines().find(|l| l.starts_with("model name"))?;
     Some(line.split_once(':')?.1.trim().to_owned())

@@ -270,7 +270,10 @@ pub fn run(args: &[String]) -> Result<()> {
             for kind in [ErrorKind::Final, ErrorKind::SpaceTime] {
                 plot::plot_study(&r, kind, &dir.join(kind.label()))?;
             }
-            context.get_or_insert(c);
+            let first = context.get_or_insert_with(|| c.clone());
+            if c.revision != first.revision {
+                first.others.push((r.study.name.clone(), c.revision));
+            }
             results.push(r);
         }
         let context = context.context("no study to document")?;

@@ -1,8 +1,9 @@
-//! `cargo xtask bench` and `cargo xtask convergence`.
+//! `cargo xtask bench`, `cargo xtask convergence` and `cargo xtask cylinder`.
 
 mod accuracy;
 mod bench;
 mod convergence;
+mod cylinder;
 
 use anyhow::{Result, bail};
 
@@ -19,6 +20,7 @@ fn real_main() -> Result<()> {
         Some("bench") if args.iter().any(|a| a == "--accuracy") => accuracy::run(&args[1..]),
         Some("bench") => bench::run(&args[1..]),
         Some("convergence") => convergence::run(&args[1..]),
+        Some("cylinder") => cylinder::run(&args[1..]),
         Some("help") | Some("--help") | None => {
             println!("{USAGE}");
             Ok(())
@@ -44,4 +46,9 @@ const USAGE: &str = "usage: cargo xtask <task>
         options, the error-time Pareto front, and Clawpack on the same problem when python3
         imports clawpack (ratio of the times to the target); results in DIR (target/accuracy);
         --at N runs the selected variants at N only, the values of --compare (default
-        scheme.store_pairs=true) interleaved over --repeat rounds";
+        scheme.store_pairs=true) interleaved over --repeat rounds
+  cylinder [--per-side N ...] [--set KEY=VALUE ...] [--out DIR] [--doc]
+        the rigid-cylinder benchmark (Tam & Hardin, Category 1 Problem 1) of
+        xtask/cylinder/cylinder.toml at each N (default 200, 400, 800): errors of the pressure
+        histories at A, B, C over 6 <= t <= 10 against xtask/cylinder/exact.csv, wall times, a
+        plot, in DIR (target/cylinder); --doc also writes docs/convergence/cylinder.md and the plot";

@@ -90,6 +90,8 @@ pub trait DynSimulation: Send {
     fn kernel(&self) -> &rsph_kernels::Kernel;
     /// The box: lower corner, edge lengths (padded to 3) and periodicity.
     fn domain_box(&self) -> ([f64; 3], [f64; 3], [bool; 3]);
+    /// Whether the particles move (the model has a transport field).
+    fn moving(&self) -> bool;
     /// `u_i − u(x_i, t)` at the current time, `N × p` values, with an exact solution.
     fn errors(&self) -> Option<Vec<f64>>;
     /// Diagnostics of the current state.
@@ -203,6 +205,9 @@ impl<V: Vector, M: Model<V, P> + 'static, const P: usize> DynSimulation for Simu
     }
     fn kernel(&self) -> &rsph_kernels::Kernel {
         Simulation::kernel(self)
+    }
+    fn moving(&self) -> bool {
+        Simulation::moving(self)
     }
     fn domain_box(&self) -> ([f64; 3], [f64; 3], [bool; 3]) {
         let d = Simulation::domain(self);

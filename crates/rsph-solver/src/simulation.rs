@@ -345,6 +345,12 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
     pub fn domain(&self) -> &Domain<V> {
         &self.domain
     }
+    /// Whether the particles move with the model's transport field (then the neighbour lists
+    /// are rebuilt as they go).
+    pub fn moving(&self) -> bool {
+        self.moving
+    }
+
     /// The kernel.
     pub fn kernel(&self) -> &Kernel {
         &self.kernel

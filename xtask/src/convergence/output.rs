@@ -19,6 +19,9 @@ pub struct RunContext {
     pub threads: usize,
     /// The command line.
     pub command: String,
+    /// Studies whose results came from runs at other revisions (`--from-results`):
+    /// `(study, revision)`.
+    pub others: Vec<(String, String)>,
 }
 
 impl RunContext {
@@ -49,6 +52,7 @@ impl RunContext {
             date: utc_now(),
             threads: rayon::current_num_threads(),
             command,
+            others: Vec::new(),
         }
     }
 }
@@ -357,6 +361,7 @@ pub fn read_back(study: Study, dir: &Path) -> Result<(StudyResult, RunContext)> 
         date: field("date_utc")?.as_str().unwrap_or("").to_owned(),
         threads: field("threads")?.as_u64().unwrap_or(0) as usize,
         command: field("command")?.as_str().unwrap_or("").to_owned(),
+        others: Vec::new(),
     };
     let seconds = field("seconds")?.as_f64().unwrap_or(0.0);
     let csv_path = dir.join("results.csv");

@@ -261,11 +261,11 @@ impl Grid {
         quotient
     }
 
-    /// Makes the matrix of a bounded set (a region's particles, whose system has more null
-    /// vectors than the constant, `docs/theory.md` §13) positive definite: a node no particle
-    /// reaches (an all-zero row) gets a unit diagonal, which decouples it, and every other
-    /// diagonal entry grows by `tau` times itself. A preconditioner only needs to be positive
-    /// definite; the null vectors are projected out of the iteration.
+    /// Makes the coarse matrix positive definite: a node no particle reaches (an all-zero row,
+    /// inside a hole of a region) gets a unit diagonal, which decouples it, and every other
+    /// diagonal entry grows by `tau` times itself — `tau > 0` for a bounded set, whose system
+    /// has more null vectors than the constant (`docs/theory.md` §13). A preconditioner only
+    /// needs to be positive definite; the null vectors are projected out of the iteration.
     pub(crate) fn regularize(&mut self, tau: f64) {
         let d = self.d;
         let band = self.band();
@@ -279,7 +279,7 @@ impl Grid {
         for row in self.values.chunks_mut(band) {
             if row.iter().all(|&v| v == 0.0) {
                 row[centre] = 1.0;
-            } else {
+            } else if tau > 0.0 {
                 row[centre] *= 1.0 + tau;
             }
         }

@@ -105,9 +105,9 @@ impl Coarse {
             return Ok(None);
         };
         let mut grid = space.matrix(sys);
-        if sys.is_tied() {
-            grid.regularize(TIED_SHIFT);
-        }
+        // Nodes no particle reaches (inside a region's holes) are decoupled in every set; the
+        // diagonal shift is for bounded sets only (unchanged entries otherwise).
+        grid.regularize(if sys.is_tied() { TIED_SHIFT } else { 0.0 });
         let mut levels = Vec::new();
         while grid.nodes > coarsest {
             let Some(next) = grid.coarsen() else {
