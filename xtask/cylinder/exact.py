@@ -201,7 +201,15 @@ def check():
                 abs(special.jv(n, x) - float(mpmath.besselj(n, x))),
             )
     expect("scipy's J_n and Y_n' against mpmath", err, 1e-12)
-    # 7. The published form differs by the wave scattered before t = 0: measured, not a check.
+    # 7. The stored histories (exact.csv beside this script) are this solution.
+    import os
+
+    stored = np.loadtxt(os.path.join(os.path.dirname(__file__), "exact.csv"), delimiter=",",
+                        skiprows=1)
+    again = sol.probes(stored[:, 0])
+    err = max(np.max(np.abs(again[k] - stored[:, 1 + i])) for i, k in enumerate("ABC"))
+    expect("exact.csv reproduced", err, 1e-11)
+    # 8. The published form differs by the wave scattered before t = 0: measured, not a check.
     diff = max(
         np.max(np.abs(published(sol, r, math.radians(deg), t) - ref[k]))
         for k, (r, deg) in PROBES.items()
