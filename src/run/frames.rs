@@ -193,6 +193,117 @@ pub(crate) fn write_boundary(dir: &Path, sim: &dyn DynSimulation, c: &RunConfig)
         .with_context(|| format!("writing {}", path.display()))
 }
 
+/// Segments per full circle in `boundary_curves.vtu`: the chords depart from the circle by
+/// `r (1 − cos(π/256)) < 7.6e-5 r`.
+const CIRCLE_SEGMENTS: usize = 256;
+
+/// The curves of a region as points and segments, in each curve's direction (the region on
+/// their left), with each segment's outward unit normal (the right normal of its tangent) and
+/// the index of its tag ([`rsph_geometry::Region::tags`]).
+pub(crate) struct CurveSegments {
+    pub points: Vec<[f64; 3]>,
+    pub segments: Vec<[u32; 2]>,
+    pub normals: Vec<[f64; 3]>,
+    pub lengths: Vec<f64>,
+    pub tags: Vec<u32>,
+}
+
+pub(crate) fn curve_segments(
+    region: &rsph_geometry::Region<rsph_geometry::DVec2>,
+) -> CurveSegments {
+    let mut out = CurveSegments {
+        points: Vec::new(),
+        segments: Vec::new(),
+        normals: Vec::new(),
+        lengths: Vec::new(),
+        tags: Vec::new(),
+    };
+    for (curve, tag) in region.curves() {
+        let vertices: Vec<[f64; 2]> = match curve {
+            rsph_geometry::Curve::Polyline(v) => v.clone(),
+            rsph_geometry::Curve::Circle {
+                center,
+                radius,
+                counter_clockwise,
+            } => {
+                let sign = if *counter_clockwise { 1.0 } else { -1.0 };
+                (0..CIRCLE_SEGMENTS)
+                    .map(|k| {
+                        let a = sign * std::f64::consts::TAU * k as f64 / CIRCLE_SEGMENTS as f64;
+                        [center[0] + radius * a.cos(), center[1] + radius * a.sin()]
+                    })
+                    .collect()
+            }
+        };
+        let first = out.points.len() as u32;
+        let n = vertices.len();
+        for (k, v) in vertices.iter().enumerate() {
+            let w = vertices[(k + 1) % n];
+            let (tx, ty) = (w[0] - v[0], w[1] - v[1]);
+            let len = tx.hypot(ty);
+            out.points.push([v[0], v[1], 0.0]);
+            out.segments
+                .push([first + k as u32, first + ((k + 1) % n) as u32]);
+            out.normals.push([ty / len, -tx / len, 0.0]);
+            out.lengths.push(len);
+            out.tags.push(u32::from(*tag));
+        }
+    }
+    out
+}
+
+/// Writes `boundary_curves.vtu` for a configuration with `[[shape]]`: the region's curves as
+/// line segments with the cell arrays `normal` (outward unit normal), `length`, `face`
+/// (`6 + k` for the `k`-th tag, as in `boundary.vtu`) and `condition` (as in `boundary.vtu`).
+pub(crate) fn write_curves(dir: &Path, c: &RunConfig) -> Result<()> {
+    if c.shape.is_empty() {
+        return Ok(());
+    }
+    let lower = c.domain.lower();
+    let length = c.domain.length();
+    let domain = rsph_geometry::Domain::new(
+        rsph_geometry::DVec2::new(lower[0], lower[1]),
+        rsph_geometry::DVec2::new(length[0], length[1]),
+        c.domain.periodic(),
+    )
+    .context("key `domain`")?;
+    let region = super::setup::region(c, &domain)?;
+    let curves = curve_segments(&region);
+    let tags = region.tags();
+    let condition_of = |tag: &str| -> u32 {
+        c.boundary
+            .iter()
+            .find(|b| b.tags.iter().any(|t| t == tag))
+            .and_then(|b| rsph_models::Condition::parse(&b.condition))
+            .and_then(|k| rsph_models::Condition::ALL.iter().position(|a| *a == k))
+            .map_or(u32::MAX, |k| k as u32)
+    };
+    let face: Vec<u32> = curves.tags.iter().map(|&t| 6 + t).collect();
+    let condition: Vec<u32> = curves
+        .tags
+        .iter()
+        .map(|&t| condition_of(&tags[t as usize]))
+        .collect();
+    let path = dir.join("boundary_curves.vtu");
+    let encoding = match c.output.compression {
+        Compression::None => rsph_io::Encoding::Binary,
+        Compression::Zlib => rsph_io::Encoding::Zlib,
+    };
+    rsph_io::write_vtu_lines(
+        &path,
+        &rsph_io::PointData::new(&curves.points),
+        &curves.segments,
+        &[
+            rsph_io::PointArray::vector("normal", &curves.normals),
+            rsph_io::PointArray::scalar("length", &curves.lengths),
+            rsph_io::PointArray::ids("face", &face),
+            rsph_io::PointArray::ids("condition", &condition),
+        ],
+        encoding,
+    )
+    .with_context(|| format!("writing {}", path.display()))
+}
+
 /// Per variable, `(prefix + name, components, values)` from the flat `N × p` array `u`: scalars
 /// as they are, vectors padded to 3 components with zeros.
 fn columns(
@@ -243,6 +354,74 @@ impl Observer for Frames {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn curve_segments_close_the_boundary_with_outward_normals() {
+        use rsph_geometry::{DVec2, Domain, Region, Role, Shape, TaggedShape};
+        // A periodic box [0, 2]² with a disk hole and a square hole: every curve closes
+        // (Σ length ν = 0) and ½ Σ length (ν · midpoint) is minus the area each hole's chords
+        // enclose (ν points out of the region, into the holes).
+        let domain = Domain::new(DVec2::ZERO, DVec2::splat(2.0), [true; 3]).unwrap();
+        let r = 0.3;
+        let shapes = vec![
+            TaggedShape {
+                shape: Shape::Disk {
+                    center: [0.6, 0.6],
+                    radius: r,
+                },
+                role: Role::Outside,
+                tag: "cylinder".into(),
+            },
+            TaggedShape {
+                shape: Shape::Polygon {
+                    vertices: vec![[1.2, 1.2], [1.7, 1.2], [1.7, 1.7], [1.2, 1.7]],
+                },
+                role: Role::Outside,
+                tag: "pillar".into(),
+            },
+        ];
+        let region = Region::new(domain, shapes).unwrap();
+        let c = super::curve_segments(&region);
+        assert_eq!(c.segments.len(), super::CIRCLE_SEGMENTS + 4);
+        for tag in 0..2u32 {
+            let (mut sum, mut flux) = ([0.0f64; 2], 0.0);
+            for (k, s) in c
+                .segments
+                .iter()
+                .enumerate()
+                .filter(|(k, _)| c.tags[*k] == tag)
+            {
+                let (a, b) = (c.points[s[0] as usize], c.points[s[1] as usize]);
+                let len = (b[0] - a[0]).hypot(b[1] - a[1]);
+                assert!((len - c.lengths[k]).abs() < 1e-15);
+                let n = c.normals[k];
+                sum[0] += len * n[0];
+                sum[1] += len * n[1];
+                flux += 0.5 * len * (n[0] * 0.5 * (a[0] + b[0]) + n[1] * 0.5 * (a[1] + b[1]));
+            }
+            let n = super::CIRCLE_SEGMENTS as f64;
+            let hole = if tag == 0 {
+                0.5 * n * r * r * (std::f64::consts::TAU / n).sin()
+            } else {
+                0.25
+            };
+            assert!(
+                sum[0].abs() < 1e-14 && sum[1].abs() < 1e-14,
+                "tag {tag}: {sum:?}"
+            );
+            assert!(
+                (flux + hole).abs() < 1e-13,
+                "tag {tag}: {flux} against −{hole}"
+            );
+        }
+        // On the rightmost point of the circle the outward normal points into the hole (−x).
+        let k = (0..super::CIRCLE_SEGMENTS)
+            .max_by(|&a, &b| c.points[a][0].total_cmp(&c.points[b][0]))
+            .unwrap();
+        let m = c.normals[k][0]
+            + c.normals[(k + super::CIRCLE_SEGMENTS - 1) % super::CIRCLE_SEGMENTS][0];
+        assert!(m < -1.9, "{m}");
+    }
 
     #[test]
     fn vector_variables_are_padded_to_three_components() {

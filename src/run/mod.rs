@@ -299,6 +299,7 @@ impl Outputs {
         let variables = sim.variables();
         if c.output.vtu {
             frames::write_boundary(dir, sim, c)?;
+            frames::write_curves(dir, c)?;
         }
         Ok(Self {
             dir: dir.to_owned(),

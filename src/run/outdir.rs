@@ -16,12 +16,13 @@ use anyhow::{Context, Result, bail};
 use std::path::{Path, PathBuf};
 
 /// The files of fixed name a run writes.
-const FIXED: [&str; 7] = [
+const FIXED: [&str; 8] = [
     "config.toml",
     "summary.json",
     "diagnostics.csv",
     "frames.pvd",
     "boundary.vtu",
+    "boundary_curves.vtu",
     "checkpoint.rsphck",
     "last_good.rsphck",
 ];

@@ -278,6 +278,7 @@ pub fn write_particles_csv(path: impl AsRef<Path>, dim: usize, data: &PointData<
                         ArrayValues::F64(v) => push_f64(&mut line, v[k]),
                         ArrayValues::U32(v) => line.push_str(&v[k].to_string()),
                         ArrayValues::I64(v) => line.push_str(&v[k].to_string()),
+                        ArrayValues::U8(v) => line.push_str(&v[k].to_string()),
                     }
                 }
             }

@@ -66,4 +66,5 @@ pub use polygon::read_polygon;
 pub use pvd::{PvdEntry, PvdWriter, read_pvd};
 pub use vtu::{
     ArrayValues, Encoding, PointArray, PointData, VtuArray, VtuData, read_vtu, write_vtu,
+    write_vtu_lines,
 };

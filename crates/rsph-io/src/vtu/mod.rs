@@ -8,4 +8,4 @@ mod read;
 mod write;
 
 pub use read::{VtuArray, VtuData, read_vtu};
-pub use write::{ArrayValues, Encoding, PointArray, PointData, write_vtu};
+pub use write::{ArrayValues, Encoding, PointArray, PointData, write_vtu, write_vtu_lines};

@@ -20,6 +20,8 @@ pub enum ArrayValues<'a> {
     U32(&'a [u32]),
     /// Signed 64-bit integers, written as `Int64`.
     I64(&'a [i64]),
+    /// Bytes, written as `UInt8` (e.g. VTK cell types).
+    U8(&'a [u8]),
 }
 
 impl ArrayValues<'_> {
@@ -29,6 +31,7 @@ impl ArrayValues<'_> {
             ArrayValues::F64(v) => v.len(),
             ArrayValues::U32(v) => v.len(),
             ArrayValues::I64(v) => v.len(),
+            ArrayValues::U8(v) => v.len(),
         }
     }
 
@@ -43,6 +46,7 @@ impl ArrayValues<'_> {
             ArrayValues::F64(_) => "Float64",
             ArrayValues::U32(_) => "UInt32",
             ArrayValues::I64(_) => "Int64",
+            ArrayValues::U8(_) => "UInt8",
         }
     }
 
@@ -51,6 +55,7 @@ impl ArrayValues<'_> {
         match self {
             ArrayValues::F64(_) | ArrayValues::I64(_) => 8,
             ArrayValues::U32(_) => 4,
+            ArrayValues::U8(_) => 1,
         }
     }
 
@@ -60,6 +65,7 @@ impl ArrayValues<'_> {
             ArrayValues::F64(v) => put_le(out, &v[range], |x| x.to_le_bytes()),
             ArrayValues::U32(v) => put_le(out, &v[range], |x| x.to_le_bytes()),
             ArrayValues::I64(v) => put_le(out, &v[range], |x| x.to_le_bytes()),
+            ArrayValues::U8(v) => out.extend_from_slice(&v[range]),
         }
     }
 
@@ -72,6 +78,9 @@ impl ArrayValues<'_> {
                 let _ = write!(out, "{}", v[i]);
             }
             ArrayValues::I64(v) => {
+                let _ = write!(out, "{}", v[i]);
+            }
+            ArrayValues::U8(v) => {
                 let _ = write!(out, "{}", v[i]);
             }
         }
@@ -212,8 +221,14 @@ impl<'a> PointData<'a> {
     /// # Errors
     /// [`IoError::InvalidInput`] naming the first offending array.
     pub fn validate(&self) -> Result<()> {
-        let n = self.points.len();
-        for (k, a) in self.arrays.iter().enumerate() {
+        validate_arrays(self.points.len(), &self.arrays, "points")
+    }
+}
+
+/// Checks arrays of `n` items (points or cells) as [`PointData::validate`] does.
+fn validate_arrays(n: usize, arrays: &[PointArray<'_>], items: &str) -> Result<()> {
+    {
+        for (k, a) in arrays.iter().enumerate() {
             let what = || format!("array `{}`", a.name);
             if a.name.is_empty() {
                 return Err(IoError::invalid(format!("array #{k}"), "the name is empty"));
@@ -224,20 +239,20 @@ impl<'a> PointData<'a> {
                     "the name contains control characters",
                 ));
             }
-            if self.arrays[..k].iter().any(|b| b.name == a.name) {
+            if arrays[..k].iter().any(|b| b.name == a.name) {
                 return Err(IoError::invalid(what(), "the name is used twice"));
             }
             if a.components == 0 {
                 return Err(IoError::invalid(what(), "zero components"));
             }
-            let expected = n
-                .checked_mul(a.components)
-                .ok_or_else(|| IoError::invalid(what(), "points × components overflows"))?;
+            let expected = n.checked_mul(a.components).ok_or_else(|| {
+                IoError::invalid(what(), format!("{items} × components overflows"))
+            })?;
             if a.values.len() != expected {
                 return Err(IoError::invalid(
                     what(),
                     format!(
-                        "{} values for {n} points × {} components (expected {expected})",
+                        "{} values for {n} {items} × {} components (expected {expected})",
                         a.values.len(),
                         a.components
                     ),
@@ -589,6 +604,99 @@ pub fn write_vtu(path: impl AsRef<Path>, data: &PointData<'_>, encoding: Encodin
             ("types", Generated::Types(n)),
         ] {
             write_data_array(w, ind, name, 1, Source::Cells(generated), encoding)?;
+        }
+        write_str(
+            w,
+            "      </Cells>\n    </Piece>\n  </UnstructuredGrid>\n</VTKFile>\n",
+        )
+    })
+}
+
+/// Writes a `.vtu` file of line segments (VTK_LINE cells, type 3) between the points of `data`:
+/// curves such as a region's boundary, with the point arrays of `data` and `cell_arrays`, one
+/// tuple per segment in the order of `segments`. ParaView, pyvista and meshio read it.
+///
+/// # Errors
+/// [`IoError::InvalidInput`] for a segment whose end is not a point, or arrays that fail the
+/// checks of [`PointData::validate`] (per segment for `cell_arrays`); [`IoError::Io`] if the
+/// file cannot be written.
+pub fn write_vtu_lines(
+    path: impl AsRef<Path>,
+    data: &PointData<'_>,
+    segments: &[[u32; 2]],
+    cell_arrays: &[PointArray<'_>],
+    encoding: Encoding,
+) -> Result<()> {
+    let path = path.as_ref();
+    data.validate()?;
+    validate_arrays(segments.len(), cell_arrays, "segments")?;
+    let n = data.len();
+    if let Some((k, s)) = segments
+        .iter()
+        .enumerate()
+        .find(|(_, s)| s.iter().any(|&e| e as usize >= n))
+    {
+        return Err(IoError::invalid(
+            format!("segment #{k}"),
+            format!("ends {s:?} are not among the {n} points"),
+        ));
+    }
+    let m = segments.len();
+    let encoding = if encoding == Encoding::Zlib && (n == 0 || m == 0) {
+        Encoding::Binary
+    } else {
+        encoding
+    };
+    let connectivity: Vec<i64> = segments.iter().flatten().map(|&e| i64::from(e)).collect();
+    let offsets: Vec<i64> = (1..=m as i64).map(|k| 2 * k).collect();
+    let types = vec![3u8; m];
+    write_atomically(path, false, |w| {
+        let compressor = if encoding == Encoding::Zlib {
+            " compressor=\"vtkZLibDataCompressor\""
+        } else {
+            ""
+        };
+        write_str(
+            w,
+            &format!(
+                "<?xml version=\"1.0\"?>\n\
+                 <VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" \
+                 header_type=\"UInt64\"{compressor}>\n  <UnstructuredGrid>\n    \
+                 <Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{m}\">\n      <PointData>\n"
+            ),
+        )?;
+        let ind = "        ";
+        for a in &data.arrays {
+            write_data_array(
+                w,
+                ind,
+                a.name,
+                a.components,
+                Source::Given(a.values),
+                encoding,
+            )?;
+        }
+        write_str(w, "      </PointData>\n      <CellData>\n")?;
+        for a in cell_arrays {
+            write_data_array(
+                w,
+                ind,
+                a.name,
+                a.components,
+                Source::Given(a.values),
+                encoding,
+            )?;
+        }
+        write_str(w, "      </CellData>\n      <Points>\n")?;
+        let points = ArrayValues::F64(data.points.as_flattened());
+        write_data_array(w, ind, "Points", 3, Source::Given(points), encoding)?;
+        write_str(w, "      </Points>\n      <Cells>\n")?;
+        for (name, values) in [
+            ("connectivity", ArrayValues::I64(&connectivity)),
+            ("offsets", ArrayValues::I64(&offsets)),
+            ("types", ArrayValues::U8(&types)),
+        ] {
+            write_data_array(w, ind, name, 1, Source::Given(values), encoding)?;
         }
         write_str(
             w,

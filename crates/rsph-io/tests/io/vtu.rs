@@ -2,7 +2,9 @@
 
 use std::path::{Path, PathBuf};
 
-use rsph_io::{Encoding, IoError, PointArray, PointData, VtuProblem, read_vtu, write_vtu};
+use rsph_io::{
+    Encoding, IoError, PointArray, PointData, VtuProblem, read_vtu, write_vtu, write_vtu_lines,
+};
 use vtkio::IOBuffer;
 use vtkio::model::{Attribute, CellType, DataSet, Piece, UnstructuredGridPiece, VertexNumbers};
 
@@ -363,4 +365,85 @@ fn writes_samples_for_external_readers() {
     for (k, e) in ["binary", "zlib", "ascii"].iter().enumerate() {
         pvd.add(k as f64 * 0.5, format!("sample-{e}.vtu")).unwrap();
     }
+}
+
+#[test]
+fn line_segments_round_trip_through_vtkio_with_their_cell_data() {
+    // A closed triangle of three segments with a normal and a tag per segment.
+    let dir = scratch("lines");
+    let points = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+    let segments = [[0u32, 1], [1, 2], [2, 0]];
+    let normals = [
+        [0.0, -1.0, 0.0],
+        [0.5f64.sqrt(), 0.5f64.sqrt(), 0.0],
+        [-1.0, 0.0, 0.0],
+    ];
+    let tags = [6u32, 6, 7];
+    for encoding in ENCODINGS {
+        let path = dir.join(format!("lines-{encoding:?}.vtu"));
+        write_vtu_lines(
+            &path,
+            &PointData::new(&points),
+            &segments,
+            &[
+                PointArray::vector("normal", &normals),
+                PointArray::ids("face", &tags),
+            ],
+            encoding,
+        )
+        .unwrap();
+        let piece = vtkio_piece(&path);
+        assert_eq!(f64_bits(&piece.points), bits(points.as_flattened()));
+        assert_eq!(piece.cells.types, vec![CellType::Line; 3], "{encoding:?}");
+        let VertexNumbers::XML {
+            connectivity,
+            offsets,
+        } = &piece.cells.cell_verts
+        else {
+            panic!("expected XML cell arrays");
+        };
+        assert_eq!(*connectivity, vec![0, 1, 1, 2, 2, 0]);
+        assert_eq!(*offsets, vec![2, 4, 6]);
+        let cell = |name: &str| {
+            piece
+                .data
+                .cell
+                .iter()
+                .find_map(|a| match a {
+                    Attribute::DataArray(a) if a.name == name => {
+                        Some((a.data.clone(), a.num_comp()))
+                    }
+                    _ => None,
+                })
+                .unwrap_or_else(|| panic!("cell array {name}"))
+        };
+        let (n, c) = cell("normal");
+        assert_eq!((f64_bits(&n), c), (bits(normals.as_flattened()), 3));
+        assert_eq!(cell("face"), (IOBuffer::U32(tags.to_vec()), 1));
+    }
+    // A segment that ends outside the points, and a cell array of the wrong length.
+    let e = write_vtu_lines(
+        dir.join("bad.vtu"),
+        &PointData::new(&points),
+        &[[0, 3]],
+        &[],
+        Encoding::Binary,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("segment #0") && e.contains("not among the 3 points"),
+        "{e}"
+    );
+    let e = write_vtu_lines(
+        dir.join("bad.vtu"),
+        &PointData::new(&points),
+        &segments,
+        &[PointArray::ids("face", &tags[..2])],
+        Encoding::Binary,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("face") && e.contains("3 segments"), "{e}");
+    assert!(!dir.join("bad.vtu").exists());
 }
