@@ -559,11 +559,30 @@ fn write_ascii<W: Write>(
 /// [`IoError::InvalidInput`] if the frame fails [`PointData::validate`] (nothing is written);
 /// [`IoError::Io`] if the file cannot be created or written.
 pub fn write_vtu(path: impl AsRef<Path>, data: &PointData<'_>, encoding: Encoding) -> Result<()> {
-    let path = path.as_ref();
     data.validate()?;
     let n = data.len();
+    let cells = [
+        ("connectivity", Source::Cells(Generated::Connectivity(n))),
+        ("offsets", Source::Cells(Generated::Offsets(n))),
+        ("types", Source::Cells(Generated::Types(n))),
+    ];
+    write_grid(path.as_ref(), data, n, &cells, &[], encoding)
+}
+
+/// Writes a validated unstructured grid: `data`'s points and point arrays, `cells` cells given
+/// by their `connectivity`, `offsets` and `types` arrays, and `cell_arrays` (a `<CellData>`
+/// element only when there are some).
+fn write_grid(
+    path: &Path,
+    data: &PointData<'_>,
+    cells: usize,
+    cell_sources: &[(&str, Source<'_>); 3],
+    cell_arrays: &[PointArray<'_>],
+    encoding: Encoding,
+) -> Result<()> {
+    let n = data.len();
     // An empty zlib array would need zero blocks, which some readers reject.
-    let encoding = if encoding == Encoding::Zlib && n == 0 {
+    let encoding = if encoding == Encoding::Zlib && (n == 0 || cells == 0) {
         Encoding::Binary
     } else {
         encoding
@@ -580,30 +599,36 @@ pub fn write_vtu(path: impl AsRef<Path>, data: &PointData<'_>, encoding: Encodin
                 "<?xml version=\"1.0\"?>\n\
                  <VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" \
                  header_type=\"UInt64\"{compressor}>\n  <UnstructuredGrid>\n    \
-                 <Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{n}\">\n      <PointData>\n"
+                 <Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{cells}\">\n      <PointData>\n"
             ),
         )?;
         let ind = "        ";
-        for a in &data.arrays {
-            write_data_array(
-                w,
-                ind,
-                a.name,
-                a.components,
-                Source::Given(a.values),
-                encoding,
-            )?;
+        let arrays = |w: &mut _, list: &[PointArray<'_>]| -> std::io::Result<()> {
+            for a in list {
+                write_data_array(
+                    w,
+                    ind,
+                    a.name,
+                    a.components,
+                    Source::Given(a.values),
+                    encoding,
+                )?;
+            }
+            Ok(())
+        };
+        arrays(w, &data.arrays)?;
+        write_str(w, "      </PointData>\n")?;
+        if !cell_arrays.is_empty() {
+            write_str(w, "      <CellData>\n")?;
+            arrays(w, cell_arrays)?;
+            write_str(w, "      </CellData>\n")?;
         }
-        write_str(w, "      </PointData>\n      <Points>\n")?;
+        write_str(w, "      <Points>\n")?;
         let points = ArrayValues::F64(data.points.as_flattened());
         write_data_array(w, ind, "Points", 3, Source::Given(points), encoding)?;
         write_str(w, "      </Points>\n      <Cells>\n")?;
-        for (name, generated) in [
-            ("connectivity", Generated::Connectivity(n)),
-            ("offsets", Generated::Offsets(n)),
-            ("types", Generated::Types(n)),
-        ] {
-            write_data_array(w, ind, name, 1, Source::Cells(generated), encoding)?;
+        for (name, source) in cell_sources {
+            write_data_array(w, ind, name, 1, *source, encoding)?;
         }
         write_str(
             w,
@@ -642,65 +667,16 @@ pub fn write_vtu_lines(
         ));
     }
     let m = segments.len();
-    let encoding = if encoding == Encoding::Zlib && (n == 0 || m == 0) {
-        Encoding::Binary
-    } else {
-        encoding
-    };
     let connectivity: Vec<i64> = segments.iter().flatten().map(|&e| i64::from(e)).collect();
     let offsets: Vec<i64> = (1..=m as i64).map(|k| 2 * k).collect();
     let types = vec![3u8; m];
-    write_atomically(path, false, |w| {
-        let compressor = if encoding == Encoding::Zlib {
-            " compressor=\"vtkZLibDataCompressor\""
-        } else {
-            ""
-        };
-        write_str(
-            w,
-            &format!(
-                "<?xml version=\"1.0\"?>\n\
-                 <VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" \
-                 header_type=\"UInt64\"{compressor}>\n  <UnstructuredGrid>\n    \
-                 <Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{m}\">\n      <PointData>\n"
-            ),
-        )?;
-        let ind = "        ";
-        for a in &data.arrays {
-            write_data_array(
-                w,
-                ind,
-                a.name,
-                a.components,
-                Source::Given(a.values),
-                encoding,
-            )?;
-        }
-        write_str(w, "      </PointData>\n      <CellData>\n")?;
-        for a in cell_arrays {
-            write_data_array(
-                w,
-                ind,
-                a.name,
-                a.components,
-                Source::Given(a.values),
-                encoding,
-            )?;
-        }
-        write_str(w, "      </CellData>\n      <Points>\n")?;
-        let points = ArrayValues::F64(data.points.as_flattened());
-        write_data_array(w, ind, "Points", 3, Source::Given(points), encoding)?;
-        write_str(w, "      </Points>\n      <Cells>\n")?;
-        for (name, values) in [
-            ("connectivity", ArrayValues::I64(&connectivity)),
-            ("offsets", ArrayValues::I64(&offsets)),
-            ("types", ArrayValues::U8(&types)),
-        ] {
-            write_data_array(w, ind, name, 1, Source::Given(values), encoding)?;
-        }
-        write_str(
-            w,
-            "      </Cells>\n    </Piece>\n  </UnstructuredGrid>\n</VTKFile>\n",
-        )
-    })
+    let cells = [
+        (
+            "connectivity",
+            Source::Given(ArrayValues::I64(&connectivity)),
+        ),
+        ("offsets", Source::Given(ArrayValues::I64(&offsets))),
+        ("types", Source::Given(ArrayValues::U8(&types))),
+    ];
+    write_grid(path, data, m, &cells, cell_arrays, encoding)
 }
