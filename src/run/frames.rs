@@ -219,22 +219,7 @@ pub(crate) fn curve_segments(
         tags: Vec::new(),
     };
     for (curve, tag) in region.curves() {
-        let vertices: Vec<[f64; 2]> = match curve {
-            rsph_geometry::Curve::Polyline(v) => v.clone(),
-            rsph_geometry::Curve::Circle {
-                center,
-                radius,
-                counter_clockwise,
-            } => {
-                let sign = if *counter_clockwise { 1.0 } else { -1.0 };
-                (0..CIRCLE_SEGMENTS)
-                    .map(|k| {
-                        let a = sign * std::f64::consts::TAU * k as f64 / CIRCLE_SEGMENTS as f64;
-                        [center[0] + radius * a.cos(), center[1] + radius * a.sin()]
-                    })
-                    .collect()
-            }
-        };
+        let vertices = curve.vertices(CIRCLE_SEGMENTS);
         let first = out.points.len() as u32;
         let n = vertices.len();
         for (k, v) in vertices.iter().enumerate() {

@@ -517,6 +517,27 @@ fn check_polygon(v: &[[f64; 2]]) -> Result<(), String> {
 }
 
 impl Curve {
+    /// The vertices of the closed polyline that traces the curve in its orientation: a
+    /// polyline's own, a circle's `segments` equally spaced points from its rightmost one.
+    pub fn vertices(&self, segments: usize) -> Vec<[f64; 2]> {
+        match self {
+            Curve::Polyline(v) => v.clone(),
+            Curve::Circle {
+                center,
+                radius,
+                counter_clockwise,
+            } => {
+                let s = if *counter_clockwise { 1.0 } else { -1.0 };
+                (0..segments)
+                    .map(|k| {
+                        let a = s * 2.0 * PI * k as f64 / segments as f64;
+                        [center[0] + radius * a.cos(), center[1] + radius * a.sin()]
+                    })
+                    .collect()
+            }
+        }
+    }
+
     /// A point on the curve and the outward normal there (for the side test).
     fn sample(&self) -> ([f64; 2], [f64; 2]) {
         match self {
