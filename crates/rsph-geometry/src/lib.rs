@@ -32,7 +32,10 @@ pub use glam::{DMat2, DMat3, DVec2, DVec3};
 pub use locate::PointLocator;
 pub use neighbors::{CellGrid, NeighborList};
 pub use particles::{Distribution, ParticleSet, coincident_particles};
-pub use region::{Closest, Curve, Region, Role, Shape, SurfaceNode, TaggedShape, polygon_area};
+pub use region::{
+    Closest, Curve, Mesh, MeshPoint, Region, Role, Shape, Surface, SurfaceNode, TaggedShape,
+    polygon_area,
+};
 pub use vector::{Matrix, Vector};
 
 /// Errors of the geometry layer.

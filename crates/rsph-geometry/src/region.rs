@@ -1,4 +1,4 @@
-//! Regions of the plane: a box cut by shapes (`docs/theory.md` §13).
+//! Regions: a box cut by shapes (`docs/theory.md` §13).
 //!
 //! A [`Region`] is the box of a [`Domain`] intersected with the union of its
 //! [`Role::Inside`] shapes (the whole box when there are none) minus its [`Role::Outside`]
@@ -13,11 +13,22 @@
 //! panels no longer than a given length, in arc length on segments and in angle on circles
 //! (exact arcs), so that `Σ_q ω_q ν_q = 0` and `Σ_q ω_q ν_q ⊗ y_q = |Ω| I` hold to round-off on
 //! polygons and to the rule's accuracy on circles.
+//!
+//! In 3D the shapes are balls and closed triangulated surfaces ([`Mesh`]), their boundaries
+//! [`Surface`]s integrated as `surface` describes, with the same algebra of kept and removed
+//! shapes and the same rule that boundaries may be nested or apart, never touching.
 
 use crate::{Domain, GeometryError, ParticleSet, Vector};
 use std::f64::consts::PI;
+use std::sync::Arc;
 
-/// A shape of the plane.
+mod mesh;
+mod surface;
+
+pub use mesh::{Mesh, MeshPoint};
+pub use surface::Surface;
+
+/// A shape of the plane (disk, annulus, rectangle, polygon) or of space (ball, surface).
 #[derive(Clone, Debug, PartialEq)]
 pub enum Shape {
     /// The disk `|x − c| < r`.
@@ -47,6 +58,18 @@ pub enum Shape {
     Polygon {
         /// At least three vertices.
         vertices: Vec<[f64; 2]>,
+    },
+    /// The ball `|x − c| < r` (3D).
+    Ball {
+        /// Its centre `c`.
+        center: [f64; 3],
+        /// Its radius `r > 0`.
+        radius: f64,
+    },
+    /// The solid enclosed by a closed triangulated surface (3D).
+    Solid {
+        /// The checked surface.
+        mesh: Arc<Mesh>,
     },
 }
 
@@ -119,8 +142,10 @@ pub struct Region<V: Vector> {
     domain: Domain<V>,
     shapes: Vec<TaggedShape>,
     tags: Vec<String>,
-    /// The curves with the tag index of each.
+    /// The curves with the tag index of each (2D).
     curves: Vec<(Curve, u16)>,
+    /// The surfaces with the tag index of each (3D).
+    surfaces: Vec<(Surface, u16)>,
 }
 
 /// Nodes and weights of the 4-point Gauss–Legendre rule on `[−1, 1]`.
@@ -336,6 +361,16 @@ impl Shape {
             Shape::Annulus { .. } => "annulus",
             Shape::Rectangle { .. } => "rectangle",
             Shape::Polygon { .. } => "polygon",
+            Shape::Ball { .. } => "ball",
+            Shape::Solid { .. } => "surface",
+        }
+    }
+
+    /// The dimension of the space the shape lives in.
+    pub fn dim(&self) -> usize {
+        match self {
+            Shape::Ball { .. } | Shape::Solid { .. } => 3,
+            _ => 2,
         }
     }
 
@@ -368,12 +403,21 @@ impl Shape {
                 }
             }
             Shape::Polygon { vertices } => check_polygon(vertices)?,
+            Shape::Ball { center, radius } => {
+                if !(finite(center) && *radius > 0.0 && radius.is_finite()) {
+                    return Err(format!(
+                        "a ball needs a finite centre and a positive radius (centre {center:?}, radius {radius})"
+                    ));
+                }
+            }
+            Shape::Solid { .. } => {}
         }
         Ok(())
     }
 
-    /// Whether `x` is inside (open set).
-    fn contains(&self, x: [f64; 2]) -> bool {
+    /// Whether `x` is inside (open set); 2D shapes ignore `x[2]`.
+    fn contains(&self, x3: [f64; 3]) -> bool {
+        let x = [x3[0], x3[1]];
         match self {
             Shape::Disk { center, radius } => norm(sub(x, *center)) < *radius,
             Shape::Annulus {
@@ -388,16 +432,23 @@ impl Shape {
                 lower[0] < x[0] && x[0] < upper[0] && lower[1] < x[1] && x[1] < upper[1]
             }
             Shape::Polygon { vertices } => inside_polyline(vertices, x),
+            Shape::Ball { center, radius } => {
+                let r = [0, 1, 2].map(|k| x3[k] - center[k]);
+                mesh::dot(r, r) < radius * radius
+            }
+            Shape::Solid { mesh } => mesh.closest(x3).inside,
         }
     }
 
-    /// The area of the shape.
+    /// The area of the shape (its volume in 3D).
     fn area(&self) -> f64 {
         match self {
             Shape::Disk { radius, .. } => PI * radius * radius,
             Shape::Annulus { inner, outer, .. } => PI * (outer * outer - inner * inner),
             Shape::Rectangle { lower, upper } => (upper[0] - lower[0]) * (upper[1] - lower[1]),
             Shape::Polygon { vertices } => polygon_area(vertices).abs(),
+            Shape::Ball { radius, .. } => 4.0 / 3.0 * PI * radius.powi(3),
+            Shape::Solid { mesh } => mesh.volume(),
         }
     }
 
@@ -415,6 +466,7 @@ impl Shape {
                 c,
             ),
             Shape::Polygon { vertices } => polygon_polygon_area(vertices, c),
+            Shape::Ball { .. } | Shape::Solid { .. } => 0.0,
         }
     }
 
@@ -455,6 +507,23 @@ impl Shape {
                 }
                 vec![Curve::Polyline(v)]
             }
+            Shape::Ball { .. } | Shape::Solid { .. } => Vec::new(),
+        }
+    }
+
+    /// The boundary surfaces of a 3D shape with its interior on their inner side.
+    fn surfaces(&self) -> Vec<Surface> {
+        match self {
+            Shape::Ball { center, radius } => vec![Surface::Sphere {
+                center: *center,
+                radius: *radius,
+                outward: true,
+            }],
+            Shape::Solid { mesh } => vec![Surface::Mesh {
+                mesh: mesh.clone(),
+                outward: true,
+            }],
+            _ => Vec::new(),
         }
     }
 }
@@ -703,8 +772,10 @@ impl<V: Vector> Region<V> {
     ///
     /// # Errors
     /// [`GeometryError::InvalidRegion`] naming the shape (by its tag and position in the list)
-    /// for: shapes outside 2D; a shape with bad parameters (a self-intersecting polygon names
-    /// the two edges that meet); a curve that touches the box's edges; two curves that meet;
+    /// for: a shape of another dimension than the box (disk, annulus, rectangle and polygon
+    /// are 2D, ball and surface 3D; none in 1D); a shape with bad parameters (a
+    /// self-intersecting polygon names the two edges that meet); a curve or surface that
+    /// touches the box's faces; two curves or surfaces that meet;
     /// a curve that does not bound the region (a hole outside every kept shape, a shape inside
     /// another shape of its role); an empty tag.
     pub fn new(domain: Domain<V>, shapes: Vec<TaggedShape>) -> Result<Self, GeometryError> {
@@ -715,16 +786,26 @@ impl<V: Vector> Region<V> {
                 shapes,
                 tags: Vec::new(),
                 curves: Vec::new(),
+                surfaces: Vec::new(),
             });
-        }
-        if V::DIM != 2 {
-            return bad(format!(
-                "shapes (disk, annulus, rectangle, polygon) are 2D; this box is {}D",
-                V::DIM
-            ));
         }
         let name =
             |k: usize, s: &TaggedShape| format!("shape {k} ({}, tag '{}')", s.shape.name(), s.tag);
+        if let Some((k, s)) = shapes
+            .iter()
+            .enumerate()
+            .find(|(_, s)| s.shape.dim() != V::DIM)
+        {
+            return bad(format!(
+                "{} is {}D; this box is {}D (disk, annulus, rectangle and polygon cut 2D boxes, ball and surface 3D ones)",
+                name(k, s),
+                s.shape.dim(),
+                V::DIM
+            ));
+        }
+        if V::DIM == 3 {
+            return Self::new_3d(domain, shapes);
+        }
         let mut tags: Vec<String> = Vec::new();
         let mut curves: Vec<(Curve, u16, usize)> = Vec::new();
         let (lo, hi) = (domain.lower(), domain.upper());
@@ -789,6 +870,7 @@ impl<V: Vector> Region<V> {
             shapes,
             tags,
             curves: Vec::new(),
+            surfaces: Vec::new(),
         };
         for (c, _, k) in &curves {
             let (x, n) = c.sample();
@@ -808,6 +890,82 @@ impl<V: Vector> Region<V> {
         })
     }
 
+    /// [`Region::new`] in 3D: balls and closed surfaces.
+    fn new_3d(domain: Domain<V>, shapes: Vec<TaggedShape>) -> Result<Self, GeometryError> {
+        let bad = |m: String| Err(GeometryError::InvalidRegion(m));
+        let name =
+            |k: usize, s: &TaggedShape| format!("shape {k} ({}, tag '{}')", s.shape.name(), s.tag);
+        let (lo, hi) = (domain.lower(), domain.upper());
+        let mut tags: Vec<String> = Vec::new();
+        let mut pieces: Vec<(Surface, u16, usize)> = Vec::new();
+        for (k, s) in shapes.iter().enumerate() {
+            if s.tag.trim().is_empty() {
+                return bad(format!("{} has an empty tag", name(k, s)));
+            }
+            if let Err(m) = s.shape.check() {
+                return bad(format!("{}: {m}", name(k, s)));
+            }
+            let t = match tags.iter().position(|t| *t == s.tag) {
+                Some(t) => t,
+                None => {
+                    tags.push(s.tag.clone());
+                    tags.len() - 1
+                }
+            };
+            for mut piece in s.shape.surfaces() {
+                if s.role == Role::Outside {
+                    piece = piece.flipped();
+                }
+                let (a, b) = piece.bounds();
+                if (0..3).any(|ax| !(a[ax] > lo.get(ax) && b[ax] < hi.get(ax))) {
+                    return bad(format!(
+                        "{} reaches the faces of the box [{:?}, {:?}] (its boundary spans {a:?} to {b:?}): shapes must lie strictly inside the box",
+                        name(k, s),
+                        lo.to_array3(),
+                        hi.to_array3()
+                    ));
+                }
+                pieces.push((piece, t as u16, k));
+            }
+        }
+        for a in 0..pieces.len() {
+            for b in a + 1..pieces.len() {
+                if pieces[a].2 != pieces[b].2 && pieces[a].0.meets(&pieces[b].0) {
+                    let (ka, kb) = (pieces[a].2, pieces[b].2);
+                    return bad(format!(
+                        "the boundaries of {} and {} meet: shapes may be nested or apart, not crossing or touching",
+                        name(ka, &shapes[ka]),
+                        name(kb, &shapes[kb])
+                    ));
+                }
+            }
+        }
+        let region = Self {
+            domain,
+            shapes,
+            tags,
+            curves: Vec::new(),
+            surfaces: Vec::new(),
+        };
+        for (piece, _, k) in &pieces {
+            let (x, n) = piece.sample();
+            let (a, b) = piece.bounds();
+            let scale = mesh::norm([b[0] - a[0], b[1] - a[1], b[2] - a[2]]) * 1e-7;
+            let inner = V::from_fn(|a| x[a] - scale * n[a]);
+            let outer = V::from_fn(|a| x[a] + scale * n[a]);
+            if !region.contains(inner) || region.contains(outer) {
+                return bad(format!(
+                    "the boundary of {} does not bound the region: it lies inside a removed shape, outside every kept shape, or inside another kept shape",
+                    name(*k, &region.shapes[*k])
+                ));
+            }
+        }
+        Ok(Self {
+            surfaces: pieces.into_iter().map(|(c, t, _)| (c, t)).collect(),
+            ..region
+        })
+    }
+
     /// The box.
     pub fn domain(&self) -> &Domain<V> {
         &self.domain
@@ -823,9 +981,14 @@ impl<V: Vector> Region<V> {
         &self.tags
     }
 
-    /// The boundary curves (`Ω` on their left) with their tag indices.
+    /// The boundary curves (`Ω` on their left) with their tag indices (2D).
     pub fn curves(&self) -> &[(Curve, u16)] {
         &self.curves
+    }
+
+    /// The boundary surfaces (normals out of `Ω`) with their tag indices (3D).
+    pub fn surfaces(&self) -> &[(Surface, u16)] {
+        &self.surfaces
     }
 
     /// Whether the region is the whole box (no shapes).
@@ -838,10 +1001,10 @@ impl<V: Vector> Region<V> {
         if !self.domain.contains(x) {
             return false;
         }
-        if V::DIM != 2 {
+        if V::DIM == 1 {
             return true;
         }
-        let p = [x.get(0), x.get(1)];
+        let p = x.to_array3();
         let mut kept = true;
         let mut any_inside = false;
         for s in &self.shapes {
@@ -864,7 +1027,7 @@ impl<V: Vector> Region<V> {
             .any(|s| s.role == Role::Outside && s.shape.contains(p))
     }
 
-    /// The area `|Ω|`.
+    /// The area `|Ω|` (the volume in 3D).
     pub fn area(&self) -> f64 {
         let inside: Vec<&TaggedShape> = self
             .shapes
@@ -970,6 +1133,9 @@ impl<V: Vector> Region<V> {
 
     /// The closest point of the curved boundary to `x` (`None` without shapes).
     pub fn closest(&self, x: V) -> Option<Closest<V>> {
+        if V::DIM == 3 {
+            return self.closest_3d(x, None);
+        }
         let p = [x.get(0), x.get(1)];
         self.curves
             .iter()
@@ -983,8 +1149,27 @@ impl<V: Vector> Region<V> {
             })
     }
 
-    /// The closest point on the curves of tag `tag` to `x`.
+    /// The closest point of the surfaces (of tag `tag` when given) to `x`.
+    fn closest_3d(&self, x: V, tag: Option<u16>) -> Option<Closest<V>> {
+        let p = x.to_array3();
+        self.surfaces
+            .iter()
+            .filter(|(_, t)| tag.is_none_or(|g| g == *t))
+            .map(|(s, t)| (s.closest(p), *t))
+            .min_by(|a, b| a.0.0.total_cmp(&b.0.0))
+            .map(|((distance, y, n), tag)| Closest {
+                distance,
+                point: V::from_fn(|a| y[a]),
+                normal: V::from_fn(|a| n[a]),
+                tag,
+            })
+    }
+
+    /// The closest point on the curves (surfaces in 3D) of tag `tag` to `x`.
     pub fn closest_on(&self, x: V, tag: u16) -> Option<Closest<V>> {
+        if V::DIM == 3 {
+            return self.closest_3d(x, Some(tag));
+        }
         let p = [x.get(0), x.get(1)];
         self.curves
             .iter()
@@ -999,19 +1184,34 @@ impl<V: Vector> Region<V> {
             })
     }
 
-    /// The length of the boundary of each tag, in the order of [`Region::tags`].
+    /// The length of the boundary of each tag (its area in 3D), in the order of
+    /// [`Region::tags`].
     pub fn lengths(&self) -> Vec<f64> {
         let mut out = vec![0.0; self.tags.len()];
         for (c, t) in &self.curves {
             out[*t as usize] += c.length();
         }
+        for (s, t) in &self.surfaces {
+            out[*t as usize] += s.area();
+        }
         out
     }
 
-    /// The quadrature of the curved boundary on panels no longer than `panel` (4 nodes each).
+    /// The quadrature of the curved boundary on panels no longer than `panel` (4 nodes each;
+    /// in 3D the rules of [`Surface`]).
     pub fn surface(&self, panel: f64) -> Vec<SurfaceNode<V>> {
         let mut raw = Vec::new();
         let mut out = Vec::new();
+        for (s, t) in &self.surfaces {
+            let mut raw3 = Vec::new();
+            s.nodes(panel, &mut raw3);
+            out.extend(raw3.iter().map(|&(y, n, w)| SurfaceNode {
+                y: V::from_fn(|a| y[a]),
+                normal: V::from_fn(|a| n[a]),
+                weight: w,
+                tag: *t,
+            }));
+        }
         for (c, t) in &self.curves {
             raw.clear();
             c.nodes(panel, &mut raw);

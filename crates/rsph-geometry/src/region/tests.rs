@@ -303,3 +303,273 @@ fn bad_regions_are_refused_with_the_shape_named() {
         .to_string();
     assert!(e.contains("2D") && e.contains("3D"), "{e}");
 }
+
+fn cube(lo: f64, hi: f64) -> Domain<crate::DVec3> {
+    Domain::new(
+        crate::DVec3::splat(lo),
+        crate::DVec3::splat(hi - lo),
+        [true; 3],
+    )
+    .unwrap()
+}
+
+fn sum_nodes(nodes: &[SurfaceNode<crate::DVec3>]) -> (f64, [f64; 3], [[f64; 3]; 3]) {
+    let mut area = 0.0;
+    let mut flux = [0.0; 3];
+    let mut moment = [[0.0; 3]; 3];
+    for q in nodes {
+        area += q.weight;
+        for a in 0..3 {
+            flux[a] += q.weight * q.normal.get(a);
+            for b in 0..3 {
+                moment[a][b] += q.weight * q.normal.get(a) * q.y.get(b);
+            }
+        }
+    }
+    (area, flux, moment)
+}
+
+#[test]
+fn surfaces_in_3d_close_and_enclose_their_volume() {
+    // Σ ω = the area, Σ ω ν = 0 and Σ ω ν ⊗ y = ±|V| I (divergence theorem for x ↦ x, the
+    // sign − for a removed shape, whose normals point into it). On the sphere the rule is
+    // exact for these integrands (Gauss in z of degree 7, trapezoid in φ on ≥ 8 points); on a
+    // mesh the triangles are flat and the rule integrates constants and linears exactly:
+    // round-off only: 1e-12 relative on sums of ~2e4 terms of one sign, 1e-13 absolute on
+    // the cancelling ones.
+    let r = 0.45;
+    let mesh = Arc::new(Mesh::sphere([0.1, 0.0, -0.05], 0.6, 2).unwrap());
+    for (shape3, role, volume, area) in [
+        (
+            Shape::Ball {
+                center: [0.05, -0.1, 0.0],
+                radius: r,
+            },
+            Role::Outside,
+            4.0 / 3.0 * PI * r * r * r,
+            4.0 * PI * r * r,
+        ),
+        (
+            Shape::Solid { mesh: mesh.clone() },
+            Role::Inside,
+            mesh.volume(),
+            mesh.area(),
+        ),
+    ] {
+        let region = Region::new(cube(-1.0, 1.0), vec![shape(shape3, role, "s")]).unwrap();
+        let nodes = region.surface(0.05);
+        assert!(nodes.len() > 1000);
+        let (a, flux, moment) = sum_nodes(&nodes);
+        let sign = if role == Role::Inside { 1.0 } else { -1.0 };
+        assert!((a - area).abs() < 1e-12 * area, "{a} {area}");
+        assert!((region.lengths()[0] - area).abs() < 1e-12 * area);
+        for x in 0..3 {
+            assert!(flux[x].abs() < 1e-13, "{flux:?}");
+            for y in 0..3 {
+                let expected = if x == y { sign * volume } else { 0.0 };
+                assert!(
+                    (moment[x][y] - expected).abs() < 1e-13,
+                    "{moment:?} {volume}"
+                );
+            }
+        }
+        let box_volume = 8.0;
+        let omega = if role == Role::Inside {
+            volume
+        } else {
+            box_volume - volume
+        };
+        assert!((region.area() - omega).abs() < 1e-13);
+    }
+    // The inscribed polyhedron: its volume below the ball's by O(h²) (2 levels: 32 triangles
+    // per octant, volume within 7 % of 4πr³/3; the sum of the octahedron's is 4r³/3).
+    let ball = 4.0 / 3.0 * PI * 0.6f64.powi(3);
+    assert!(mesh.volume() < ball && mesh.volume() > 0.9 * ball);
+}
+
+#[test]
+fn points_in_3d_regions_match_independent_tests() {
+    // Inside tests and closest points against the winding number (a sum of solid angles,
+    // independent of the pseudonormal test) and brute-force distances, on random points.
+    let mesh = Arc::new(Mesh::sphere([-0.4, 0.0, 0.0], 0.3, 2).unwrap());
+    let region = Region::new(
+        cube(-1.0, 1.0),
+        vec![
+            shape(
+                Shape::Ball {
+                    center: [0.4, 0.1, 0.0],
+                    radius: 0.25,
+                },
+                Role::Outside,
+                "ball",
+            ),
+            shape(Shape::Solid { mesh: mesh.clone() }, Role::Outside, "part"),
+        ],
+    )
+    .unwrap();
+    assert_eq!(region.tags(), ["ball", "part"]);
+    let expected = 8.0 - 4.0 / 3.0 * PI * 0.25f64.powi(3) - mesh.volume();
+    assert!((region.area() - expected).abs() < 1e-13);
+    let mut s = 0x9e37_79b9_7f4a_7c15u64;
+    let mut next = || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        (s >> 11) as f64 / (1u64 << 53) as f64 * 1.6 - 0.8
+    };
+    let mut counted = [0usize; 2];
+    for _ in 0..3000 {
+        let p = [next(), next(), next()];
+        let x = crate::DVec3::from_array(p);
+        let to_ball = ((p[0] - 0.4).powi(2) + (p[1] - 0.1).powi(2) + p[2] * p[2]).sqrt();
+        let in_mesh = mesh.winding_number(p) > 0.5;
+        let inside = to_ball > 0.25 && !in_mesh;
+        assert_eq!(region.contains(x), inside, "{p:?}");
+        counted[usize::from(inside)] += 1;
+        let to_mesh = (0..mesh.triangles().len())
+            .map(|t| {
+                let [a, b, c] = mesh.corners(t);
+                brute_triangle_distance(p, a, b, c)
+            })
+            .fold(f64::INFINITY, f64::min);
+        let c = region.closest(x).unwrap();
+        let d = (to_ball - 0.25).abs().min(to_mesh);
+        assert!((c.distance - d).abs() < 1e-12, "{p:?}: {} {d}", c.distance);
+        assert!((c.point - x).length() - c.distance < 1e-12);
+        let on = region.closest_on(x, 1).unwrap();
+        assert!((on.distance - to_mesh).abs() < 1e-12);
+        // The normal points out of Ω: into the removed shapes.
+        if c.tag == 0 {
+            let into = crate::DVec3::new(0.4, 0.1, 0.0) - c.point;
+            assert!(c.normal.dot(into) > 0.0 && (c.normal.length() - 1.0).abs() < 1e-12);
+        }
+    }
+    assert!(counted[0] > 100 && counted[1] > 100, "{counted:?}");
+}
+
+/// The distance from `p` to triangle `(a, b, c)` by minimising over a fine barycentric grid
+/// refined around its best point (independent of the Voronoi-region formula).
+fn brute_triangle_distance(p: [f64; 3], a: [f64; 3], b: [f64; 3], c: [f64; 3]) -> f64 {
+    let at = |u: f64, v: f64| {
+        let w = 1.0 - u - v;
+        let q = [0, 1, 2].map(|k| w * a[k] + u * b[k] + v * c[k]);
+        ((q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2) + (q[2] - p[2]).powi(2)).sqrt()
+    };
+    // The distance is convex in (u, v): projected coordinate descent with shrinking steps.
+    let (mut u, mut v) = (1.0 / 3.0, 1.0 / 3.0);
+    let mut step = 0.25;
+    let clamp = |u: f64, v: f64| {
+        let (u, v) = (u.max(0.0), v.max(0.0));
+        let s = u + v;
+        if s > 1.0 { (u / s, v / s) } else { (u, v) }
+    };
+    while step > 1e-15 {
+        let mut moved = false;
+        for (du, dv) in [
+            (1.0, 0.0),
+            (-1.0, 0.0),
+            (0.0, 1.0),
+            (0.0, -1.0),
+            (1.0, -1.0),
+            (-1.0, 1.0),
+        ] {
+            let (nu, nv) = clamp(u + step * du, v + step * dv);
+            if at(nu, nv) < at(u, v) {
+                (u, v) = (nu, nv);
+                moved = true;
+            }
+        }
+        if !moved {
+            step *= 0.5;
+        }
+    }
+    at(u, v)
+}
+
+#[test]
+fn bad_3d_regions_are_refused_with_the_shape_named() {
+    let ball = |c: [f64; 3], r: f64, role: Role| {
+        shape(
+            Shape::Ball {
+                center: c,
+                radius: r,
+            },
+            role,
+            "b",
+        )
+    };
+    let err = |shapes: Vec<TaggedShape>| {
+        Region::new(cube(-1.0, 1.0), shapes)
+            .unwrap_err()
+            .to_string()
+    };
+    let e = err(vec![shape(
+        Shape::Disk {
+            center: [0.0, 0.0],
+            radius: 0.5,
+        },
+        Role::Outside,
+        "d",
+    )]);
+    assert!(
+        e.contains("shape 0 (disk") && e.contains("2D; this box is 3D"),
+        "{e}"
+    );
+    let e = Region::new(square(-1.0, 1.0), vec![ball([0.0; 3], 0.5, Role::Outside)])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("3D; this box is 2D"), "{e}");
+    let e = err(vec![ball([0.7, 0.0, 0.0], 0.5, Role::Outside)]);
+    assert!(e.contains("reaches the faces"), "{e}");
+    let e = err(vec![
+        ball([0.0; 3], 0.3, Role::Outside),
+        ball([0.4, 0.0, 0.0], 0.3, Role::Outside),
+    ]);
+    assert!(
+        e.contains("shape 0 (ball") && e.contains("shape 1 (ball") && e.contains("meet"),
+        "{e}"
+    );
+    let mesh = Arc::new(Mesh::sphere([0.0; 3], 0.5, 1).unwrap());
+    let e = err(vec![
+        ball([0.5, 0.0, 0.0], 0.2, Role::Outside),
+        shape(Shape::Solid { mesh: mesh.clone() }, Role::Outside, "m"),
+    ]);
+    assert!(e.contains("shape 1 (surface") && e.contains("meet"), "{e}");
+    let e = err(vec![
+        ball([0.0; 3], 0.2, Role::Outside),
+        shape(Shape::Solid { mesh }, Role::Outside, "m"),
+    ]);
+    assert!(e.contains("does not bound"), "{e}");
+    let e = err(vec![ball([0.0; 3], -0.2, Role::Outside)]);
+    assert!(e.contains("positive radius"), "{e}");
+}
+
+#[test]
+fn clipping_in_3d_keeps_the_particles_inside_and_away_from_the_boundary() {
+    let domain = cube(-1.0, 1.0);
+    let mesh = Arc::new(Mesh::sphere([0.0; 3], 0.5, 2).unwrap());
+    let region = Region::new(
+        domain,
+        vec![shape(
+            Shape::Solid { mesh: mesh.clone() },
+            Role::Outside,
+            "part",
+        )],
+    )
+    .unwrap();
+    let set = Distribution::Jittered {
+        amplitude: 0.3,
+        seed: 3,
+    }
+    .generate(&domain, &[16, 16, 16])
+    .unwrap();
+    let gap = 0.25 * set.spacing();
+    let all = set.positions().to_vec();
+    let kept = region.clip(set, gap).unwrap();
+    let far = |x: &crate::DVec3| {
+        let p = x.to_array();
+        mesh.winding_number(p) < 0.5 && mesh.closest(p).distance >= gap
+    };
+    assert_eq!(kept.len(), all.iter().filter(|x| far(x)).count());
+    assert!(kept.len() < all.len());
+}
