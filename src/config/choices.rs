@@ -32,7 +32,8 @@ pub enum VolumesChoice {
     Given,
     /// `w_i = 1/Σ_j ζ(x_i − x_j)`.
     KernelSum,
-    /// The areas of the exact Voronoi cells (1D and 2D), a partition of the box.
+    /// The Voronoi cells, a partition of the box or region: exact in 1D and 2D, measured on a
+    /// grid of [`VOLUME_SAMPLES`] points per spacing in 3D (`docs/theory.md` §13).
     Voronoi,
 }
 
@@ -122,3 +123,8 @@ impl SolutionChoice {
         }
     }
 }
+
+/// Sample points per spacing along each axis for the 3D Voronoi volumes
+/// (`rsph_operators::sampled_voronoi_volumes_in`): 64 per lattice cell, uncut lattice cells
+/// exact, cut cells to a few per cent (`docs/theory.md` §13).
+pub const VOLUME_SAMPLES: usize = 4;

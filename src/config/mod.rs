@@ -14,7 +14,7 @@ mod warnings;
 
 pub use choices::{
     Compression, CorrectionSolverChoice, DistributionName, PairCorrectionChoice,
-    ReconstructionChoice, SingularChoice, SolutionChoice, VolumesChoice,
+    ReconstructionChoice, SingularChoice, SolutionChoice, VOLUME_SAMPLES, VolumesChoice,
 };
 pub use restart::{KeyDifference, RESTART_MAY_CHANGE, restart_may_change};
 pub use rsph_kernels::KernelKind;
@@ -101,7 +101,7 @@ pub struct RunConfig {
     /// the tags of the shapes.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub boundary: Vec<BoundaryConfig>,
-    /// `[[shape]]`: shapes that cut the box into the region the particles fill (2D,
+    /// `[[shape]]`: shapes that cut the box into the region the particles fill (2D and 3D,
     /// `docs/theory.md` §13).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub shape: Vec<ShapeConfig>,
@@ -133,6 +133,11 @@ pub enum ShapeKind {
     /// `vertices`, or `file` (a CSV with header `x,y`, or a `.vtp` whose points are the
     /// vertices in order).
     Polygon,
+    /// `center`, `radius` (3D).
+    Ball,
+    /// `file`: a closed triangulated surface, `.stl` (ASCII or binary) or `.vtp` (3D); the
+    /// shape is the solid it encloses.
+    Surface,
 }
 
 /// Whether a `[[shape]]` is kept or removed.
@@ -149,16 +154,16 @@ pub enum RoleChoice {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ShapeConfig {
-    /// `disk`, `annulus`, `rectangle` or `polygon`.
+    /// `disk`, `annulus`, `rectangle`, `polygon` (2D), `ball` or `surface` (3D).
     pub kind: ShapeKind,
     /// `inside` (kept) or `outside` (removed).
     pub role: RoleChoice,
     /// The tag of its boundary (`[[boundary]] tags = [...]`).
     pub tag: String,
-    /// Disk, annulus: the centre.
+    /// Disk, annulus, ball: the centre.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub center: Option<Vec<f64>>,
-    /// Disk: the radius.
+    /// Disk, ball: the radius.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub radius: Option<f64>,
     /// Annulus: the inner radius.
@@ -176,7 +181,8 @@ pub struct ShapeConfig {
     /// Polygon: the vertices.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub vertices: Option<Vec<Vec<f64>>>,
-    /// Polygon: a file of vertices (relative paths are relative to the configuration file).
+    /// Polygon: a file of vertices; surface: the surface's file (relative paths are relative
+    /// to the configuration file).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub file: Option<PathBuf>,
 }
@@ -273,7 +279,7 @@ pub struct ParticlesConfig {
     pub file: Option<PathBuf>,
     /// The volumes `w_i` (default: those of the generator or the file; with
     /// `scheme.pair_correction = "consistent"`, Voronoi cells in 1D and 2D on sets other than
-    /// lattices; with `[[shape]]`, Voronoi cells clipped by the region).
+    /// lattices; with `[[shape]]`, Voronoi cells clipped by the region, sampled in 3D).
     #[serde(default)]
     pub volumes: VolumesChoice,
     /// With `[[shape]]`: generated particles closer than this fraction of the spacing to the
@@ -714,8 +720,20 @@ impl RunConfig {
             );
         }
         check_len("initial.modes", i.modes.as_ref().map(Vec::len))?;
-        if !self.shape.is_empty() && d != 2 {
-            return invalid("shape", format!("shapes cut 2D boxes; this one is {d}D"));
+        for (k, s) in self.shape.iter().enumerate() {
+            let dim = match s.kind {
+                ShapeKind::Ball | ShapeKind::Surface => 3,
+                _ => 2,
+            };
+            if dim != d {
+                return invalid(
+                    &format!("shape[{k}].kind"),
+                    format!(
+                        "a {} is {dim}D; this box is {d}D (disk, annulus, rectangle and polygon cut 2D boxes, ball and surface 3D ones)",
+                        format!("{:?}", s.kind).to_lowercase()
+                    ),
+                );
+            }
         }
         if let Some(g) = p.boundary_gap
             && !(g.is_finite() && (0.0..1.0).contains(&g))

@@ -47,7 +47,7 @@ impl RunConfig {
     /// recipe of `docs/theory.md` §11.
     pub(crate) fn resolve_dependent_defaults(&mut self, volumes_set: bool, solver_set: bool) {
         // The generator's volumes do not partition a region cut by shapes.
-        if !volumes_set && !self.shape.is_empty() && self.domain.dimension == 2 {
+        if !volumes_set && !self.shape.is_empty() {
             self.particles.volumes = VolumesChoice::Voronoi;
         }
         if self.scheme.pair_correction != PairCorrectionChoice::Consistent {
@@ -209,14 +209,15 @@ impl RunConfig {
             ),
             VolumesChoice::Given if disordered => w.push(
                 "particles.volumes = \"given\" with scheme.pair_correction = \"consistent\" in \
-                 3D: these volumes are not a partition of the box and rsph has no 3D Voronoi \
-                 cells; expect the accuracy of the generator's volumes, not the recipe's"
-                    .to_owned(),
+                 3D: these volumes are not a partition of the box; \"voronoi\" (in 3D cells \
+                 measured on a grid of 4 samples per spacing) is \
+                 one"
+                .to_owned(),
             ),
             VolumesChoice::KernelSum if disordered => w.push(
                 "particles.volumes = \"kernel-sum\" with scheme.pair_correction = \
                  \"consistent\": kernel-sum volumes are not a partition of the box, and on \
-                 random sets the correction grows at fine resolutions; \"voronoi\" (1D, 2D) is \
+                 random sets the correction grows at fine resolutions; \"voronoi\" is \
                  the recommended choice"
                     .to_owned(),
             ),

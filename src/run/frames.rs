@@ -237,15 +237,99 @@ pub(crate) fn curve_segments(
     out
 }
 
-/// Writes `boundary_curves.vtu` for a configuration with `[[shape]]`: the region's curves as
-/// line segments with the cell arrays `normal` (outward unit normal), `length`, `face`
-/// (`6 + k` for the `k`-th tag, as in `boundary.vtu`) and `condition` (as in `boundary.vtu`).
+/// Polar rings of a sphere in `boundary_surfaces.vtu` (`2 × 64` points per ring).
+const SPHERE_RINGS: usize = 64;
+
+/// The surfaces of a 3D region as triangles oriented along the outward normal, with each
+/// triangle's outward unit normal, area and tag index.
+pub(crate) struct SurfaceTriangles {
+    pub points: Vec<[f64; 3]>,
+    pub triangles: Vec<[u32; 3]>,
+    pub normals: Vec<[f64; 3]>,
+    pub areas: Vec<f64>,
+    pub tags: Vec<u32>,
+}
+
+pub(crate) fn surface_triangles(
+    region: &rsph_geometry::Region<rsph_geometry::DVec3>,
+) -> SurfaceTriangles {
+    let mut out = SurfaceTriangles {
+        points: Vec::new(),
+        triangles: Vec::new(),
+        normals: Vec::new(),
+        areas: Vec::new(),
+        tags: Vec::new(),
+    };
+    for (surface, tag) in region.surfaces() {
+        let (v, t) = surface.triangulation(SPHERE_RINGS);
+        let first = out.points.len() as u32;
+        for tri in &t {
+            let [a, b, c] = tri.map(|i| rsph_geometry::DVec3::from_array(v[i as usize]));
+            let n = (b - a).cross(c - a);
+            out.triangles.push(tri.map(|i| first + i));
+            out.normals.push((n / n.length()).to_array());
+            out.areas.push(0.5 * n.length());
+            out.tags.push(u32::from(*tag));
+        }
+        out.points.extend(v);
+    }
+    out
+}
+
+/// Writes the boundary of the `[[shape]]` entries, if any: `boundary_curves.vtu` in 2D (the
+/// region's curves as line segments) or `boundary_surfaces.vtu` in 3D (its surfaces as
+/// triangles), with the cell arrays `normal` (outward unit normal), `length` (2D) or `area`
+/// (3D), `face` (`6 + k` for the `k`-th tag, as in `boundary.vtu`) and `condition` (as in
+/// `boundary.vtu`).
 pub(crate) fn write_curves(dir: &Path, c: &RunConfig) -> Result<()> {
     if c.shape.is_empty() {
         return Ok(());
     }
     let lower = c.domain.lower();
     let length = c.domain.length();
+    let condition_of = |tag: &str| -> u32 {
+        c.boundary
+            .iter()
+            .find(|b| b.tags.iter().any(|t| t == tag))
+            .and_then(|b| rsph_models::Condition::parse(&b.condition))
+            .and_then(|k| rsph_models::Condition::ALL.iter().position(|a| *a == k))
+            .map_or(u32::MAX, |k| k as u32)
+    };
+    let encoding = match c.output.compression {
+        Compression::None => rsph_io::Encoding::Binary,
+        Compression::Zlib => rsph_io::Encoding::Zlib,
+    };
+    if c.domain.dimension == 3 {
+        let domain = rsph_geometry::Domain::new(
+            rsph_geometry::DVec3::new(lower[0], lower[1], lower[2]),
+            rsph_geometry::DVec3::new(length[0], length[1], length[2]),
+            c.domain.periodic(),
+        )
+        .context("key `domain`")?;
+        let region = super::setup::region(c, &domain)?;
+        let s = surface_triangles(&region);
+        let tags = region.tags();
+        let face: Vec<u32> = s.tags.iter().map(|&t| 6 + t).collect();
+        let condition: Vec<u32> = s
+            .tags
+            .iter()
+            .map(|&t| condition_of(&tags[t as usize]))
+            .collect();
+        let path = dir.join("boundary_surfaces.vtu");
+        return rsph_io::write_vtu_triangles(
+            &path,
+            &rsph_io::PointData::new(&s.points),
+            &s.triangles,
+            &[
+                rsph_io::PointArray::vector("normal", &s.normals),
+                rsph_io::PointArray::scalar("area", &s.areas),
+                rsph_io::PointArray::ids("face", &face),
+                rsph_io::PointArray::ids("condition", &condition),
+            ],
+            encoding,
+        )
+        .with_context(|| format!("writing {}", path.display()));
+    }
     let domain = rsph_geometry::Domain::new(
         rsph_geometry::DVec2::new(lower[0], lower[1]),
         rsph_geometry::DVec2::new(length[0], length[1]),
@@ -255,14 +339,6 @@ pub(crate) fn write_curves(dir: &Path, c: &RunConfig) -> Result<()> {
     let region = super::setup::region(c, &domain)?;
     let curves = curve_segments(&region);
     let tags = region.tags();
-    let condition_of = |tag: &str| -> u32 {
-        c.boundary
-            .iter()
-            .find(|b| b.tags.iter().any(|t| t == tag))
-            .and_then(|b| rsph_models::Condition::parse(&b.condition))
-            .and_then(|k| rsph_models::Condition::ALL.iter().position(|a| *a == k))
-            .map_or(u32::MAX, |k| k as u32)
-    };
     let face: Vec<u32> = curves.tags.iter().map(|&t| 6 + t).collect();
     let condition: Vec<u32> = curves
         .tags
@@ -270,10 +346,6 @@ pub(crate) fn write_curves(dir: &Path, c: &RunConfig) -> Result<()> {
         .map(|&t| condition_of(&tags[t as usize]))
         .collect();
     let path = dir.join("boundary_curves.vtu");
-    let encoding = match c.output.compression {
-        Compression::None => rsph_io::Encoding::Binary,
-        Compression::Zlib => rsph_io::Encoding::Zlib,
-    };
     rsph_io::write_vtu_lines(
         &path,
         &rsph_io::PointData::new(&curves.points),

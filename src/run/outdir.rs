@@ -16,13 +16,14 @@ use anyhow::{Context, Result, bail};
 use std::path::{Path, PathBuf};
 
 /// The files of fixed name a run writes.
-const FIXED: [&str; 8] = [
+const FIXED: [&str; 9] = [
     "config.toml",
     "summary.json",
     "diagnostics.csv",
     "frames.pvd",
     "boundary.vtu",
     "boundary_curves.vtu",
+    "boundary_surfaces.vtu",
     "checkpoint.rsphck",
     "last_good.rsphck",
 ];

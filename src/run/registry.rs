@@ -171,9 +171,9 @@ impl Builder for SimulationBuilder<'_> {
     }
 }
 
-/// The region of `[[shape]]` for `rsph check`: its shapes, the length of each tag's curves,
-/// its area against the particles' volumes, and the smallest distance of a particle to the
-/// curves.
+/// The region of `[[shape]]` for `rsph check`: its shapes, the length of each tag's curves
+/// (area of its surfaces in 3D), its area (volume) against the particles' volumes, and the
+/// smallest distance of a particle to the boundary.
 fn geometry_summary<V: Vector>(
     region: &rsph_geometry::Region<V>,
     set: &rsph_geometry::ParticleSet<V>,
@@ -190,11 +190,16 @@ fn geometry_summary<V: Vector>(
         .iter()
         .filter_map(|&x| region.closest(x).map(|c| c.distance))
         .fold(f64::INFINITY, f64::min);
+    let (pieces, piece, measure, boundary) = if V::DIM == 3 {
+        (region.surfaces().len(), "surface", "volume", "area")
+    } else {
+        (region.curves().len(), "curve", "area", "length")
+    };
     format!(
-        "region: {} shape(s), {} curve(s), boundary length per tag {}; area {:.6e} (volumes add \
-         up to {:.6e}); {} particles, the nearest {:.3e} = {:.2} h from a curve",
+        "region: {} shape(s), {pieces} {piece}(s), boundary {boundary} per tag {}; {measure} \
+         {:.6e} (volumes add up to {:.6e}); {} particles, the nearest {:.3e} = {:.2} h from a \
+         {piece}",
         region.shapes().len(),
-        region.curves().len(),
         tags.join(", "),
         region.area(),
         set.total_volume(),

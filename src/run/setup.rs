@@ -226,7 +226,32 @@ pub(crate) fn region<V: Vector>(c: &RunConfig, domain: &Domain<V>) -> Result<Reg
         let number = |name: &str, v: Option<f64>| -> Result<f64> {
             v.ok_or_else(|| anyhow!("key `{key}.{name}` is required for a {:?}", s.kind))
         };
+        let point3 = |name: &str, v: &Option<Vec<f64>>| -> Result<[f64; 3]> {
+            match v.as_deref() {
+                Some([x, y, z]) => Ok([*x, *y, *z]),
+                Some(v) => bail!(
+                    "key `{key}.{name}`: {} entries, a point of space has 3",
+                    v.len()
+                ),
+                None => bail!("key `{key}.{name}` is required for a {:?}", s.kind),
+            }
+        };
         let shape = match s.kind {
+            ShapeKind::Ball => Shape::Ball {
+                center: point3("center", &s.center)?,
+                radius: number("radius", s.radius)?,
+            },
+            ShapeKind::Surface => {
+                let Some(f) = &s.file else {
+                    bail!("key `{key}.file` is required for a surface (an .stl or .vtp file)");
+                };
+                let m = rsph_io::read_surface(f).with_context(|| format!("key `{key}.file`"))?;
+                let mesh = rsph_geometry::Mesh::new(m.vertices, m.triangles)
+                    .map_err(|e| anyhow!("key `{key}.file`: surface file {}: {e}", f.display()))?;
+                Shape::Solid {
+                    mesh: std::sync::Arc::new(mesh),
+                }
+            }
             ShapeKind::Disk => Shape::Disk {
                 center: point("center", &s.center)?,
                 radius: number("radius", s.radius)?,
@@ -328,6 +353,13 @@ fn volumes<V: Vector>(
             }
             rsph_operators::kernel_sum_volumes_with_exterior(&p, Some(&exterior))
         }
+        VolumesChoice::Voronoi if V::DIM == 3 => rsph_operators::sampled_voronoi_volumes_in(
+            region,
+            set.positions(),
+            set.spacing(),
+            crate::config::VOLUME_SAMPLES,
+        )
+        .context("key `particles.volumes`")?,
         VolumesChoice::Voronoi => rsph_operators::voronoi_volumes_in(region, set.positions())
             .context("key `particles.volumes`")?,
     };

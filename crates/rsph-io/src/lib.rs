@@ -55,6 +55,7 @@ mod error;
 mod particles;
 mod polygon;
 mod pvd;
+mod surface;
 mod util;
 mod vtu;
 
@@ -64,7 +65,8 @@ pub use error::{CheckpointProblem, CsvProblem, IoError, Result, VtuProblem};
 pub use particles::{ParticleData, read_particles, read_particles_csv, read_particles_vtu};
 pub use polygon::read_polygon;
 pub use pvd::{PvdEntry, PvdWriter, read_pvd};
+pub use surface::{SurfaceMesh, read_surface};
 pub use vtu::{
     ArrayValues, Encoding, PointArray, PointData, VtuArray, VtuData, read_vtu, write_vtu,
-    write_vtu_lines,
+    write_vtu_lines, write_vtu_triangles,
 };

@@ -53,8 +53,9 @@ pub use renormalization::{
     correction_matrix,
 };
 pub use volumes::{
-    kernel_sum_volumes, kernel_sum_volumes_with_exterior, retain_widened_pairs, voronoi_volumes,
-    voronoi_volumes_1d, voronoi_volumes_in, voronoi_widths, voronoi_widths_in,
+    kernel_sum_volumes, kernel_sum_volumes_with_exterior, retain_widened_pairs,
+    sampled_voronoi_volumes_in, voronoi_volumes, voronoi_volumes_1d, voronoi_volumes_in,
+    voronoi_widths, voronoi_widths_in,
 };
 
 use rsph_geometry::{Domain, NeighborList, Vector};

@@ -243,6 +243,173 @@ fn voronoi_cells<V: Vector>(
     }
 }
 
+/// Voronoi cells clipped by a region and measured on a sample grid, in any dimension (the
+/// volumes of 3D regions, `docs/theory.md` §13, "Filling"): `w_i = δ^d · #{s ∈ S ∩ Ω : x_i is
+/// the particle nearest to s}` for the grid `S` of points `lower + (k + ½) δ_a` with
+/// `δ_a = L_a / round(m L_a / h)` (about `h / m`, `m = per_spacing`; ties go to the lower
+/// index). Every sample point of `Ω` belongs to exactly one cell, so the volumes partition the
+/// sampled region: `Σ w_i = δ^d #(S ∩ Ω)`, which differs from `|Ω|` by the samples of the
+/// shell of width `√d δ/2` around the boundary only. On a lattice of spacing `h` with even
+/// `m` no sample is equidistant from two particles and the uncut cells are exactly `h^d`.
+/// Cells are searched within `2h` of their particle: a sample point farther than that from
+/// every particle is an error.
+///
+/// # Errors
+/// [`OperatorError::InvalidOption`] for a spacing that is not positive, `per_spacing = 0`, a
+/// particle outside the region, a cell that holds no sample point (naming the particle), a
+/// sample point of `Ω` farther than `2h` from every particle; the neighbour search's errors.
+pub fn sampled_voronoi_volumes_in<V: Vector>(
+    region: &Region<V>,
+    positions: &[V],
+    spacing: f64,
+    per_spacing: usize,
+) -> Result<Vec<f64>, OperatorError> {
+    let bad = |m: String| Err(OperatorError::InvalidOption(m));
+    if !(spacing > 0.0 && spacing.is_finite()) || per_spacing == 0 {
+        return bad(format!(
+            "sampled Voronoi volumes need a positive spacing and at least one sample per spacing (spacing {spacing}, {per_spacing} per spacing)"
+        ));
+    }
+    if let Some(i) = positions.iter().position(|&x| !region.contains(x)) {
+        return bad(format!(
+            "particle {i} at {:?} is outside the region",
+            positions[i].to_array3()
+        ));
+    }
+    let domain = region.domain();
+    let (lo, len) = (domain.lower(), domain.length());
+    let mut count = [1usize; 3];
+    let mut delta = [1.0f64; 3];
+    for a in 0..V::DIM {
+        count[a] = ((len.get(a) * per_spacing as f64 / spacing).round() as usize).max(1);
+        delta[a] = len.get(a) / count[a] as f64;
+    }
+    let cell_measure: f64 = delta[..V::DIM].iter().product();
+    let rho = 2.0 * spacing;
+    let list = NeighborList::build(domain, positions, 2.0 * rho)
+        .map_err(|e| OperatorError::InvalidOption(e.to_string()))?;
+    let sample = |k: [i64; 3]| {
+        V::from_fn(|a| {
+            let n = count[a] as i64;
+            lo.get(a) + (k[a].rem_euclid(n) as f64 + 0.5) * delta[a]
+        })
+    };
+    let d2 = |s: V, x: V| {
+        let r = domain.displacement(s, x);
+        r.dot(r)
+    };
+    let counts: Vec<u64> = (0..positions.len())
+        .into_par_iter()
+        .with_min_len(64)
+        .map(|i| {
+            let x = positions[i];
+            let near = !region.is_box() && region.closest(x).is_some_and(|c| c.distance < rho);
+            let mut by_distance: Vec<(f64, u32)> = list
+                .neighbors(i)
+                .iter()
+                .map(|&j| (d2(positions[j as usize], x), j))
+                .collect();
+            by_distance.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            let mut range = [(0i64, 0i64); 3];
+            for (a, r) in range.iter_mut().enumerate().take(V::DIM) {
+                let t = (x.get(a) - lo.get(a)) / delta[a] - 0.5;
+                let reach = rho / delta[a];
+                let (mut first, mut last) = ((t - reach).ceil() as i64, (t + reach).floor() as i64);
+                if !domain.is_periodic(a) {
+                    first = first.max(0);
+                    last = last.min(count[a] as i64 - 1);
+                }
+                *r = (first, last);
+            }
+            let mut mine = 0u64;
+            for k0 in range[0].0..=range[0].1 {
+                for k1 in range[1].0..=range[1].1 {
+                    for k2 in range[2].0..=range[2].1 {
+                        let s = sample([k0, k1, k2]);
+                        let di = d2(s, x);
+                        if di >= rho * rho {
+                            continue;
+                        }
+                        // A particle j nearer to s than x_i lies within 2|s − x_i| of x_i.
+                        let taken = by_distance.iter().take_while(|(q, _)| *q <= 4.0 * di).any(
+                            |&(_, j)| {
+                                let dj = d2(s, positions[j as usize]);
+                                dj < di || (dj == di && (j as usize) < i)
+                            },
+                        );
+                        if !taken && (!near || region.contains(s)) {
+                            mine += 1;
+                        }
+                    }
+                }
+            }
+            mine
+        })
+        .collect();
+    if let Some(i) = counts.iter().position(|&c| c == 0) {
+        return bad(format!(
+            "the sampled Voronoi cell of particle {i} at {:?} holds no sample point: another particle is too close to it for {per_spacing} samples per spacing",
+            positions[i].to_array3()
+        ));
+    }
+    let total = sample_points_in(region, &count, &delta, per_spacing);
+    let covered: u64 = counts.iter().sum();
+    if covered != total {
+        return bad(format!(
+            "{} of the {total} sample points of the region are farther than 2h = {:.3e} from every particle: the set has holes wider than 4h",
+            total - covered,
+            2.0 * rho
+        ));
+    }
+    Ok(counts.iter().map(|&c| c as f64 * cell_measure).collect())
+}
+
+/// `#(S ∩ Ω)` for the sample grid of [`sampled_voronoi_volumes_in`], by blocks of `m^d`
+/// points: a block farther from the boundary than its half-diagonal is wholly in or out.
+fn sample_points_in<V: Vector>(
+    region: &Region<V>,
+    count: &[usize; 3],
+    delta: &[f64; 3],
+    m: usize,
+) -> u64 {
+    let lo = region.domain().lower();
+    if region.is_box() {
+        return count.iter().map(|&c| c as u64).product();
+    }
+    let blocks = [0, 1, 2].map(|a| count[a].div_ceil(m));
+    let at = |k: [usize; 3]| V::from_fn(|a| lo.get(a) + (k[a] as f64 + 0.5) * delta[a]);
+    (0..blocks[0] * blocks[1] * blocks[2])
+        .into_par_iter()
+        .map(|b| {
+            let bk = [
+                b % blocks[0],
+                (b / blocks[0]) % blocks[1],
+                b / (blocks[0] * blocks[1]),
+            ];
+            let first = [0, 1, 2].map(|a| bk[a] * m);
+            let last = [0, 1, 2].map(|a| ((bk[a] + 1) * m).min(count[a]));
+            let centre = V::from_fn(|a| lo.get(a) + 0.5 * (first[a] + last[a]) as f64 * delta[a]);
+            let half: f64 = (0..V::DIM)
+                .map(|a| (0.5 * (last[a] - first[a]) as f64 * delta[a]).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            let size = (0..3).map(|a| (last[a] - first[a]) as u64).product::<u64>();
+            if region.closest(centre).is_some_and(|c| c.distance > half) {
+                return if region.contains(centre) { size } else { 0 };
+            }
+            let mut n = 0;
+            for k0 in first[0]..last[0] {
+                for k1 in first[1]..last[1] {
+                    for k2 in first[2]..last[2] {
+                        n += u64::from(region.contains(at([k0, k1, k2])));
+                    }
+                }
+            }
+            n
+        })
+        .sum()
+}
+
 /// The largest search radius the neighbour list accepts: just under half the shortest periodic
 /// edge (no limit on closed axes).
 fn largest_radius<V: Vector>(domain: &Domain<V>) -> f64 {
@@ -714,5 +881,176 @@ mod tests {
         );
         // All equal on a lattice (translation invariance), to round-off.
         assert!(w.iter().all(|&wi| (wi - w[0]).abs() < 1e-15 * w[0] * 100.0));
+    }
+    /// The cells of `sampled_voronoi_volumes_in` by brute force: every sample point of the
+    /// grid in `Ω`, its nearest particle over all of them (minimum image, ties to the lower
+    /// index).
+    fn brute_sampled<V: Vector>(region: &Region<V>, x: &[V], h: f64, m: usize) -> Vec<u64> {
+        let d = region.domain();
+        let mut count = [1usize; 3];
+        let mut delta = [1.0; 3];
+        for a in 0..V::DIM {
+            count[a] = (d.length().get(a) * m as f64 / h).round() as usize;
+            delta[a] = d.length().get(a) / count[a] as f64;
+        }
+        let mut c = vec![0u64; x.len()];
+        for k0 in 0..count[0] {
+            for k1 in 0..count[1] {
+                for k2 in 0..count[2] {
+                    let k = [k0, k1, k2];
+                    let s = V::from_fn(|a| d.lower().get(a) + (k[a] as f64 + 0.5) * delta[a]);
+                    if !region.contains(s) {
+                        continue;
+                    }
+                    let mut best = (f64::INFINITY, 0);
+                    for (j, &p) in x.iter().enumerate() {
+                        let r = d.displacement(s, p);
+                        if r.dot(r) < best.0 {
+                            best = (r.dot(r), j);
+                        }
+                    }
+                    c[best.1] += 1;
+                }
+            }
+        }
+        c
+    }
+
+    #[test]
+    fn sampled_cells_are_the_nearest_particle_counts_and_tile_the_region() {
+        use rsph_geometry::{DVec3, Mesh, Role, Shape, TaggedShape};
+        use std::sync::Arc;
+        let domain =
+            Domain::new(DVec3::splat(-1.0), DVec3::splat(2.0), [true, false, true]).unwrap();
+        let region = Region::new(
+            domain,
+            vec![
+                TaggedShape {
+                    shape: Shape::Ball {
+                        center: [0.3, 0.0, 0.1],
+                        radius: 0.35,
+                    },
+                    role: Role::Outside,
+                    tag: "ball".into(),
+                },
+                TaggedShape {
+                    shape: Shape::Solid {
+                        mesh: Arc::new(Mesh::sphere([-0.45, 0.1, 0.0], 0.3, 1).unwrap()),
+                    },
+                    role: Role::Outside,
+                    tag: "part".into(),
+                },
+            ],
+        )
+        .unwrap();
+        for dist in [
+            Distribution::Lattice,
+            Distribution::Jittered {
+                amplitude: 0.3,
+                seed: 4,
+            },
+        ] {
+            let set = dist.generate(&domain, &[10, 10, 10]).unwrap();
+            let h = set.spacing();
+            let set = region.clip(set, 0.25 * h).unwrap();
+            let x = set.positions();
+            for m in [2, 3] {
+                let w = sampled_voronoi_volumes_in(&region, x, h, m).unwrap();
+                let c = brute_sampled(&region, x, h, m);
+                let cell = (h / m as f64).powi(3);
+                for i in 0..x.len() {
+                    assert!(
+                        (w[i] - c[i] as f64 * cell).abs() < 1e-15,
+                        "{dist:?} m = {m}: particle {i}: {} vs {} samples",
+                        w[i] / cell,
+                        c[i]
+                    );
+                }
+                // The sampled region differs from Ω by the shell of half-width √3 δ/2 around
+                // the two surfaces (areas 1.54 and 1.1), at most.
+                let total: f64 = w.iter().sum();
+                let shell = (4.0 * std::f64::consts::PI * 0.35f64.powi(2)
+                    + 4.0 * std::f64::consts::PI * 0.09)
+                    * 3f64.sqrt()
+                    * h
+                    / m as f64;
+                assert!(
+                    (total - region.area()).abs() < shell,
+                    "{total} {}",
+                    region.area()
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn sampled_cells_of_lattices_are_the_spacing_and_approach_the_exact_cells() {
+        use rsph_geometry::DVec3;
+        let cube = Domain::<DVec3>::unit_periodic();
+        let set = Distribution::Lattice
+            .generate(&cube, &[12, 12, 12])
+            .unwrap();
+        let region = Region::new(cube, Vec::new()).unwrap();
+        let w = sampled_voronoi_volumes_in(&region, set.positions(), set.spacing(), 4).unwrap();
+        let h3 = set.spacing().powi(3);
+        assert!(w.iter().all(|&v| (v - h3).abs() < 1e-15 * h3.max(1.0)));
+        // 2D jittered set: the sampled cells approach the exact ones at the rate of the
+        // sample spacing (mean error ∝ δ: at least 3× smaller from m = 4 to m = 16).
+        let square = Domain::<DVec2>::unit_periodic();
+        let x = set_2d(
+            Distribution::Jittered {
+                amplitude: 0.4,
+                seed: 9,
+            },
+            &square,
+            24,
+        );
+        let exact = voronoi_volumes(&square, &x).unwrap();
+        let plane = Region::new(square, Vec::new()).unwrap();
+        let h = 1.0 / 24.0;
+        let error = |m: usize| {
+            let w = sampled_voronoi_volumes_in(&plane, &x, h, m).unwrap();
+            assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+            w.iter()
+                .zip(&exact)
+                .map(|(a, b)| (a - b).abs())
+                .sum::<f64>()
+                / (x.len() as f64 * h * h)
+        };
+        let (coarse, fine) = (error(4), error(16));
+        assert!(fine < 0.05 && fine * 3.0 < coarse, "{coarse} {fine}");
+    }
+
+    #[test]
+    fn sampled_cells_refuse_holes_and_outsiders() {
+        let square = Domain::<DVec2>::unit_periodic();
+        let plane = Region::new(square, Vec::new()).unwrap();
+        let h = 1.0 / 20.0;
+        let x: Vec<DVec2> = set_2d(Distribution::Lattice, &square, 20)
+            .into_iter()
+            .filter(|p| (*p - DVec2::splat(0.5)).length() > 0.3)
+            .collect();
+        let e = sampled_voronoi_volumes_in(&plane, &x, h, 4)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("farther than 2h"), "{e}");
+        let e = sampled_voronoi_volumes_in(&plane, &x, 0.0, 4)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("positive spacing"), "{e}");
+        // A lattice point replaced by three particles 1e-4 apart: the middle one's cell is a
+        // slab 1e-4 wide between sample columns 0.025 apart.
+        let mut x = set_2d(Distribution::Lattice, &square, 20);
+        let c = x[210] + DVec2::new(0.003, 0.0035);
+        x[210] = c - DVec2::new(1e-4, 0.0);
+        x.push(c);
+        x.push(c + DVec2::new(1e-4, 0.0));
+        let e = sampled_voronoi_volumes_in(&plane, &x, h, 2)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("particle 400") && e.contains("holds no sample point"),
+            "{e}"
+        );
     }
 }

@@ -251,7 +251,7 @@ impl<V: Vector, const P: usize> Conditions<V, P> {
             })
             .collect::<Result<Vec<_>, _>>()?;
         let mut names: Vec<String> = faces.iter().map(|f| f.to_string()).collect();
-        let region = boundary.region.filter(|r| !r.curves().is_empty());
+        let region = boundary.region.filter(|r| !r.is_box());
         let known: &[String] = region.as_ref().map_or(&[], |r| r.tags());
         let mut tagged: Vec<Option<(Ghost<V, P>, Condition)>> =
             known.iter().map(|_| None).collect();

@@ -8,4 +8,6 @@ mod read;
 mod write;
 
 pub use read::{VtuArray, VtuData, read_vtu};
-pub use write::{ArrayValues, Encoding, PointArray, PointData, write_vtu, write_vtu_lines};
+pub use write::{
+    ArrayValues, Encoding, PointArray, PointData, write_vtu, write_vtu_lines, write_vtu_triangles,
+};

@@ -652,25 +652,68 @@ pub fn write_vtu_lines(
     cell_arrays: &[PointArray<'_>],
     encoding: Encoding,
 ) -> Result<()> {
-    let path = path.as_ref();
+    write_cells(
+        path.as_ref(),
+        data,
+        segments,
+        3,
+        "segment",
+        cell_arrays,
+        encoding,
+    )
+}
+
+/// Writes a `.vtu` file of triangles (VTK_TRIANGLE cells, type 5) on the points of `data`:
+/// surfaces such as a 3D region's boundary, with `cell_arrays` one tuple per triangle.
+///
+/// # Errors
+/// As [`write_vtu_lines`], per triangle.
+pub fn write_vtu_triangles(
+    path: impl AsRef<Path>,
+    data: &PointData<'_>,
+    triangles: &[[u32; 3]],
+    cell_arrays: &[PointArray<'_>],
+    encoding: Encoding,
+) -> Result<()> {
+    write_cells(
+        path.as_ref(),
+        data,
+        triangles,
+        5,
+        "triangle",
+        cell_arrays,
+        encoding,
+    )
+}
+
+/// Cells of `K` points and VTK type `kind` (`what` names one in messages).
+fn write_cells<const K: usize>(
+    path: &Path,
+    data: &PointData<'_>,
+    cells: &[[u32; K]],
+    kind: u8,
+    what: &str,
+    cell_arrays: &[PointArray<'_>],
+    encoding: Encoding,
+) -> Result<()> {
     data.validate()?;
-    validate_arrays(segments.len(), cell_arrays, "segments")?;
+    validate_arrays(cells.len(), cell_arrays, &format!("{what}s"))?;
     let n = data.len();
-    if let Some((k, s)) = segments
+    if let Some((k, s)) = cells
         .iter()
         .enumerate()
         .find(|(_, s)| s.iter().any(|&e| e as usize >= n))
     {
         return Err(IoError::invalid(
-            format!("segment #{k}"),
-            format!("ends {s:?} are not among the {n} points"),
+            format!("{what} #{k}"),
+            format!("vertices {s:?} are not among the {n} points"),
         ));
     }
-    let m = segments.len();
-    let connectivity: Vec<i64> = segments.iter().flatten().map(|&e| i64::from(e)).collect();
-    let offsets: Vec<i64> = (1..=m as i64).map(|k| 2 * k).collect();
-    let types = vec![3u8; m];
-    let cells = [
+    let m = cells.len();
+    let connectivity: Vec<i64> = cells.iter().flatten().map(|&e| i64::from(e)).collect();
+    let offsets: Vec<i64> = (1..=m as i64).map(|k| K as i64 * k).collect();
+    let types = vec![kind; m];
+    let sources = [
         (
             "connectivity",
             Source::Given(ArrayValues::I64(&connectivity)),
@@ -678,5 +721,5 @@ pub fn write_vtu_lines(
         ("offsets", Source::Given(ArrayValues::I64(&offsets))),
         ("types", Source::Given(ArrayValues::U8(&types))),
     ];
-    write_grid(path, data, m, &cells, cell_arrays, encoding)
+    write_grid(path, data, m, &sources, cell_arrays, encoding)
 }

@@ -331,3 +331,85 @@ fn conditions_must_match_the_tags_of_the_region() {
         "{e}"
     );
 }
+
+#[test]
+fn free_stream_is_exact_around_a_ball_and_an_stl_like_mesh_in_3d() {
+    // The 3D counterpart of the disk test: a periodic cube with a removed ball and a removed
+    // polyhedral sphere (triangles, as read from a surface file), one `wall` tag on both, the
+    // sampled Voronoi volumes; the constant state with itself as data stays constant with the
+    // consistent coefficients (same bound as in 2D), and drifts by O(1e-2) or more with the
+    // paper's boundary vectors.
+    use rsph_geometry::{DVec3, Mesh};
+    use rsph_operators::sampled_voronoi_volumes_in;
+    use std::sync::Arc;
+    let domain = Domain::new(DVec3::splat(-1.0), DVec3::splat(2.0), [true; 3]).unwrap();
+    let region = Region::new(
+        domain,
+        vec![
+            TaggedShape {
+                shape: Shape::Ball {
+                    center: [0.45, 0.0, 0.05],
+                    radius: 0.35,
+                },
+                role: Role::Outside,
+                tag: "wall".into(),
+            },
+            TaggedShape {
+                shape: Shape::Solid {
+                    mesh: Arc::new(Mesh::sphere([-0.45, 0.1, 0.0], 0.3, 2).unwrap()),
+                },
+                role: Role::Outside,
+                tag: "wall".into(),
+            },
+        ],
+    )
+    .unwrap();
+    let c = [1.0, 0.5, -0.25, 0.125];
+    let drift = |dist: Distribution, options: SolverOptions| {
+        let set = dist.generate(&domain, &[12, 12, 12]).unwrap();
+        let h = set.spacing();
+        let set = region.clip(set, 0.25 * h).unwrap();
+        let w = sampled_voronoi_volumes_in(&region, set.positions(), h, 4).unwrap();
+        let set = ParticleSet::new(set.positions().to_vec(), w).unwrap();
+        let kernel = Kernel::new(KernelKind::WendlandC2, 3, 1.5 * h).unwrap();
+        let mut sim: Simulation<DVec3, Acoustics, 4> = Simulation::new(
+            Acoustics::new(1.0).unwrap(),
+            domain,
+            kernel,
+            set,
+            |_| c,
+            options,
+        )
+        .unwrap()
+        .with_boundary(Boundary::new().in_region(region.clone()).with_tag(
+            "wall",
+            Condition::Characteristic,
+            Some(Box::new(move |_, _| c)),
+        ))
+        .unwrap();
+        let dt = sim.stable_time_step();
+        for _ in 0..50 {
+            sim.step(dt).unwrap();
+        }
+        sim.states()
+            .iter()
+            .flat_map(|u| (0..4).map(move |k| (u[k] - c[k]).abs()))
+            .fold(0.0, f64::max)
+    };
+    let jittered = Distribution::Jittered {
+        amplitude: 0.3,
+        seed: 2,
+    };
+    let paper = drift(jittered, SolverOptions::default());
+    assert!(paper > 1e-2, "the paper's vectors drift by only {paper:e}");
+    for dist in [jittered, Distribution::Random { seed: 8 }] {
+        for base in [SolverOptions::default(), muscl()] {
+            let d = drift(dist, consistent(base));
+            eprintln!(
+                "{dist:?} {:?}: drift {d:e} (paper {paper:e})",
+                base.reconstruction
+            );
+            assert!(d < 1e-9, "{dist:?} {:?}: drift {d:e}", base.reconstruction);
+        }
+    }
+}
