@@ -67,7 +67,8 @@ pub fn check_boundary_points(name: &str, cfg: &RunConfig, out: &Path) {
     let d = cfg.domain.dimension;
     let length = cfg.domain.length();
     let mut sums = [[0.0f64; 3]; 6];
-    // The curves of [[shape]] entries (face 6 + tag): their closed sum and their length.
+    // The curves (surfaces in 3D) of [[shape]] entries (face 6 + tag): their closed sum and
+    // their length (area).
     let (mut curve, mut curve_area) = ([0.0f64; 3], 0.0);
     for k in 0..b.len() {
         let n = &normal[3 * k..3 * k + 3];
@@ -99,11 +100,19 @@ pub fn check_boundary_points(name: &str, cfg: &RunConfig, out: &Path) {
                 })
                 .sum()
         };
+        let surface_area = |f: &Path| {
+            let m = rsph::io::read_surface(f).unwrap();
+            rsph::geometry::Mesh::new(m.vertices, m.triangles)
+                .unwrap()
+                .area()
+        };
         let length: f64 = cfg
             .shape
             .iter()
             .map(
                 |s| match (s.radius, s.inner, s.outer, &s.vertices, &s.file) {
+                    (Some(r), _, _, _, _) if d == 3 => 2.0 * std::f64::consts::TAU * r * r,
+                    (_, _, _, _, Some(f)) if d == 3 => surface_area(f),
                     (Some(r), _, _, _, _) => std::f64::consts::TAU * r,
                     (None, Some(a), Some(b), _, _) => std::f64::consts::TAU * (a + b),
                     (_, _, _, Some(v), _) => {

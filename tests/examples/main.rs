@@ -541,3 +541,67 @@ integrator = "ssp-rk3"
         "{e}"
     );
 }
+
+#[test]
+fn bad_3d_geometry_is_named_with_its_file_and_key() {
+    let example =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/acoustics-3d-sphere-stl.toml");
+    let dir = scratch("bad-3d-geometry");
+    std::fs::create_dir_all(&dir).unwrap();
+    let stl = std::fs::read_to_string(example.with_file_name("sphere.stl")).unwrap();
+    // The first facet removed (7 lines after `solid`): three edges open.
+    let open: Vec<&str> = stl
+        .lines()
+        .enumerate()
+        .filter(|(k, _)| !(1..8).contains(k))
+        .map(|(_, l)| l)
+        .collect();
+    std::fs::write(dir.join("open.stl"), open.join("\n")).unwrap();
+    std::fs::write(dir.join("part.obj"), "v 0 0 0\n").unwrap();
+    std::fs::write(dir.join("sphere.stl"), &stl).unwrap();
+    let text = std::fs::read_to_string(&example).unwrap();
+    let checked = |text: String| {
+        let path = dir.join("case.toml");
+        std::fs::write(&path, text).unwrap();
+        match RunConfig::from_file(&path, &[]) {
+            Ok(cfg) => format!("{:#}", rsph::run::check(&cfg, None).unwrap_err()),
+            Err(e) => format!("{e:#}"),
+        }
+    };
+    let e = checked(text.replace("sphere.stl", "open.stl"));
+    assert!(
+        e.contains("key `shape[0].file`") && e.contains("open.stl") && e.contains("not closed"),
+        "{e}"
+    );
+    let e = checked(text.replace("sphere.stl", "part.obj"));
+    assert!(
+        e.contains("part.obj") && e.contains("unknown extension"),
+        "{e}"
+    );
+    let e = checked(text.replace("sphere.stl", "missing.stl"));
+    assert!(
+        e.contains("key `shape[0].file`") && e.contains("missing.stl"),
+        "{e}"
+    );
+    let e = checked(text.replace(
+        "kind = \"surface\"",
+        "kind = \"ball\"\ncenter = [0.0, 0.0]\nradius = 0.3",
+    ));
+    assert!(
+        e.contains("key `shape[0].center`") && e.contains("a point of space has 3"),
+        "{e}"
+    );
+    let e = checked(text.replace(
+        "kind = \"surface\"",
+        "kind = \"disk\"\ncenter = [0.0, 0.0]\nradius = 0.3",
+    ));
+    assert!(
+        e.contains("shape[0].kind") && e.contains("2D; this box is 3D"),
+        "{e}"
+    );
+    let e = checked(text.replace("tags = [\"sphere\"]", "tags = [\"ball\"]"));
+    assert!(
+        e.contains("key `boundary[0].tags`") && e.contains("tag 'ball'"),
+        "{e}"
+    );
+}

@@ -10,7 +10,7 @@
 /// (`[[boundary]]`) were added with the boundary conditions and pinned from their first runs, as
 /// was `acoustics-2d-rigid-box-jittered` with the consistent coefficients of bounded boxes, and
 /// `acoustics-2d-rigid-disk`, `acoustics-2d-polygon-room` and `acoustics-2d-cylinder` with the
-/// curved boundaries of regions
+/// curved boundaries of regions, `acoustics-3d-sphere-stl` with the surfaces of 3D regions
 /// and `acoustics-2d-fast` with
 /// `scheme.preset = "fast"`.
 pub const REFERENCE: &[(&str, usize, Option<f64>, f64)] = &[
@@ -60,6 +60,7 @@ pub const REFERENCE: &[(&str, usize, Option<f64>, f64)] = &[
         0.9437723591535658,
     ),
     ("acoustics-2d-room", 196, None, 0.10937556399201605),
+    ("acoustics-3d-sphere-stl", 34, None, 0.586827162204966),
     (
         "acoustics-3d",
         20,
