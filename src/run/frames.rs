@@ -287,13 +287,22 @@ pub(crate) fn write_curves(dir: &Path, c: &RunConfig) -> Result<()> {
     }
     let lower = c.domain.lower();
     let length = c.domain.length();
-    let condition_of = |tag: &str| -> u32 {
-        c.boundary
-            .iter()
-            .find(|b| b.tags.iter().any(|t| t == tag))
-            .and_then(|b| rsph_models::Condition::parse(&b.condition))
-            .and_then(|k| rsph_models::Condition::ALL.iter().position(|a| *a == k))
-            .map_or(u32::MAX, |k| k as u32)
+    // Per piece, `face` (6 + its tag index) and `condition` (as in boundary.vtu).
+    let faces_and_conditions = |tags: &[String], of: &[u32]| -> (Vec<u32>, Vec<u32>) {
+        let condition_of = |tag: &str| -> u32 {
+            c.boundary
+                .iter()
+                .find(|b| b.tags.iter().any(|t| t == tag))
+                .and_then(|b| rsph_models::Condition::parse(&b.condition))
+                .and_then(|k| rsph_models::Condition::ALL.iter().position(|a| *a == k))
+                .map_or(u32::MAX, |k| k as u32)
+        };
+        (
+            of.iter().map(|&t| 6 + t).collect(),
+            of.iter()
+                .map(|&t| condition_of(&tags[t as usize]))
+                .collect(),
+        )
     };
     let encoding = match c.output.compression {
         Compression::None => rsph_io::Encoding::Binary,
@@ -308,13 +317,7 @@ pub(crate) fn write_curves(dir: &Path, c: &RunConfig) -> Result<()> {
         .context("key `domain`")?;
         let region = super::setup::region(c, &domain)?;
         let s = surface_triangles(&region);
-        let tags = region.tags();
-        let face: Vec<u32> = s.tags.iter().map(|&t| 6 + t).collect();
-        let condition: Vec<u32> = s
-            .tags
-            .iter()
-            .map(|&t| condition_of(&tags[t as usize]))
-            .collect();
+        let (face, condition) = faces_and_conditions(region.tags(), &s.tags);
         let path = dir.join("boundary_surfaces.vtu");
         return rsph_io::write_vtu_triangles(
             &path,
@@ -338,13 +341,7 @@ pub(crate) fn write_curves(dir: &Path, c: &RunConfig) -> Result<()> {
     .context("key `domain`")?;
     let region = super::setup::region(c, &domain)?;
     let curves = curve_segments(&region);
-    let tags = region.tags();
-    let face: Vec<u32> = curves.tags.iter().map(|&t| 6 + t).collect();
-    let condition: Vec<u32> = curves
-        .tags
-        .iter()
-        .map(|&t| condition_of(&tags[t as usize]))
-        .collect();
+    let (face, condition) = faces_and_conditions(region.tags(), &curves.tags);
     let path = dir.join("boundary_curves.vtu");
     rsph_io::write_vtu_lines(
         &path,

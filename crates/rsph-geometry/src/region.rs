@@ -585,6 +585,86 @@ fn check_polygon(v: &[[f64; 2]]) -> Result<(), String> {
     Ok(())
 }
 
+/// The distinct tags and the boundary pieces with the index of each one's tag.
+type Tagged<P> = (Vec<String>, Vec<(P, u16)>);
+
+/// A closed boundary piece of a region: a curve (2D) or a surface (3D), points padded to 3D.
+trait Piece: Sized {
+    /// The pieces of a shape, its interior on their inner side.
+    fn of(shape: &Shape) -> Vec<Self>;
+    /// The same piece with `Ω` on its other side.
+    fn flipped(self) -> Self;
+    /// The bounding box `(lower, upper)`.
+    fn bounds3(&self) -> ([f64; 3], [f64; 3]);
+    /// Whether two pieces share a point.
+    fn meets(&self, other: &Self) -> bool;
+    /// A point on the piece, `Ω`'s outward normal there, and the piece's size (for the side
+    /// test).
+    fn sample3(&self) -> ([f64; 3], [f64; 3], f64);
+}
+
+impl Piece for Curve {
+    fn of(shape: &Shape) -> Vec<Self> {
+        shape.curves()
+    }
+
+    fn flipped(self) -> Self {
+        match self {
+            Curve::Polyline(mut v) => {
+                v.reverse();
+                Curve::Polyline(v)
+            }
+            Curve::Circle {
+                center,
+                radius,
+                counter_clockwise,
+            } => Curve::Circle {
+                center,
+                radius,
+                counter_clockwise: !counter_clockwise,
+            },
+        }
+    }
+
+    fn bounds3(&self) -> ([f64; 3], [f64; 3]) {
+        let (a, b) = self.bounds();
+        ([a[0], a[1], 0.0], [b[0], b[1], 0.0])
+    }
+
+    fn meets(&self, other: &Self) -> bool {
+        Curve::meets(self, other)
+    }
+
+    fn sample3(&self) -> ([f64; 3], [f64; 3], f64) {
+        let (x, n) = self.sample();
+        ([x[0], x[1], 0.0], [n[0], n[1], 0.0], self.length())
+    }
+}
+
+impl Piece for Surface {
+    fn of(shape: &Shape) -> Vec<Self> {
+        shape.surfaces()
+    }
+
+    fn flipped(self) -> Self {
+        Surface::flipped(self)
+    }
+
+    fn bounds3(&self) -> ([f64; 3], [f64; 3]) {
+        self.bounds()
+    }
+
+    fn meets(&self, other: &Self) -> bool {
+        Surface::meets(self, other)
+    }
+
+    fn sample3(&self) -> ([f64; 3], [f64; 3], f64) {
+        let (x, n) = self.sample();
+        let (a, b) = self.bounds();
+        (x, n, mesh::norm([b[0] - a[0], b[1] - a[1], b[2] - a[2]]))
+    }
+}
+
 impl Curve {
     /// The vertices of the closed polyline that traces the curve in its orientation: a
     /// polyline's own, a circle's `segments` equally spaced points from its rightmost one.
@@ -803,102 +883,36 @@ impl<V: Vector> Region<V> {
                 V::DIM
             ));
         }
-        if V::DIM == 3 {
-            return Self::new_3d(domain, shapes);
-        }
-        let mut tags: Vec<String> = Vec::new();
-        let mut curves: Vec<(Curve, u16, usize)> = Vec::new();
-        let (lo, hi) = (domain.lower(), domain.upper());
-        for (k, s) in shapes.iter().enumerate() {
-            if s.tag.trim().is_empty() {
-                return bad(format!("{} has an empty tag", name(k, s)));
-            }
-            if let Err(m) = s.shape.check() {
-                return bad(format!("{}: {m}", name(k, s)));
-            }
-            let t = match tags.iter().position(|t| *t == s.tag) {
-                Some(t) => t,
-                None => {
-                    tags.push(s.tag.clone());
-                    tags.len() - 1
-                }
-            };
-            for mut c in s.shape.curves() {
-                if s.role == Role::Outside {
-                    c = match c {
-                        Curve::Polyline(mut v) => {
-                            v.reverse();
-                            Curve::Polyline(v)
-                        }
-                        Curve::Circle {
-                            center,
-                            radius,
-                            counter_clockwise,
-                        } => Curve::Circle {
-                            center,
-                            radius,
-                            counter_clockwise: !counter_clockwise,
-                        },
-                    };
-                }
-                let (a, b) = c.bounds();
-                if (0..2).any(|ax| !(a[ax] > lo.get(ax) && b[ax] < hi.get(ax))) {
-                    return bad(format!(
-                        "{} reaches the edges of the box [{:?}, {:?}] (its boundary spans {a:?} to {b:?}): shapes must lie strictly inside the box",
-                        name(k, s),
-                        [lo.get(0), lo.get(1)],
-                        [hi.get(0), hi.get(1)]
-                    ));
-                }
-                curves.push((c, t as u16, k));
-            }
-        }
-        for a in 0..curves.len() {
-            for b in a + 1..curves.len() {
-                if curves[a].2 != curves[b].2 && curves[a].0.meets(&curves[b].0) {
-                    let (ka, kb) = (curves[a].2, curves[b].2);
-                    return bad(format!(
-                        "the boundaries of {} and {} meet: shapes may be nested or apart, not crossing or touching",
-                        name(ka, &shapes[ka]),
-                        name(kb, &shapes[kb])
-                    ));
-                }
-            }
-        }
-        let region = Self {
+        let mut region = Self {
             domain,
             shapes,
-            tags,
+            tags: Vec::new(),
             curves: Vec::new(),
             surfaces: Vec::new(),
         };
-        for (c, _, k) in &curves {
-            let (x, n) = c.sample();
-            let scale = c.length() * 1e-7;
-            let inner = V::from_fn(|a| x[a] - scale * n[a]);
-            let outer = V::from_fn(|a| x[a] + scale * n[a]);
-            if !region.contains(inner) || region.contains(outer) {
-                return bad(format!(
-                    "the boundary of {} does not bound the region: it lies inside a removed shape, outside every kept shape, or inside another kept shape",
-                    name(*k, &region.shapes[*k])
-                ));
-            }
+        if V::DIM == 3 {
+            (region.tags, region.surfaces) = region.pieces::<Surface>()?;
+        } else {
+            (region.tags, region.curves) = region.pieces::<Curve>()?;
         }
-        Ok(Self {
-            curves: curves.into_iter().map(|(c, t, _)| (c, t)).collect(),
-            ..region
-        })
+        Ok(region)
     }
 
-    /// [`Region::new`] in 3D: balls and closed surfaces.
-    fn new_3d(domain: Domain<V>, shapes: Vec<TaggedShape>) -> Result<Self, GeometryError> {
+    /// The tags and the boundary pieces of the shapes, checked ([`Region::new`]): each shape's
+    /// pieces oriented with `Ω` inside (flipped for removed shapes), strictly inside the box,
+    /// meeting no other shape's pieces, and bounding the region.
+    fn pieces<P: Piece>(&self) -> Result<Tagged<P>, GeometryError> {
         let bad = |m: String| Err(GeometryError::InvalidRegion(m));
         let name =
             |k: usize, s: &TaggedShape| format!("shape {k} ({}, tag '{}')", s.shape.name(), s.tag);
-        let (lo, hi) = (domain.lower(), domain.upper());
+        let d = V::DIM;
+        let (lo, hi) = (
+            self.domain.lower().to_array3(),
+            self.domain.upper().to_array3(),
+        );
         let mut tags: Vec<String> = Vec::new();
-        let mut pieces: Vec<(Surface, u16, usize)> = Vec::new();
-        for (k, s) in shapes.iter().enumerate() {
+        let mut pieces: Vec<(P, u16, usize)> = Vec::new();
+        for (k, s) in self.shapes.iter().enumerate() {
             if s.tag.trim().is_empty() {
                 return bad(format!("{} has an empty tag", name(k, s)));
             }
@@ -912,17 +926,20 @@ impl<V: Vector> Region<V> {
                     tags.len() - 1
                 }
             };
-            for mut piece in s.shape.surfaces() {
+            for mut piece in P::of(&s.shape) {
                 if s.role == Role::Outside {
                     piece = piece.flipped();
                 }
-                let (a, b) = piece.bounds();
-                if (0..3).any(|ax| !(a[ax] > lo.get(ax) && b[ax] < hi.get(ax))) {
+                let (a, b) = piece.bounds3();
+                if (0..d).any(|ax| !(a[ax] > lo[ax] && b[ax] < hi[ax])) {
                     return bad(format!(
-                        "{} reaches the faces of the box [{:?}, {:?}] (its boundary spans {a:?} to {b:?}): shapes must lie strictly inside the box",
+                        "{} reaches the {} of the box [{:?}, {:?}] (its boundary spans {:?} to {:?}): shapes must lie strictly inside the box",
                         name(k, s),
-                        lo.to_array3(),
-                        hi.to_array3()
+                        if d == 3 { "faces" } else { "edges" },
+                        &lo[..d],
+                        &hi[..d],
+                        &a[..d],
+                        &b[..d]
                     ));
                 }
                 pieces.push((piece, t as u16, k));
@@ -934,36 +951,25 @@ impl<V: Vector> Region<V> {
                     let (ka, kb) = (pieces[a].2, pieces[b].2);
                     return bad(format!(
                         "the boundaries of {} and {} meet: shapes may be nested or apart, not crossing or touching",
-                        name(ka, &shapes[ka]),
-                        name(kb, &shapes[kb])
+                        name(ka, &self.shapes[ka]),
+                        name(kb, &self.shapes[kb])
                     ));
                 }
             }
         }
-        let region = Self {
-            domain,
-            shapes,
-            tags,
-            curves: Vec::new(),
-            surfaces: Vec::new(),
-        };
         for (piece, _, k) in &pieces {
-            let (x, n) = piece.sample();
-            let (a, b) = piece.bounds();
-            let scale = mesh::norm([b[0] - a[0], b[1] - a[1], b[2] - a[2]]) * 1e-7;
+            let (x, n, size) = piece.sample3();
+            let scale = size * 1e-7;
             let inner = V::from_fn(|a| x[a] - scale * n[a]);
             let outer = V::from_fn(|a| x[a] + scale * n[a]);
-            if !region.contains(inner) || region.contains(outer) {
+            if !self.contains(inner) || self.contains(outer) {
                 return bad(format!(
                     "the boundary of {} does not bound the region: it lies inside a removed shape, outside every kept shape, or inside another kept shape",
-                    name(*k, &region.shapes[*k])
+                    name(*k, &self.shapes[*k])
                 ));
             }
         }
-        Ok(Self {
-            surfaces: pieces.into_iter().map(|(c, t, _)| (c, t)).collect(),
-            ..region
-        })
+        Ok((tags, pieces.into_iter().map(|(c, t, _)| (c, t)).collect()))
     }
 
     /// The box.
