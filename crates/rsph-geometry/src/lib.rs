@@ -17,6 +17,36 @@
 //! assert!((set.total_volume() - 1.0).abs() < 1e-12);
 //! # Ok::<(), rsph_geometry::GeometryError>(())
 //! ```
+//!
+//! A [`Region`] cuts the box by shapes (`docs/theory.md` §13): disks, annuli, rectangles and
+//! polygons in 2D; balls and the solids of closed triangulated surfaces ([`Mesh`], checked
+//! watertight and oriented) in 3D, with the quadrature of their boundary:
+//!
+//! ```
+//! use rsph_geometry::{DVec3, Domain, GeometryError, Mesh, Region, Role, Shape, TaggedShape};
+//! use std::sync::Arc;
+//!
+//! let domain = Domain::new(DVec3::splat(-1.0), DVec3::splat(2.0), [true; 3])?;
+//! let part = Mesh::sphere([0.0; 3], 0.5, 2).map_err(GeometryError::InvalidRegion)?;
+//! let volume = part.volume();
+//! let region = Region::new(
+//!     domain,
+//!     vec![TaggedShape {
+//!         shape: Shape::Solid { mesh: Arc::new(part) },
+//!         role: Role::Outside,
+//!         tag: "part".into(),
+//!     }],
+//! )?;
+//! assert!(!region.contains(DVec3::ZERO) && region.contains(DVec3::splat(0.9)));
+//! assert!((region.area() - (8.0 - volume)).abs() < 1e-13);
+//! // The quadrature closes the surface: Σ ω ν = 0.
+//! let flux = region
+//!     .surface(0.05)
+//!     .iter()
+//!     .fold(DVec3::ZERO, |s, q| s + q.normal * q.weight);
+//! assert!(flux.length() < 1e-13);
+//! # Ok::<(), GeometryError>(())
+//! ```
 
 mod domain;
 mod face;

@@ -601,6 +601,8 @@ trait Piece: Sized {
     /// A point on the piece, `Ω`'s outward normal there, and the piece's size (for the side
     /// test).
     fn sample3(&self) -> ([f64; 3], [f64; 3], f64);
+    /// The closest point to `x`, its distance and `Ω`'s outward normal there.
+    fn closest3(&self, x: [f64; 3]) -> (f64, [f64; 3], [f64; 3]);
 }
 
 impl Piece for Curve {
@@ -639,6 +641,11 @@ impl Piece for Curve {
         let (x, n) = self.sample();
         ([x[0], x[1], 0.0], [n[0], n[1], 0.0], self.length())
     }
+
+    fn closest3(&self, x: [f64; 3]) -> (f64, [f64; 3], [f64; 3]) {
+        let (d, y, n) = self.closest([x[0], x[1]]);
+        (d, [y[0], y[1], 0.0], [n[0], n[1], 0.0])
+    }
 }
 
 impl Piece for Surface {
@@ -662,6 +669,10 @@ impl Piece for Surface {
         let (x, n) = self.sample();
         let (a, b) = self.bounds();
         (x, n, mesh::norm([b[0] - a[0], b[1] - a[1], b[2] - a[2]]))
+    }
+
+    fn closest3(&self, x: [f64; 3]) -> (f64, [f64; 3], [f64; 3]) {
+        self.closest(x)
     }
 }
 
@@ -1139,55 +1150,40 @@ impl<V: Vector> Region<V> {
 
     /// The closest point of the curved boundary to `x` (`None` without shapes).
     pub fn closest(&self, x: V) -> Option<Closest<V>> {
-        if V::DIM == 3 {
-            return self.closest_3d(x, None);
-        }
-        let p = [x.get(0), x.get(1)];
-        self.curves
-            .iter()
-            .map(|(c, t)| (c.closest(p), *t))
-            .min_by(|a, b| a.0.0.total_cmp(&b.0.0))
-            .map(|((distance, y, n), tag)| Closest {
-                distance,
-                point: V::from_fn(|a| y[a]),
-                normal: V::from_fn(|a| n[a]),
-                tag,
-            })
-    }
-
-    /// The closest point of the surfaces (of tag `tag` when given) to `x`.
-    fn closest_3d(&self, x: V, tag: Option<u16>) -> Option<Closest<V>> {
-        let p = x.to_array3();
-        self.surfaces
-            .iter()
-            .filter(|(_, t)| tag.is_none_or(|g| g == *t))
-            .map(|(s, t)| (s.closest(p), *t))
-            .min_by(|a, b| a.0.0.total_cmp(&b.0.0))
-            .map(|((distance, y, n), tag)| Closest {
-                distance,
-                point: V::from_fn(|a| y[a]),
-                normal: V::from_fn(|a| n[a]),
-                tag,
-            })
+        self.nearest(x, None)
     }
 
     /// The closest point on the curves (surfaces in 3D) of tag `tag` to `x`.
     pub fn closest_on(&self, x: V, tag: u16) -> Option<Closest<V>> {
-        if V::DIM == 3 {
-            return self.closest_3d(x, Some(tag));
+        self.nearest(x, Some(tag))
+    }
+
+    /// The closest point of the pieces (of tag `tag` when given) to `x`.
+    fn nearest(&self, x: V, tag: Option<u16>) -> Option<Closest<V>> {
+        /// Distance, point, normal and tag.
+        type Found = (f64, [f64; 3], [f64; 3], u16);
+        fn among<P: Piece>(pieces: &[(P, u16)], x: [f64; 3], tag: Option<u16>) -> Option<Found> {
+            pieces
+                .iter()
+                .filter(|(_, t)| tag.is_none_or(|g| g == *t))
+                .map(|(c, t)| {
+                    let (d, y, n) = c.closest3(x);
+                    (d, y, n, *t)
+                })
+                .min_by(|a, b| a.0.total_cmp(&b.0))
         }
-        let p = [x.get(0), x.get(1)];
-        self.curves
-            .iter()
-            .filter(|(_, t)| *t == tag)
-            .map(|(c, _)| c.closest(p))
-            .min_by(|a, b| a.0.total_cmp(&b.0))
-            .map(|(distance, y, n)| Closest {
-                distance,
-                point: V::from_fn(|a| y[a]),
-                normal: V::from_fn(|a| n[a]),
-                tag,
-            })
+        let p = x.to_array3();
+        let found = if V::DIM == 3 {
+            among(&self.surfaces, p, tag)
+        } else {
+            among(&self.curves, p, tag)
+        };
+        found.map(|(distance, y, n, tag)| Closest {
+            distance,
+            point: V::from_fn(|a| y[a]),
+            normal: V::from_fn(|a| n[a]),
+            tag,
+        })
     }
 
     /// The length of the boundary of each tag (its area in 3D), in the order of
