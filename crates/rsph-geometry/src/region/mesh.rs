@@ -137,6 +137,30 @@ fn solid_angle(a: P3, b: P3, c: P3) -> f64 {
     2.0 * num.atan2(den)
 }
 
+/// The unit octahedron `|x| + |y| + |z| = 1`, its triangles oriented outward.
+fn octahedron() -> (Vec<P3>, Vec<[u32; 3]>) {
+    (
+        vec![
+            [1.0, 0.0, 0.0],
+            [-1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, -1.0, 0.0],
+            [0.0, 0.0, 1.0],
+            [0.0, 0.0, -1.0],
+        ],
+        vec![
+            [0, 2, 4],
+            [2, 1, 4],
+            [1, 3, 4],
+            [3, 0, 4],
+            [2, 0, 5],
+            [1, 2, 5],
+            [3, 1, 5],
+            [0, 3, 5],
+        ],
+    )
+}
+
 /// A triangle in the R*-tree: its index and corners.
 #[derive(Clone, Debug)]
 struct Leaf {
@@ -449,24 +473,7 @@ impl Mesh {
     /// split into `4^levels` by repeated midpoint subdivision, every vertex projected onto the
     /// sphere (`8 · 4^levels` triangles).
     pub fn sphere(center: P3, radius: f64, levels: u32) -> Result<Self, String> {
-        let mut v: Vec<P3> = vec![
-            [1.0, 0.0, 0.0],
-            [-1.0, 0.0, 0.0],
-            [0.0, 1.0, 0.0],
-            [0.0, -1.0, 0.0],
-            [0.0, 0.0, 1.0],
-            [0.0, 0.0, -1.0],
-        ];
-        let mut t: Vec<[u32; 3]> = vec![
-            [0, 2, 4],
-            [2, 1, 4],
-            [1, 3, 4],
-            [3, 0, 4],
-            [2, 0, 5],
-            [1, 2, 5],
-            [3, 1, 5],
-            [0, 3, 5],
-        ];
+        let (mut v, mut t) = octahedron();
         for _ in 0..levels {
             let mut mid: HashMap<(u32, u32), u32> = HashMap::new();
             let mut next = Vec::with_capacity(4 * t.len());
@@ -611,32 +618,15 @@ impl Mesh {
 mod tests {
     use super::*;
 
-    /// The octahedron `|x| + |y| + |z| = r` with its triangles in the order given.
+    /// The octahedron `|x| + |y| + |z| = r`, its triangles reversed when `flip`.
     pub(crate) fn octahedron(r: f64, flip: bool) -> (Vec<P3>, Vec<[u32; 3]>) {
-        let v = vec![
-            [r, 0.0, 0.0],
-            [-r, 0.0, 0.0],
-            [0.0, r, 0.0],
-            [0.0, -r, 0.0],
-            [0.0, 0.0, r],
-            [0.0, 0.0, -r],
-        ];
-        let mut t = vec![
-            [0, 2, 4],
-            [2, 1, 4],
-            [1, 3, 4],
-            [3, 0, 4],
-            [2, 0, 5],
-            [1, 2, 5],
-            [3, 1, 5],
-            [0, 3, 5],
-        ];
+        let (v, mut t) = super::octahedron();
         if flip {
             for x in &mut t {
                 x.swap(0, 1);
             }
         }
-        (v, t)
+        (v.iter().map(|p| p.map(|c| r * c)).collect(), t)
     }
 
     #[test]
