@@ -53,6 +53,7 @@ mod face;
 mod locate;
 mod neighbors;
 mod particles;
+mod partition;
 mod region;
 mod vector;
 
@@ -62,6 +63,7 @@ pub use glam::{DMat2, DMat3, DVec2, DVec3};
 pub use locate::PointLocator;
 pub use neighbors::{CellGrid, NeighborList};
 pub use particles::{Distribution, ParticleSet, coincident_particles};
+pub use partition::{Decomposition, LocalSet, morton_key};
 pub use region::{
     Closest, Curve, Mesh, MeshPoint, Region, Role, Shape, Surface, SurfaceNode, TaggedShape,
     polygon_area,
@@ -92,6 +94,9 @@ pub enum GeometryError {
     /// A region whose shapes are invalid or do not fit together (the message names the shape).
     #[error("invalid region: {0}")]
     InvalidRegion(String),
+    /// A decomposition over ranks that cannot be made (the message says why).
+    #[error("domain decomposition: {0}")]
+    Decomposition(String),
     /// Bad generator parameters.
     #[error("invalid particle distribution: {0}")]
     InvalidDistribution(String),

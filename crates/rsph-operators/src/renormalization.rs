@@ -152,6 +152,23 @@ impl<V: Vector> Renormalization<V> {
         options: RenormalizationOptions,
         exterior: Option<&Exterior<V>>,
     ) -> Result<(), OperatorError> {
+        self.recompute_checked(particles, options, exterior, None)
+    }
+
+    /// [`Renormalization::recompute_with_exterior`] where only the particles with
+    /// `checked[i]` count in the report and the [`SingularPolicy::Error`] check (all of them
+    /// with `None`). For a rank's share of a distributed set: its halo particles at the edge of
+    /// what it holds see part of their neighbours only, and their `B_i` is never used there.
+    ///
+    /// # Errors
+    /// As [`Renormalization::compute`], for the checked particles.
+    pub fn recompute_checked(
+        &mut self,
+        particles: &Particles<'_, V>,
+        options: RenormalizationOptions,
+        exterior: Option<&Exterior<V>>,
+        checked: Option<&[bool]>,
+    ) -> Result<(), OperatorError> {
         options.validate()?;
         let n = particles.len();
         self.b.resize(n, V::Matrix::ZERO);
@@ -185,6 +202,9 @@ impl<V: Vector> Renormalization<V> {
         };
         let mut first_bad = None;
         for (i, &rc) in rconds.iter().enumerate() {
+            if checked.is_some_and(|c| !c[i]) {
+                continue;
+            }
             if rc < options.min_rcond || rc == 0.0 {
                 report.corrected += 1;
                 first_bad.get_or_insert(i);

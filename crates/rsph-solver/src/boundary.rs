@@ -473,6 +473,7 @@ impl<V: Vector, const P: usize> Conditions<V, P> {
         (positions, volumes): (&[V], &[f64]),
         u: &[State<P>],
         out: &mut [State<P>],
+        owned: Option<&[bool]>,
     ) -> BoundaryFlux<P> {
         if self.scratch.is_empty() {
             self.scratch = (0..vectors.len())
@@ -581,6 +582,11 @@ impl<V: Vector, const P: usize> Conditions<V, P> {
             }
             for k in 0..P {
                 out[i][k] -= beta[k];
+            }
+            if owned.is_some_and(|o| !o[i]) {
+                continue;
+            }
+            for k in 0..P {
                 total.mass[k] += w * beta[k];
             }
             total.energy += 2.0 * w * ((0..P).map(|k| ui[k] * beta[k]).sum::<f64>() - centred);

@@ -5,6 +5,7 @@
 //! Sums are taken over fixed blocks of particles in parallel and the block sums added in order,
 //! so every figure is bitwise the same for any thread count.
 
+use crate::partition::Part;
 use rayon::prelude::*;
 use rsph_geometry::Vector;
 use rsph_models::State;
@@ -71,13 +72,15 @@ impl<const P: usize> Partial<P> {
 }
 
 /// Computes the diagnostics; also returns the first particle with a non-finite state, if any.
+/// With `owned`, over the particles it flags only (a rank's share of a distributed run, to be
+/// added up over the ranks with [`reduce`]).
 pub(crate) fn compute<V: Vector, const P: usize>(
     step: usize,
     time: f64,
-    positions: &[V],
-    volumes: &[f64],
+    (positions, volumes): (&[V], &[f64]),
     u: &[State<P>],
     exact: Option<ExactFn<'_, V, P>>,
+    owned: Option<&[bool]>,
 ) -> (Diagnostics<P>, Option<usize>) {
     let parts: Vec<Partial<P>> = u
         .par_chunks(BLOCK)
@@ -86,6 +89,9 @@ pub(crate) fn compute<V: Vector, const P: usize>(
             let mut p = Partial::empty();
             for (k, ui) in chunk.iter().enumerate() {
                 let i = b * BLOCK + k;
+                if owned.is_some_and(|o| !o[i]) {
+                    continue;
+                }
                 let w = volumes[i];
                 if p.first_bad.is_none() && !ui.iter().all(|c| c.is_finite()) {
                     p.first_bad = Some(i);
@@ -119,4 +125,20 @@ pub(crate) fn compute<V: Vector, const P: usize>(
         },
         total.first_bad,
     )
+}
+
+/// The diagnostics of a distributed run from each rank's share of them: sums added up over the
+/// ranks (in an order that depends on the decomposition: equal to the serial sums up to
+/// round-off), extremes exact.
+pub(crate) fn reduce<const P: usize>(d: &mut Diagnostics<P>, part: &Part) {
+    let mut sum: Vec<f64> = d.mass.to_vec();
+    sum.push(d.energy);
+    sum.push(d.l2_error_squared.unwrap_or(0.0));
+    crate::partition::reduce(Some(part), &mut sum, &mut d.min, &mut d.max);
+    d.mass.copy_from_slice(&sum[..P]);
+    d.energy = sum[P];
+    if d.l2_error_squared.is_some() {
+        d.l2_error_squared = Some(sum[P + 1]);
+        d.l2_error = Some(sum[P + 1].sqrt());
+    }
 }

@@ -41,6 +41,7 @@ mod diagnostics;
 mod dynamic;
 mod fixed;
 mod muscl;
+mod partition;
 mod scheme;
 mod simulation;
 
@@ -48,6 +49,7 @@ pub use boundary::{Boundary, BoundaryData, BoundaryFlux, BoundaryPoints};
 pub use diagnostics::{Diagnostics, ExactFn};
 pub use dynamic::{DiagnosticsView, DynSimulation, FlatSnapshot};
 pub use muscl::Limiter;
+pub use partition::{Communicator, HALO_DEPTH, Part};
 pub use rsph_correction::{CorrectionOptions, CorrectionReport, CorrectionSolver};
 pub use rsph_geometry::Face;
 pub use rsph_models::Condition;

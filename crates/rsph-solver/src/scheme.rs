@@ -69,11 +69,13 @@ pub(crate) fn rhs<V: Vector, M: Model<V, P>, S: PairStates<V, P>, const P: usize
 /// For the CFL condition (Lanson & Vila 2005, eq. (9); `docs/theory.md` §7): per particle
 /// `1/Δx_i = Σ_l w_l |A_il|` and the largest `ρ(M_il)` over its pairs, plus `extra(i)` (the
 /// boundary's share, `docs/theory.md` §12). Returns
-/// `(min_i Δx_i, max_il ρ(M_il))`; `Δx = ∞` for a particle without interacting neighbours.
+/// `(min_i Δx_i, max_il ρ(M_il))` over the particles `rows` flags (all with `None`);
+/// `Δx = ∞` for a particle without interacting neighbours.
 pub(crate) fn cfl_quantities<V: Vector, M: Model<V, P>, const P: usize>(
     pairs: &Pairs<'_, V>,
     model: &M,
     t: f64,
+    rows: Option<&[bool]>,
     extra: impl Fn(usize) -> (f64, f64) + Sync,
 ) -> (f64, f64) {
     let constant = model.constant_flux();
@@ -104,7 +106,9 @@ pub(crate) fn cfl_quantities<V: Vector, M: Model<V, P>, const P: usize>(
         })
         .collect();
     per.iter()
-        .fold((f64::INFINITY, 0.0f64), |(dx, sp), &(inv, s)| {
+        .enumerate()
+        .filter(|&(i, _)| rows.is_none_or(|r| r[i]))
+        .fold((f64::INFINITY, 0.0f64), |(dx, sp), (_, &(inv, s))| {
             (if inv > 0.0 { dx.min(1.0 / inv) } else { dx }, sp.max(s))
         })
 }

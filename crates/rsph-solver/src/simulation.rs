@@ -4,6 +4,7 @@ use crate::boundary::{BoundaryFlux, Conditions, cfl_share};
 use crate::diagnostics::{self, Diagnostics};
 use crate::fixed::FixedPairs;
 use crate::muscl::Slopes;
+use crate::partition::Part;
 use crate::scheme;
 
 mod boundary;
@@ -124,6 +125,8 @@ pub struct Simulation<V: Vector, M: Model<V, P>, const P: usize> {
     scale: f64,
     last: Diagnostics<P>,
     initial: Diagnostics<P>,
+    /// This rank's share of a distributed run ([`Simulation::new_distributed`]).
+    part: Option<Part>,
 }
 
 /// A step that makes `max_i |u_i|` larger than this factor times its initial value is refused
@@ -132,13 +135,34 @@ pub struct Simulation<V: Vector, M: Model<V, P>, const P: usize> {
 /// by the initial one plus what the sources and the boundary data bring in.
 pub const GROWTH_LIMIT: f64 = 1e8;
 
-/// `max_i |u_i|` (Euclidean norm per particle) and the particle where it is reached.
-fn largest<const P: usize>(u: &[State<P>]) -> (f64, usize) {
-    u.par_iter()
+/// `max_i |u_i|` (Euclidean norm per particle) and the particle where it is reached (the
+/// first such); over all ranks of a distributed run, with the global index.
+fn largest<const P: usize>(u: &[State<P>], part: Option<&Part>) -> (f64, usize) {
+    let owned = part.map(Part::owned);
+    let (m, i) = u
+        .par_iter()
         .with_min_len(MIN_LEN)
         .enumerate()
+        .filter(|&(i, _)| owned.is_none_or(|o| o[i]))
         .map(|(i, ui)| (ui.iter().map(|c| c * c).sum::<f64>().sqrt(), i))
-        .reduce(|| (0.0, 0), |a, b| if b.0 > a.0 { b } else { a })
+        .reduce(
+            || (0.0, usize::MAX),
+            |a, b| {
+                if b.0 > a.0 || (b.0 == a.0 && b.1 < a.1) {
+                    b
+                } else {
+                    a
+                }
+            },
+        );
+    match part {
+        None => (m, i.min(u.len().saturating_sub(1))),
+        Some(p) => {
+            let m_all = p.max(m);
+            let at = (m == m_all && i != usize::MAX).then_some(i);
+            (m_all, p.first(at).unwrap_or(0))
+        }
+    }
 }
 
 impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
@@ -159,7 +183,64 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         u0: impl Fn(V) -> State<P> + Sync,
         options: SolverOptions,
     ) -> Result<Self, SolverError> {
+        Self::build(model, domain, kernel, particles, u0, options, None)
+    }
+
+    /// Sets up one rank's share of a distributed run (`docs/scaling.md`): `particles` are the
+    /// ones it holds and `part` says which it owns ([`Part::split`] makes both from the whole
+    /// set). Every rank calls this, then every method that steps or reports, in the same
+    /// order: they exchange the halo's states and reduce over the ranks. The states of the
+    /// owned particles are bitwise those of the serial run, the diagnostics equal to
+    /// round-off; errors name particles by their global index.
+    ///
+    /// # Errors
+    /// As [`Simulation::new`], and [`SolverError::BadOption`] for what is not distributed yet:
+    /// moving particles, per-particle kernel widths and the consistent pair coefficients.
+    pub fn new_distributed(
+        model: M,
+        domain: Domain<V>,
+        kernel: Kernel,
+        particles: ParticleSet<V>,
+        u0: impl Fn(V) -> State<P> + Sync,
+        options: SolverOptions,
+        part: Part,
+    ) -> Result<Self, SolverError> {
+        let refuse = |option: &'static str, what: &str| {
+            Err(SolverError::BadOption {
+                option,
+                message: format!("{what} are not available in distributed runs yet"),
+            })
+        };
+        if model.has_transport() {
+            return refuse("model", "moving particles");
+        }
+        if options.kernel_width != KernelWidth::Uniform {
+            return refuse("kernel_width", "per-particle kernel widths");
+        }
+        if matches!(options.pair_correction, PairCorrection::Consistent(_)) {
+            return refuse("pair_correction", "the consistent pair coefficients");
+        }
+        if part.local().len() != particles.len() {
+            return Err(SolverError::InvalidOption(format!(
+                "{} particles for a share of {}",
+                particles.len(),
+                part.local().len()
+            )));
+        }
+        Self::build(model, domain, kernel, particles, u0, options, Some(part))
+    }
+
+    fn build(
+        model: M,
+        domain: Domain<V>,
+        kernel: Kernel,
+        particles: ParticleSet<V>,
+        u0: impl Fn(V) -> State<P> + Sync,
+        options: SolverOptions,
+        part: Option<Part>,
+    ) -> Result<Self, SolverError> {
         options.validate()?;
+        let name = |i: usize| part.as_ref().map_or(i, |p| p.global(i));
         if kernel.dim() != V::DIM {
             return Err(SolverError::InvalidOption(format!(
                 "kernel dimension {} does not match the {}D domain",
@@ -170,15 +251,16 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         let (x, w) = particles.into_parts();
         if let Some(i) = x.iter().position(|&xi| !domain.contains(xi)) {
             return Err(SolverError::InvalidInitialState(format!(
-                "particle {i} at {:?} lies outside the box",
+                "particle {} at {:?} lies outside the box",
+                name(i),
                 x[i]
             )));
         }
         let x: Vec<V> = x.into_iter().map(|xi| domain.wrap(xi)).collect();
         if let Some((first, second)) = rsph_geometry::coincident_particles(&domain, &x) {
             return Err(rsph_geometry::GeometryError::CoincidentParticles {
-                first,
-                second,
+                first: name(first),
+                second: name(second),
                 position: format!("{:?}", x[first]),
             }
             .into());
@@ -190,8 +272,10 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             .collect();
         if let Some(i) = u.iter().position(|ui| !ui.iter().all(|c| c.is_finite())) {
             return Err(SolverError::InvalidInitialState(format!(
-                "initial state {:?} at particle {i} ({:?}) is not finite",
-                u[i], x[i]
+                "initial state {:?} at particle {} ({:?}) is not finite",
+                u[i],
+                name(i),
+                x[i]
             )));
         }
         let moving = model.has_transport();
@@ -241,15 +325,29 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             curved: None,
         };
         geometry.list(&domain, &kernel, &x)?;
-        update_renormalization(&domain, &kernel, &x, &w, &mut geometry, &options)?;
+        let owned = part.as_ref().map(Part::owned);
+        update_renormalization(
+            &domain,
+            &kernel,
+            &x,
+            &w,
+            &mut geometry,
+            &options,
+            part.as_ref(),
+        )
+        .map_err(|e| rename(e, &name))?;
         let state = Stage {
             x,
             w,
             u,
             flux: BoundaryFlux::default(),
         };
-        let (first, _) = diagnostics::compute(0, 0.0, &state.x, &state.w, &state.u, None);
-        let (scale, _) = largest(&state.u);
+        let (mut first, _) =
+            diagnostics::compute(0, 0.0, (&state.x, &state.w), &state.u, None, owned);
+        if let Some(p) = &part {
+            diagnostics::reduce(&mut first, p);
+        }
+        let (scale, _) = largest(&state.u, part.as_ref());
         let mut sim = Self {
             model,
             domain,
@@ -290,6 +388,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             scale,
             last: first.clone(),
             initial: first,
+            part,
         };
         sim.fixed_geometry();
         Ok(sim)
@@ -412,16 +511,18 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
     pub fn l1_error(&self) -> Option<f64> {
         let exact = self.exact.as_ref()?;
         let st = &self.state;
-        Some(
-            st.x.iter()
-                .zip(&st.w)
-                .zip(&st.u)
-                .map(|((&x, &w), u)| {
-                    let e = exact(x, self.time);
-                    w * (0..P).map(|k| (u[k] - e[k]).abs()).sum::<f64>()
-                })
-                .sum(),
-        )
+        let owned = self.part.as_ref().map(Part::owned);
+        let mut e1 = [(0..st.x.len())
+            .filter(|&i| owned.is_none_or(|o| o[i]))
+            .map(|i| {
+                let e = exact(st.x[i], self.time);
+                st.w[i] * (0..P).map(|k| (st.u[i][k] - e[k]).abs()).sum::<f64>()
+            })
+            .sum()];
+        if let Some(p) = &self.part {
+            p.communicator().sum(&mut e1);
+        }
+        Some(e1[0])
     }
 
     /// The space–time L2 error `sqrt(Σ_n Δt_n Σ_i w_i |u_i^n − u(x_i^n, t^n)|²)` over the steps
@@ -489,8 +590,15 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
     /// renormalization from its positions, so the continued run is bitwise the uninterrupted one.
     ///
     /// # Errors
-    /// [`SolverError::InvalidInitialState`] when the sizes differ or a value is not finite.
+    /// [`SolverError::InvalidInitialState`] when the sizes differ or a value is not finite;
+    /// [`SolverError::BadOption`] for a distributed run (not available yet).
     pub fn restore(&mut self, snap: Snapshot<V, P>) -> Result<(), SolverError> {
+        if self.part.is_some() {
+            return Err(SolverError::BadOption {
+                option: "restart",
+                message: "restarting a distributed run is not available yet".to_owned(),
+            });
+        }
         let n = self.len();
         let sizes = [
             snap.positions.len(),
@@ -559,7 +667,8 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         let (model, t) = (&self.model, self.time);
         let boundary = self.geometry.boundary.as_ref().map(|(_, v)| v);
         let particles = (&self.state.x[..], &self.state.w[..]);
-        let (dx, speed) = scheme::cfl_quantities(&self.geometry.pairs(p), model, t, |i| {
+        let owned = self.part.as_ref().map(Part::owned);
+        let (dx, speed) = scheme::cfl_quantities(&self.geometry.pairs(p), model, t, owned, |i| {
             boundary.map_or((0.0, 0.0), |v| cfl_share(v, model, t, particles, i))
         });
         let damping = self
@@ -567,9 +676,14 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             .x
             .par_iter()
             .with_min_len(MIN_LEN)
-            .map(|&x| model.damping_norm(x, t))
+            .enumerate()
+            .filter(|&(i, _)| owned.is_none_or(|o| o[i]))
+            .map(|(_, &x)| model.damping_norm(x, t))
             .reduce(|| 0.0, f64::max);
-        (dx, speed, damping)
+        match &self.part {
+            None => (dx, speed, damping),
+            Some(part) => (part.min(dx), part.max(speed), part.max(damping)),
+        }
     }
 
     /// The time step `Δt = min(CFL · min_i Δx_i / max_ij ρ(M_ij), min(CFL, 1) · 2 / ‖B0‖)`: the CFL
@@ -607,6 +721,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
 
     /// `B_i` (with the images of the faces, and `Ã_ij`) of the current positions.
     fn renormalize(&mut self) -> Result<(), SolverError> {
+        let part = self.part.as_ref();
         update_renormalization(
             &self.domain,
             &self.kernel,
@@ -614,7 +729,14 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             &self.state.w,
             &mut self.geometry,
             &self.options,
+            part,
         )
+        .map_err(|e| rename(e, &|i| part.map_or(i, |p| p.global(i))))
+    }
+
+    /// This rank's share of a distributed run ([`Simulation::new_distributed`]).
+    pub fn part(&self) -> Option<&Part> {
+        self.part.as_ref()
     }
 
     fn refresh_diagnostics(&mut self) {
@@ -622,14 +744,18 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             .exact
             .as_deref()
             .map(|f| f as diagnostics::ExactFn<'_, V, P>);
-        let (d, _) = diagnostics::compute(
+        let owned = self.part.as_ref().map(Part::owned);
+        let (mut d, _) = diagnostics::compute(
             self.step,
             self.time,
-            &self.state.x,
-            &self.state.w,
+            (&self.state.x, &self.state.w),
             &self.state.u,
             exact,
+            owned,
         );
+        if let Some(p) = &self.part {
+            diagnostics::reduce(&mut d, p);
+        }
         self.last = d;
     }
 }
@@ -712,7 +838,30 @@ fn refresh_geometry<V: Vector, const P: usize>(
         g.list(domain, kernel, &s.x)?;
         g.reference.clone_from(&s.x);
     }
-    update_renormalization(domain, kernel, &s.x, &s.w, g, options)
+    update_renormalization(domain, kernel, &s.x, &s.w, g, options, None)
+}
+
+/// A renormalization error naming its particle by `name(i)` (the global index in a
+/// distributed run).
+fn rename(e: SolverError, name: &dyn Fn(usize) -> usize) -> SolverError {
+    match e {
+        SolverError::Operator(rsph_operators::OperatorError::SingularRenormalization {
+            particle,
+            position,
+            neighbors,
+            rcond,
+            threshold,
+            count,
+        }) => SolverError::Operator(rsph_operators::OperatorError::SingularRenormalization {
+            particle: name(particle),
+            position,
+            neighbors,
+            rcond,
+            threshold,
+            count,
+        }),
+        e => e,
+    }
 }
 
 /// Whether some pair of `p` crosses a seam of its periodic box.
@@ -733,18 +882,29 @@ fn update_renormalization<V: Vector>(
     w: &[f64],
     g: &mut Geometry<V>,
     options: &SolverOptions,
+    part: Option<&Part>,
 ) -> Result<(), SolverError> {
+    let checked = part.map(Part::owned);
     let p = Particles::new(domain, x, w, &g.neighbors, kernel).with_widths(g.widths.as_deref());
     if let Some((exterior, _)) = &mut g.boundary {
         exterior.rebuild(&p)?;
     }
     if let Some(c) = &mut g.curved {
-        c.rebuild(&p)?;
+        match part {
+            None => c.rebuild(&p)?,
+            // Each rank reaches part of the boundary; together they must reach all of it.
+            Some(part) => {
+                c.rebuild_unchecked(&p)?;
+                let mut density = c.densities().to_vec();
+                part.communicator().max(&mut density);
+                c.check_covered(&density)?;
+            }
+        }
     }
     let exterior = g.boundary.as_ref().map(|(e, _)| e);
     if options.renormalize {
         g.renorm
-            .recompute_with_exterior(&p, options.renormalization, exterior)?;
+            .recompute_checked(&p, options.renormalization, exterior, checked)?;
     } else {
         g.renorm = Renormalization::identity(x.len());
     }

@@ -78,6 +78,18 @@ impl<V: Vector> CurvedBoundary<V> {
     /// [`OperatorError::InvalidOption`] naming the first node (its tag and position) that no
     /// particle's support reaches: the boundary there has no particle to carry it.
     pub fn rebuild(&mut self, p: &Particles<'_, V>) -> Result<(), OperatorError> {
+        self.rebuild_unchecked(p)?;
+        self.check_covered(&self.density)
+    }
+
+    /// [`CurvedBoundary::rebuild`] without the check that every node is reached: for a
+    /// rank's share of a distributed set, whose particles reach only part of the boundary
+    /// (the check is then [`CurvedBoundary::check_covered`] on the densities' maximum over
+    /// the ranks).
+    ///
+    /// # Errors
+    /// Those of the neighbour search of the nodes.
+    pub fn rebuild_unchecked(&mut self, p: &Particles<'_, V>) -> Result<(), OperatorError> {
         let n = p.len();
         let width = |i: usize| p.widths.map_or(1.0, |s| s[i]);
         let widest = p
@@ -123,7 +135,20 @@ impl<V: Vector> CurvedBoundary<V> {
                 self.density[q as usize] += p.volumes[i] * p.kernel.value_widened(d, width(i));
             }
         }
-        if let Some(q) = self.density.iter().position(|&d| !(d > 0.0)) {
+        Ok(())
+    }
+
+    /// Per node, `Σ_k w_k ζ^ε(x_k − y_q)` over the particles of the last rebuild.
+    pub fn densities(&self) -> &[f64] {
+        &self.density
+    }
+
+    /// Whether every node has a positive `density` (one value per node).
+    ///
+    /// # Errors
+    /// [`OperatorError::InvalidOption`] naming the first node (its tag and position) without.
+    pub fn check_covered(&self, density: &[f64]) -> Result<(), OperatorError> {
+        if let Some(q) = density.iter().position(|&d| !(d > 0.0)) {
             let node = &self.nodes[q];
             return Err(OperatorError::InvalidOption(format!(
                 "the boundary point {:?} of tag '{}' has no particle within a kernel support: \

@@ -4,6 +4,7 @@
 
 use super::{GROWTH_LIMIT, Simulation, Stage, largest, refresh_geometry};
 use crate::boundary::BoundaryFlux;
+use crate::partition::Part;
 use crate::{Integrator, PairCorrection, SolverError, scheme};
 use rayon::prelude::*;
 use rsph_geometry::{Domain, Vector};
@@ -136,6 +137,14 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
     /// `stages[0]` (Lanson & Vila 2005, eq. (8), corrected as in `docs/theory.md` §6):
     /// `x' = x + Δt a`, `w' = w (1 + Δt div a)`, `w' u' = w u + Δt w (−R + S − B0 u)`.
     fn euler(&mut self, src: Src, t: f64, dt: f64) -> Result<(), SolverError> {
+        if let Some(part) = &mut self.part {
+            // The halo's states are the owners': everything of an owned particle is then
+            // computed from the serial run's numbers (`crate::partition`).
+            part.exchange(match src {
+                Src::State => &mut self.state.u,
+                Src::Stage1 => &mut self.stages[1].u,
+            });
+        }
         let from = match src {
             Src::State => &self.state,
             Src::Stage1 => &self.stages[1],
@@ -198,9 +207,18 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
                     particles,
                     &from.u,
                     &mut self.rhs,
+                    self.part.as_ref().map(Part::owned),
                 ))
             }
             _ => None,
+        };
+        let flux = match (flux, &self.part) {
+            (Some(mut f), Some(part)) => {
+                f.energy = part.sum(f.energy);
+                part.communicator().sum(&mut f.mass);
+                Some(f)
+            }
+            (f, _) => f,
         };
         let (from, out) = match src {
             Src::State => (&self.state, &mut self.stages[0]),
@@ -266,26 +284,33 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
     /// that it is finite and has not grown past [`GROWTH_LIMIT`] times the initial state.
     fn commit(&mut self, dt: f64) -> Result<(), SolverError> {
         let s = &self.stages[0];
-        if let Some(i) =
+        let owned = self.part.as_ref().map(Part::owned);
+        let mine = |i: usize| owned.is_none_or(|o| o[i]);
+        let bad =
             s.u.par_iter()
-                .position_first(|ui| !ui.iter().all(|c| c.is_finite()))
+                .enumerate()
+                .position_first(|(i, ui)| mine(i) && !ui.iter().all(|c| c.is_finite()))
                 .or_else(|| {
                     // Fixed particles keep the weights they were checked with at setup.
                     let weights = if self.moving { &s.w[..] } else { &[] };
                     weights
                         .par_iter()
                         .position_first(|w| !(w.is_finite() && *w > 0.0))
-                })
-        {
+                });
+        let bad = match &self.part {
+            Some(part) => part.first(bad),
+            None => bad,
+        };
+        if let Some(i) = bad {
             return Err(SolverError::NonFinite {
                 step: self.step + 1,
                 time: self.time,
                 particle: i,
-                position: format!("{:?}", self.state.x[i]),
+                position: self.position_of(i),
                 cause: self.time_step_bounds().likely_cause(dt),
             });
         }
-        let (magnitude, i) = largest(&s.u);
+        let (magnitude, i) = largest(&s.u, self.part.as_ref());
         if self.scale == 0.0 {
             // Zero initial data: the first state that is not zero sets the scale.
             self.scale = magnitude;
@@ -294,7 +319,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
                 step: self.step + 1,
                 time: self.time,
                 particle: i,
-                position: format!("{:?}", self.state.x[i]),
+                position: self.position_of(i),
                 magnitude,
                 reference: self.scale,
                 cause: self.time_step_bounds().likely_cause(dt),
@@ -302,6 +327,17 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         }
         std::mem::swap(&mut self.state, &mut self.stages[0]);
         Ok(())
+    }
+
+    /// The position of particle `i` (global index) before the step, for error messages.
+    fn position_of(&self, i: usize) -> String {
+        match &self.part {
+            None => format!("{:?}", self.state.x[i]),
+            Some(part) => {
+                let x = part.position_of(i, &self.state.x);
+                format!("{:?}", &x[..V::DIM])
+            }
+        }
     }
 }
 

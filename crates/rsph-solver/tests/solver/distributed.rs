@@ -1,0 +1,463 @@
+//! Distributed runs (`docs/scaling.md`) on ranks played by threads: the states of every rank's
+//! own particles are bitwise those of the serial run for 1–4 ranks, with first order and MUSCL,
+//! every integrator, periodic seams, box faces and a curved region, in 1D, 2D and 3D; the
+//! diagnostics agree to round-off; bad input is refused with a clear error.
+
+use rsph_geometry::{
+    DVec2, DVec3, Distribution, Domain, Face, ParticleSet, Region, Role, Shape, TaggedShape, Vector,
+};
+use rsph_kernels::{Kernel, KernelKind};
+use rsph_models::{Acoustics, Advection, Condition, Model, State};
+use rsph_operators::voronoi_volumes_in;
+use rsph_solver::{
+    Boundary, Communicator, Integrator, Limiter, Part, Reconstruction, Simulation, SolverOptions,
+};
+use std::collections::{HashMap, VecDeque};
+use std::sync::{Arc, Barrier, Condvar, Mutex};
+
+/// Messages from a sender to a receiver, first in first out.
+type Mailboxes = HashMap<(usize, usize), VecDeque<Vec<f64>>>;
+
+/// What the ranks of one run share: mailboxes per (sender, receiver), first in first out, and
+/// one slot per rank for the reductions.
+struct Hub {
+    size: usize,
+    mail: Mutex<Mailboxes>,
+    arrived: Condvar,
+    slots: Mutex<Vec<Vec<f64>>>,
+    barrier: Barrier,
+}
+
+/// A [`Communicator`] between threads of one process.
+struct Threads {
+    rank: usize,
+    hub: Arc<Hub>,
+}
+
+impl Threads {
+    /// All ranks' values, in rank order, once every rank has given its own.
+    fn gather(&self, values: &[f64]) -> Vec<Vec<f64>> {
+        self.hub.slots.lock().unwrap()[self.rank] = values.to_vec();
+        self.hub.barrier.wait();
+        let all = self.hub.slots.lock().unwrap().clone();
+        // Nobody writes the slots again before everybody has read them.
+        self.hub.barrier.wait();
+        all
+    }
+    fn fold(&self, values: &mut [f64], f: fn(f64, f64) -> f64) {
+        let all = self.gather(values);
+        for (k, v) in values.iter_mut().enumerate() {
+            *v = all.iter().map(|r| r[k]).reduce(f).unwrap();
+        }
+    }
+}
+
+impl Communicator for Threads {
+    fn rank(&self) -> usize {
+        self.rank
+    }
+    fn size(&self) -> usize {
+        self.hub.size
+    }
+    fn exchange(&self, send: &[(usize, &[f64])], receive: &mut [(usize, &mut [f64])]) {
+        {
+            let mut mail = self.hub.mail.lock().unwrap();
+            for (to, data) in send {
+                mail.entry((self.rank, *to))
+                    .or_default()
+                    .push_back(data.to_vec());
+            }
+        }
+        self.hub.arrived.notify_all();
+        for (from, buf) in receive.iter_mut() {
+            let mut mail = self.hub.mail.lock().unwrap();
+            loop {
+                if let Some(m) = mail
+                    .get_mut(&(*from, self.rank))
+                    .and_then(|q| q.pop_front())
+                {
+                    assert_eq!(m.len(), buf.len(), "{from} → {}", self.rank);
+                    buf.copy_from_slice(&m);
+                    break;
+                }
+                mail = self.hub.arrived.wait(mail).unwrap();
+            }
+        }
+    }
+    fn sum(&self, values: &mut [f64]) {
+        self.fold(values, |a, b| a + b);
+    }
+    fn min(&self, values: &mut [f64]) {
+        self.fold(values, f64::min);
+    }
+    fn max(&self, values: &mut [f64]) {
+        self.fold(values, f64::max);
+    }
+}
+
+fn communicators(size: usize) -> Vec<Arc<dyn Communicator>> {
+    let hub = Arc::new(Hub {
+        size,
+        mail: Mutex::new(HashMap::new()),
+        arrived: Condvar::new(),
+        slots: Mutex::new(vec![Vec::new(); size]),
+        barrier: Barrier::new(size),
+    });
+    (0..size)
+        .map(|rank| {
+            Arc::new(Threads {
+                rank,
+                hub: hub.clone(),
+            }) as Arc<dyn Communicator>
+        })
+        .collect()
+}
+
+/// A problem: the whole particle set, the kernel, and how to make its simulation on a set
+/// (with the rank's share, or serial).
+struct Problem<V: Vector, M, const P: usize> {
+    domain: Domain<V>,
+    set: ParticleSet<V>,
+    kernel: Kernel,
+    model: M,
+    u0: fn(V) -> State<P>,
+    options: SolverOptions,
+    boundary: Option<fn() -> Boundary<V, P>>,
+    t_end: f64,
+}
+
+/// What a run ends with: steps, time, the states by global index, energy and mass.
+struct Outcome<const P: usize> {
+    steps: usize,
+    time: f64,
+    states: Vec<(usize, State<P>)>,
+    energy: f64,
+    mass: State<P>,
+}
+
+impl<V: Vector, M: Model<V, P> + Clone + Send + Sync, const P: usize> Problem<V, M, P> {
+    fn finish(&self, mut sim: Simulation<V, M, P>) -> Outcome<P> {
+        if let Some(b) = self.boundary {
+            sim = sim.with_boundary(b()).unwrap();
+        }
+        sim.advance_to(self.t_end, |_| {}).unwrap();
+        let owned = sim.part().map(|p| p.owned().to_vec());
+        let states = sim
+            .states()
+            .iter()
+            .enumerate()
+            .filter(|&(i, _)| owned.as_ref().is_none_or(|o| o[i]))
+            .map(|(i, u)| (sim.part().map_or(i, |p| p.global(i)), *u))
+            .collect();
+        let d = sim.diagnostics();
+        Outcome {
+            steps: sim.steps(),
+            time: sim.time(),
+            states,
+            energy: d.energy,
+            mass: d.mass,
+        }
+    }
+
+    fn serial(&self) -> Outcome<P> {
+        let sim = Simulation::new(
+            self.model.clone(),
+            self.domain,
+            self.kernel,
+            self.set.clone(),
+            self.u0,
+            self.options,
+        )
+        .unwrap();
+        self.finish(sim)
+    }
+
+    /// The outcomes of every rank of a run on `ranks` threads.
+    fn distributed(&self, ranks: usize) -> Vec<Outcome<P>> {
+        std::thread::scope(|s| {
+            let runs: Vec<_> = communicators(ranks)
+                .into_iter()
+                .map(|comm| {
+                    s.spawn(move || {
+                        let (local, part) =
+                            Part::split(&self.domain, &self.kernel, &self.set, comm).unwrap();
+                        let sim = Simulation::new_distributed(
+                            self.model.clone(),
+                            self.domain,
+                            self.kernel,
+                            local,
+                            self.u0,
+                            self.options,
+                            part,
+                        )
+                        .unwrap();
+                        self.finish(sim)
+                    })
+                })
+                .collect();
+            runs.into_iter().map(|r| r.join().unwrap()).collect()
+        })
+    }
+
+    /// Runs serially and on 1–4 ranks and compares.
+    fn check(&self, what: &str) {
+        let serial = self.serial();
+        assert!(serial.steps > 10, "{what}: {} steps", serial.steps);
+        let scale = serial
+            .states
+            .iter()
+            .flat_map(|(_, u)| u.iter())
+            .fold(0.0, |m: f64, c| m.max(c.abs()));
+        let mass_scale: f64 = self.set.total_volume() * scale;
+        for ranks in 1..=4 {
+            let runs = self.distributed(ranks);
+            let mut seen = vec![false; self.set.len()];
+            for (r, run) in runs.iter().enumerate() {
+                assert_eq!(
+                    run.steps, serial.steps,
+                    "{what}, {ranks} ranks: rank {r} steps"
+                );
+                assert_eq!(run.time.to_bits(), serial.time.to_bits(), "{what}: time");
+                for &(g, u) in &run.states {
+                    assert!(!seen[g], "{what}: particle {g} owned twice");
+                    seen[g] = true;
+                    let want = serial.states[g].1;
+                    assert!(
+                        (0..P).all(|k| u[k].to_bits() == want[k].to_bits()),
+                        "{what}, {ranks} ranks: particle {g} on rank {r}: {u:?} against {want:?}"
+                    );
+                }
+                // Round-off of sums in another order: relative 1e-13 for the energy (a sum
+                // of positive terms, N < 1e4 of them), 1e-14 of Σ w |u| for the mass.
+                assert!(
+                    (run.energy - serial.energy).abs() <= 1e-13 * serial.energy,
+                    "{what}, {ranks} ranks: energy {} against {}",
+                    run.energy,
+                    serial.energy
+                );
+                for k in 0..P {
+                    assert!(
+                        (run.mass[k] - serial.mass[k]).abs() <= 1e-14 * mass_scale,
+                        "{what}, {ranks} ranks: mass[{k}] {} against {}",
+                        run.mass[k],
+                        serial.mass[k]
+                    );
+                }
+            }
+            assert!(
+                seen.iter().all(|&s| s),
+                "{what}, {ranks} ranks: a particle has no owner"
+            );
+        }
+    }
+}
+
+fn pulse(x: DVec2) -> [f64; 3] {
+    let r2 = (x - DVec2::new(0.35, 0.6)).length_squared();
+    let g = (-r2 / 0.02).exp();
+    [g, 0.4 * g, -0.2 * g]
+}
+
+fn muscl(integrator: Integrator) -> SolverOptions {
+    SolverOptions {
+        integrator,
+        reconstruction: Reconstruction::Muscl {
+            limiter: Limiter::Mc,
+            bounded: true,
+        },
+        ..SolverOptions::default()
+    }
+}
+
+fn acoustics_2d(
+    dist: Distribution,
+    periodic: bool,
+    options: SolverOptions,
+    boundary: Option<fn() -> Boundary<DVec2, 3>>,
+) -> Problem<DVec2, Acoustics, 3> {
+    let domain = Domain::new(DVec2::ZERO, DVec2::ONE, [periodic; 3]).unwrap();
+    let set = dist.generate(&domain, &[24, 24]).unwrap();
+    let kernel = Kernel::new(KernelKind::WendlandC2, 2, 1.5 * set.spacing()).unwrap();
+    Problem {
+        domain,
+        set,
+        kernel,
+        model: Acoustics::new(1.0).unwrap(),
+        u0: pulse,
+        options,
+        boundary,
+        t_end: 0.3,
+    }
+}
+
+#[test]
+fn periodic_runs_are_bitwise_the_serial_run_on_every_rank_count() {
+    let jitter = Distribution::Jittered {
+        amplitude: 0.3,
+        seed: 7,
+    };
+    for (what, options) in [
+        ("euler", SolverOptions::default()),
+        ("muscl ssp-rk3", muscl(Integrator::SspRk3)),
+        (
+            "ssp-rk2 without stored pairs",
+            SolverOptions {
+                integrator: Integrator::SspRk2,
+                store_pairs: false,
+                ..SolverOptions::default()
+            },
+        ),
+    ] {
+        acoustics_2d(jitter, true, options, None).check(what);
+    }
+}
+
+fn walls_and_absorbing() -> Boundary<DVec2, 3> {
+    Boundary::new()
+        .with(Face::parse("x-", 2).unwrap(), Condition::Absorbing, None)
+        .with(Face::parse("x+", 2).unwrap(), Condition::Wall, None)
+        .with(Face::parse("y-", 2).unwrap(), Condition::Wall, None)
+        .with(Face::parse("y+", 2).unwrap(), Condition::Absorbing, None)
+}
+
+#[test]
+fn runs_in_a_box_with_walls_and_absorbing_faces_are_bitwise_the_serial_run() {
+    let options = [SolverOptions::default(), muscl(Integrator::SspRk2)];
+    for (what, options) in ["euler", "muscl ssp-rk2"].into_iter().zip(options) {
+        acoustics_2d(
+            Distribution::Lattice,
+            false,
+            options,
+            Some(walls_and_absorbing),
+        )
+        .check(what);
+    }
+}
+
+fn disk() -> Region<DVec2> {
+    let domain = Domain::new(DVec2::splat(-1.0), DVec2::splat(2.0), [true; 3]).unwrap();
+    Region::new(
+        domain,
+        vec![TaggedShape {
+            shape: Shape::Disk {
+                center: [0.0, 0.0],
+                radius: 0.9,
+            },
+            role: Role::Inside,
+            tag: "wall".into(),
+        }],
+    )
+    .unwrap()
+}
+
+fn rigid_disk() -> Boundary<DVec2, 3> {
+    Boundary::new()
+        .in_region(disk())
+        .with_tag("wall", Condition::Wall, None)
+}
+
+#[test]
+fn runs_in_a_curved_region_are_bitwise_the_serial_run() {
+    let region = disk();
+    let set = Distribution::Jittered {
+        amplitude: 0.25,
+        seed: 3,
+    }
+    .generate(region.domain(), &[26, 26])
+    .unwrap();
+    let h = set.spacing();
+    let set = region.clip(set, 0.25 * h).unwrap();
+    let w = voronoi_volumes_in(&region, set.positions()).unwrap();
+    let set = ParticleSet::new(set.positions().to_vec(), w).unwrap();
+    let problem = Problem {
+        domain: *region.domain(),
+        set,
+        kernel: Kernel::new(KernelKind::WendlandC2, 2, 1.5 * h).unwrap(),
+        model: Acoustics::new(1.0).unwrap(),
+        u0: |x: DVec2| pulse(x * 0.5 + DVec2::splat(0.5)),
+        options: muscl(Integrator::SspRk3),
+        boundary: Some(rigid_disk),
+        t_end: 0.4,
+    };
+    problem.check("disk, muscl ssp-rk3");
+}
+
+#[test]
+fn runs_in_1d_and_3d_are_bitwise_the_serial_run() {
+    let domain = Domain::<f64>::unit_periodic();
+    let set = Distribution::Jittered {
+        amplitude: 0.4,
+        seed: 11,
+    }
+    .generate(&domain, &[300])
+    .unwrap();
+    let line = Problem {
+        domain,
+        kernel: Kernel::new(KernelKind::WendlandC2, 1, 2.0 * set.spacing()).unwrap(),
+        set,
+        model: Advection::new(1.0f64).unwrap(),
+        u0: |x: f64| [(std::f64::consts::TAU * x).sin()],
+        options: muscl(Integrator::SspRk3),
+        boundary: None,
+        t_end: 0.2,
+    };
+    line.check("1d advection, muscl");
+    let domain = Domain::<DVec3>::unit_periodic();
+    let set = Distribution::Lattice
+        .generate(&domain, &[10, 10, 10])
+        .unwrap();
+    let space = Problem {
+        domain,
+        kernel: Kernel::new(KernelKind::WendlandC2, 3, 1.5 * set.spacing()).unwrap(),
+        set,
+        model: Acoustics::new(1.0).unwrap(),
+        u0: |x: DVec3| {
+            let g = (-(x - DVec3::splat(0.4)).length_squared() / 0.03).exp();
+            [g, 0.0, 0.3 * g, 0.0]
+        },
+        options: SolverOptions::default(),
+        boundary: None,
+        t_end: 0.5,
+    };
+    space.check("3d acoustics");
+}
+
+#[test]
+fn what_cannot_be_distributed_is_refused_clearly() {
+    let problem = acoustics_2d(Distribution::Lattice, true, SolverOptions::default(), None);
+    let comm = communicators(1).pop().unwrap();
+    let tiny =
+        ParticleSet::new(vec![DVec2::splat(0.5), DVec2::splat(0.25)], vec![0.5, 0.5]).unwrap();
+    let e = Part::split(
+        &problem.domain,
+        &problem.kernel,
+        &tiny,
+        communicators(3).pop().unwrap(),
+    )
+    .unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("2 particles cannot be shared by 3 ranks"),
+        "{e}"
+    );
+    // Moving particles.
+    let (local, part) =
+        Part::split(&problem.domain, &problem.kernel, &problem.set, comm.clone()).unwrap();
+    let moving = rsph_models::LagrangianAdvection::new(DVec2::new(1.0, 0.5)).unwrap();
+    let e = Simulation::new_distributed(
+        moving,
+        problem.domain,
+        problem.kernel,
+        local,
+        |_| [0.0],
+        SolverOptions::default(),
+        part,
+    )
+    .err()
+    .unwrap();
+    assert!(
+        e.to_string()
+            .contains("moving particles are not available in distributed runs"),
+        "{e}"
+    );
+}
