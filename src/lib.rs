@@ -2,7 +2,8 @@
 //!
 //! This package re-exports the crates of the workspace and holds the application layer: the run
 //! configuration ([`config`]), the run itself — setup, stepping, output, summary — ([`run`]) and
-//! the `rsph` command line.
+//! the `rsph` command line. With the cargo feature `mpi`, [`mpi`] runs it over MPI
+//! (`docs/scaling.md`).
 //!
 //! | crate | re-exported as | job |
 //! |---|---|---|
@@ -15,6 +16,8 @@
 //! | `rsph-io` | [`io`] | VTK, CSV, particle files, checkpoints |
 
 pub mod config;
+#[cfg(feature = "mpi")]
+pub mod mpi;
 pub mod run;
 
 pub use rsph_correction as correction;

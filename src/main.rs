@@ -55,14 +55,42 @@ enum Command {
 }
 
 fn main() {
-    if let Err(e) = real_main() {
+    let cli = Cli::parse();
+    #[cfg(feature = "mpi")]
+    if matches!(cli.command, Command::Run { .. }) {
+        // One rank per process under `mpirun`; a single process runs serially.
+        let env = match rsph::mpi::initialize() {
+            Ok(env) => env,
+            Err(e) => {
+                eprintln!("error: {e:#}");
+                std::process::exit(1);
+            }
+        };
+        let world = env.world.clone();
+        let size = rsph::solver::Communicator::size(&*world);
+        let ranks = (size > 1).then(|| run::Ranks(world.clone()));
+        if let Err(e) = real_main(cli, ranks) {
+            if size > 1 {
+                // The other ranks may be waiting for this one: end them all.
+                let rank = rsph::solver::Communicator::rank(&*world);
+                eprintln!("error (rank {rank} of {size}): {e:#}");
+                world.abort(1);
+            }
+            eprintln!("error: {e:#}");
+            drop(env);
+            std::process::exit(1);
+        }
+        return;
+    }
+    if let Err(e) = real_main(cli, None) {
         eprintln!("error: {e:#}");
         std::process::exit(1);
     }
 }
 
-fn real_main() -> Result<()> {
-    match Cli::parse().command {
+fn real_main(cli: Cli, ranks: Option<run::Ranks>) -> Result<()> {
+    let root = ranks.as_ref().is_none_or(|r| r.0.rank() == 0);
+    match cli.command {
         Command::Run {
             config,
             out,
@@ -92,9 +120,13 @@ fn real_main() -> Result<()> {
                 stop_after_steps: stop_after,
                 progress: true,
                 warn: Some(print_warning),
+                ranks,
             };
             let r = run::run(&cfg, &options)
                 .with_context(|| format!("running {}", config.display()))?;
+            if !root {
+                return Ok(());
+            }
             let s = &r.summary;
             println!(
                 "{} {}D: {} particles, {} steps to t = {}, {:.2} s ({:.3e} particle-steps/s)",
@@ -110,6 +142,18 @@ fn real_main() -> Result<()> {
                 "mass drift {:.3e}, energy ratio {:.6}",
                 s.mass_relative_drift, s.energy_ratio
             );
+            if let Some(d) = &s.distributed {
+                println!(
+                    "{} ranks: imbalance {:.3}, halo {:.1} % of the particles, {} messages and                      {:.3e} bytes per exchange, {:.2} s in {} exchanges",
+                    d.ranks,
+                    d.imbalance,
+                    100.0 * d.halo_per_particle,
+                    d.messages_per_exchange,
+                    d.bytes_per_exchange as f64,
+                    d.exchange_seconds,
+                    d.exchanges
+                );
+            }
             if let Some(e) = s.l2_error {
                 println!(
                     "L2 error at T: {e:.6e}; space-time L2 error: {:.6e}",

@@ -18,7 +18,12 @@ pub(crate) fn keeps_last_good(error: &SolverError) -> bool {
 
 /// Writes `dir/<stem>.rsphck` from the state of `sim` and the configuration text.
 pub(crate) fn write(dir: &Path, stem: &str, sim: &dyn DynSimulation, config: &str) -> Result<()> {
+    // Distributed runs: every rank takes part in the snapshot, rank 0 holds and writes it (the
+    // whole run in global order: it restarts on any number of ranks).
     let s = sim.snapshot();
+    if sim.part().is_some_and(|p| !p.is_root()) {
+        return Ok(());
+    }
     let ck = Checkpoint {
         dim: s.dimension,
         components: s.components,

@@ -16,6 +16,8 @@ pub(crate) struct Frames {
     pvd: Option<rsph_io::PvdWriter>,
     encoding: rsph_io::Encoding,
     csv_particles: bool,
+    /// Whether frames are written as `.vtu` (`output.vtu`).
+    vtu: bool,
     variables: Vec<Variable>,
     /// The number of the next frame.
     next: usize,
@@ -24,6 +26,12 @@ pub(crate) struct Frames {
 /// The name of frame `k` (0 for the initial state).
 pub(crate) fn frame_name(k: usize) -> String {
     format!("frame_{k:05}.vtu")
+}
+
+/// The name of rank `r`'s piece of frame `k` in a distributed run (listed in
+/// `frame_<k>.pvtu`).
+pub(crate) fn piece_name(k: usize, r: usize) -> String {
+    format!("frame_{k:05}_p{r:04}.vtu")
 }
 
 /// Where a restart continues the frames: at time `time`, in a directory that holds the frames
@@ -43,12 +51,16 @@ impl Frames {
     /// # Errors
     /// The collection of the continued run cannot be read, or a file cannot be written or
     /// removed.
+    ///
+    /// In a distributed run every rank writes its piece of each frame and only the `root`
+    /// rank the collection, the indices, and the removals of a restart.
     pub(crate) fn open(
         c: &RunConfig,
         dir: &Path,
         schedule: &FrameTimes,
         variables: Vec<Variable>,
         resume: Option<Resume>,
+        root: bool,
     ) -> Result<Self> {
         let path = dir.join("frames.pvd");
         let mut kept = Vec::new();
@@ -65,16 +77,16 @@ impl Frames {
                     next = next.max(last + 1);
                 }
             }
-            if r.continued {
+            if r.continued && root {
                 remove_frames_from(dir, next)?;
             }
-            if !c.output.vtu && path.exists() {
+            if !c.output.vtu && path.exists() && root {
                 // Frames are no longer written: the collection keeps those before the restart.
                 rsph_io::PvdWriter::with_entries(&path, kept.clone())
                     .with_context(|| format!("writing {}", path.display()))?;
             }
         }
-        let pvd = if c.output.vtu {
+        let pvd = if c.output.vtu && root {
             Some(
                 rsph_io::PvdWriter::with_entries(&path, kept)
                     .with_context(|| format!("writing {}", path.display()))?,
@@ -90,6 +102,7 @@ impl Frames {
                 Compression::Zlib => rsph_io::Encoding::Zlib,
             },
             csv_particles: c.output.csv_particles,
+            vtu: c.output.vtu,
             variables,
             next,
         })
@@ -104,26 +117,63 @@ impl Frames {
     }
 
     fn write(&mut self, sim: &dyn DynSimulation, k: usize) -> Result<()> {
-        let points = sim.positions();
-        let ids: Vec<u32> = (0..sim.len() as u32).collect();
+        // A distributed run writes the particles a rank owns, with their global ids.
+        let keep: Option<Vec<usize>> = sim
+            .part()
+            .map(|part| (0..sim.len()).filter(|&i| part.owned()[i]).collect());
+        let pick = |values: &[f64], per: usize| -> Vec<f64> {
+            match &keep {
+                None => values.to_vec(),
+                Some(keep) => keep
+                    .iter()
+                    .flat_map(|&i| values[i * per..(i + 1) * per].iter().copied())
+                    .collect(),
+            }
+        };
+        let all_points = sim.positions();
+        let points: Vec<[f64; 3]> = match &keep {
+            None => all_points,
+            Some(keep) => keep.iter().map(|&i| all_points[i]).collect(),
+        };
+        let ids: Vec<u32> = match (&keep, sim.part()) {
+            (Some(keep), Some(part)) => keep.iter().map(|&i| part.global(i) as u32).collect(),
+            _ => (0..sim.len() as u32).collect(),
+        };
         let p = sim.components();
-        let mut fields = columns(&self.variables, sim.states(), p, "");
+        let states = pick(sim.states(), p);
+        let mut fields = columns(&self.variables, &states, p, "");
         if let Some(errors) = sim.errors() {
-            fields.extend(columns(&self.variables, &errors, p, "error_"));
+            fields.extend(columns(&self.variables, &pick(&errors, p), p, "error_"));
         }
+        let volumes = pick(sim.volumes(), 1);
+        let widths = sim.kernel_widths().map(|w| pick(w, 1));
         let mut data = rsph_io::PointData::new(&points);
         for (n, comps, values) in &fields {
             data.arrays
                 .push(rsph_io::PointArray::new(n, *comps, values.as_slice()));
         }
         data.arrays
-            .push(rsph_io::PointArray::scalar("volume", sim.volumes()));
-        if let Some(w) = sim.kernel_widths() {
+            .push(rsph_io::PointArray::scalar("volume", &volumes));
+        if let Some(w) = &widths {
             data.arrays
                 .push(rsph_io::PointArray::scalar("kernel_width", w));
         }
         data.arrays.push(rsph_io::PointArray::ids("id", &ids));
-        if let Some(pvd) = self.pvd.as_mut() {
+        if let Some(part) = sim.part().filter(|_| self.vtu) {
+            let size = part.communicator().size();
+            let pieces: Vec<String> = (0..size).map(|r| piece_name(k, r)).collect();
+            let piece = self.dir.join(&pieces[part.communicator().rank()]);
+            rsph_io::write_vtu(&piece, &data, self.encoding)
+                .with_context(|| format!("writing {}", piece.display()))?;
+            if let Some(pvd) = self.pvd.as_mut() {
+                let name = format!("frame_{k:05}.pvtu");
+                let path = self.dir.join(&name);
+                rsph_io::write_pvtu(&path, &data, &pieces)
+                    .with_context(|| format!("writing {}", path.display()))?;
+                pvd.add(sim.time(), &name)
+                    .with_context(|| format!("writing {}", pvd.path().display()))?;
+            }
+        } else if let Some(pvd) = self.pvd.as_mut() {
             let name = frame_name(k);
             let path = self.dir.join(&name);
             rsph_io::write_vtu(&path, &data, self.encoding)
@@ -147,9 +197,26 @@ impl Frames {
 /// 3 wall, 4 pressure-release, 5 pec, 6 pmc, 7 traction-free, 8 clamped). For moving particles
 /// the file shows the initial state.
 pub(crate) fn write_boundary(dir: &Path, sim: &dyn DynSimulation, c: &RunConfig) -> Result<()> {
-    let Some(b) = sim.boundary_points() else {
+    let Some(mut b) = sim.boundary_points() else {
         return Ok(());
     };
+    if let Some(part) = sim.part() {
+        // The entries of the particles this rank owns, by their global index.
+        let keep: Vec<usize> = (0..b.particles.len())
+            .filter(|&e| part.owned()[b.particles[e] as usize])
+            .collect();
+        b = rsph_solver::BoundaryPoints {
+            points: keep.iter().map(|&e| b.points[e]).collect(),
+            normals: keep.iter().map(|&e| b.normals[e]).collect(),
+            areas: keep.iter().map(|&e| b.areas[e]).collect(),
+            particles: keep
+                .iter()
+                .map(|&e| part.global(b.particles[e] as usize) as u32)
+                .collect(),
+            faces: keep.iter().map(|&e| b.faces[e].clone()).collect(),
+            conditions: keep.iter().map(|&e| b.conditions[e]).collect(),
+        };
+    }
     let tags: Vec<&str> = c.shape.iter().map(|s| s.tag.as_str()).collect();
     let face: Vec<u32> = b
         .faces
@@ -184,11 +251,27 @@ pub(crate) fn write_boundary(dir: &Path, sim: &dyn DynSimulation, c: &RunConfig)
         .with(rsph_io::PointArray::ids("particle", &b.particles))
         .with(rsph_io::PointArray::ids("face", &face))
         .with(rsph_io::PointArray::ids("condition", &condition));
-    let path = dir.join("boundary.vtu");
     let encoding = match c.output.compression {
         Compression::None => rsph_io::Encoding::Binary,
         Compression::Zlib => rsph_io::Encoding::Zlib,
     };
+    if let Some(part) = sim.part() {
+        // One piece per rank and their index.
+        let comm = part.communicator();
+        let pieces: Vec<String> = (0..comm.size())
+            .map(|r| format!("boundary_p{r:04}.vtu"))
+            .collect();
+        let path = dir.join(&pieces[comm.rank()]);
+        rsph_io::write_vtu(&path, &data, encoding)
+            .with_context(|| format!("writing {}", path.display()))?;
+        if part.is_root() {
+            let path = dir.join("boundary.pvtu");
+            rsph_io::write_pvtu(&path, &data, &pieces)
+                .with_context(|| format!("writing {}", path.display()))?;
+        }
+        return Ok(());
+    }
+    let path = dir.join("boundary.vtu");
     rsph_io::write_vtu(&path, &data, encoding)
         .with_context(|| format!("writing {}", path.display()))
 }

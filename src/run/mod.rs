@@ -50,6 +50,41 @@ pub struct RunOptions {
     /// Called with each warning as it arises (the command line prints them on standard
     /// error); they are also collected in [`RunResult::warnings`].
     pub warn: Option<fn(&str)>,
+    /// The ranks of a distributed run (`docs/scaling.md`); `None`, or a single rank, runs
+    /// serially.
+    pub ranks: Option<Ranks>,
+}
+
+/// The ranks of a distributed run: every rank calls [`run`] with the same configuration and
+/// options and its own transport (MPI with the feature `mpi`: [`crate::mpi`]).
+#[derive(Clone)]
+pub struct Ranks(pub std::sync::Arc<dyn rsph_solver::Communicator>);
+
+impl std::fmt::Debug for Ranks {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "rank {} of {}", self.0.rank(), self.0.size())
+    }
+}
+
+/// What a distributed run cannot do yet, refused before anything is built.
+fn refuse_in_distributed_runs(config: &RunConfig) -> Result<()> {
+    let refuse = |key: &str, what: &str| {
+        anyhow::bail!("key `{key}`: {what} are not available in distributed runs yet")
+    };
+    if !config.probe.is_empty() {
+        return refuse("probe", "probes");
+    }
+    if config.output.csv_particles {
+        return refuse("output.csv_particles", "particle CSV files");
+    }
+    Ok(())
+}
+
+/// Every rank learns `value` of rank 0 (values ≥ 0; the others pass anything).
+fn from_root(comm: &dyn rsph_solver::Communicator, value: f64) -> f64 {
+    let mut v = [if comm.rank() == 0 { value } else { 0.0 }];
+    comm.sum(&mut v);
+    v[0]
 }
 
 /// The warnings of a run or a check ([`RunConfig::warnings`], and those of the build: particles
@@ -90,9 +125,11 @@ impl Warnings {
 pub struct RunResult {
     /// The summary.
     pub summary: RunSummary,
-    /// Final positions, `N × d` values.
+    /// Final positions, `N × d` values (in a distributed run: of this rank's particles, owned
+    /// and halo — [`rsph_solver::Part`]).
     pub positions: Vec<f64>,
-    /// Final states, `N × p` values.
+    /// Final states, `N × p` values (in a distributed run: as for the positions; the run's
+    /// states are those of the owned particles, `Part::owned`).
     pub states: Vec<f64>,
     /// The L2 error at each output time `(t, error)`, when an exact solution exists.
     pub errors: Vec<(f64, f64)>,
@@ -108,29 +145,59 @@ pub struct RunResult {
 /// Any configuration, setup, numerical or I/O problem, with context naming the key, file,
 /// step or particle at fault.
 pub fn run(config: &RunConfig, options: &RunOptions) -> Result<RunResult> {
-    let warnings = Warnings::new(config, options.warn);
+    let comm = options
+        .ranks
+        .as_ref()
+        .map(|r| r.0.clone())
+        .filter(|c| c.size() > 1);
+    let root = comm.as_ref().is_none_or(|c| c.rank() == 0);
+    if comm.is_some() {
+        refuse_in_distributed_runs(config)?;
+    }
+    // Rank 0 speaks for the run.
+    let warnings = Warnings::new(config, options.warn.filter(|_| root));
     let schedule = FrameTimes::new(config.output.interval, config.time.final_time)?;
     // The checkpoint is checked against the configuration before anything is built.
     let checkpoint = match &options.restart {
         Some(path) => Some((checkpoint::open_for_restart(path, config)?, path)),
         None => None,
     };
-    // The output directory is checked (and, with `overwrite`, cleared) before the build too.
+    // The output directory is checked (and, with `overwrite`, cleared) before the build too,
+    // by rank 0 alone in a distributed run (the others learn what it found).
     let prepared = match &options.out_dir {
-        Some(dir) => Some(outdir::prepare(
+        Some(dir) if root => Some(outdir::prepare(
             dir,
             config,
             options.restart.as_deref(),
             options.overwrite,
-        )?),
+        )),
+        Some(_) => None,
         None => None,
+    };
+    let prepared = match (&comm, prepared) {
+        (None, p) => p.transpose()?,
+        (Some(c), p) => {
+            let code = match &p {
+                Some(Ok(outdir::Prepared::Fresh)) => 1.0,
+                Some(Ok(outdir::Prepared::Continued)) => 2.0,
+                Some(Err(_)) => 3.0,
+                None => 0.0,
+            };
+            let prepared = p.transpose()?;
+            match from_root(c.as_ref(), code) {
+                1.0 => Some(outdir::Prepared::Fresh),
+                2.0 => Some(outdir::Prepared::Continued),
+                3.0 => anyhow::bail!("rank 0 could not prepare the output directory"),
+                _ => prepared,
+            }
+        }
     };
     let registry::Built {
         mut sim,
         h,
         abs_mass,
         ..
-    } = registry::build(config, &warnings)?;
+    } = registry::build(config, &warnings, comm.clone())?;
     let restarted = checkpoint.is_some();
     if let Some((ck, path)) = checkpoint {
         checkpoint::restore(sim.as_mut(), ck, path)?;
@@ -148,7 +215,7 @@ pub fn run(config: &RunConfig, options: &RunOptions) -> Result<RunResult> {
         _ => None,
     };
     let mut history = ErrorHistory::default();
-    let mut progress = Progress::new(options.progress, config.time.final_time);
+    let mut progress = Progress::new(options.progress && root, config.time.final_time);
     let mut observers: Vec<&mut dyn Observer> = vec![&mut history];
     if let Some(o) = outputs.as_mut() {
         observers.extend(o.observers());
@@ -194,6 +261,7 @@ pub fn run(config: &RunConfig, options: &RunOptions) -> Result<RunResult> {
     );
     if let Some(o) = &outputs
         && ending == Ending::Finished
+        && root
     {
         o.write_summary(&summary)?;
     }
@@ -245,7 +313,7 @@ fn warn_of_many_steps(sim: &dyn rsph_solver::DynSimulation, t_end: f64, warnings
 pub fn check(config: &RunConfig, warn: Option<fn(&str)>) -> Result<String> {
     let warnings = Warnings::new(config, warn);
     FrameTimes::new(config.output.interval, config.time.final_time)?;
-    let built = registry::build(config, &warnings)?;
+    let built = registry::build(config, &warnings, None)?;
     warn_of_many_steps(&*built.sim, config.time.final_time, &warnings);
     let memory = format!(
         "memory: estimated {} before the build ({:.0} bytes per particle), {} measured after it, \
@@ -267,10 +335,12 @@ pub fn check(config: &RunConfig, warn: Option<fn(&str)>) -> Result<String> {
     ))
 }
 
-/// The files of a run in its output directory, as observers.
+/// The files of a run in its output directory, as observers. In a distributed run rank 0
+/// writes the files of the whole run (configuration, series, summary, checkpoints, indices)
+/// and every rank its pieces of the frames and of `boundary.pvtu`.
 struct Outputs {
     dir: PathBuf,
-    series: series::Series,
+    series: Option<series::Series>,
     probes: Option<probes::Probes>,
     frames: frames::Frames,
     checkpoints: checkpoint::Checkpoints,
@@ -291,19 +361,33 @@ impl Outputs {
             time: sim.time(),
             continued: prepared == outdir::Prepared::Continued,
         });
+        let root = sim.part().is_none_or(|p| p.is_root());
         std::fs::create_dir_all(dir)
             .with_context(|| format!("creating output directory {}", dir.display()))?;
         let text = c.to_toml();
-        std::fs::write(dir.join("config.toml"), &text)
-            .with_context(|| format!("writing {}/config.toml", dir.display()))?;
+        if root {
+            std::fs::write(dir.join("config.toml"), &text)
+                .with_context(|| format!("writing {}/config.toml", dir.display()))?;
+        }
         let variables = sim.variables();
         if c.output.vtu {
             frames::write_boundary(dir, sim, c)?;
-            frames::write_curves(dir, c)?;
+            if root {
+                frames::write_curves(dir, c)?;
+            }
         }
+        let series = match root {
+            true => Some(series::Series::open(
+                dir,
+                sim,
+                &variables,
+                resume.map(|_| sim.steps()),
+            )?),
+            false => None,
+        };
         Ok(Self {
             dir: dir.to_owned(),
-            series: series::Series::open(dir, sim, &variables, resume.map(|_| sim.steps()))?,
+            series,
             probes: probes::Probes::open(
                 dir,
                 &c.probe,
@@ -311,13 +395,16 @@ impl Outputs {
                 &variables,
                 resume.map(|_| sim.steps()),
             )?,
-            frames: frames::Frames::open(c, dir, schedule, variables, resume)?,
+            frames: frames::Frames::open(c, dir, schedule, variables, resume, root)?,
             checkpoints: checkpoint::Checkpoints::new(dir, text, c.output.checkpoint),
         })
     }
 
     fn observers(&mut self) -> Vec<&mut dyn Observer> {
-        let mut v: Vec<&mut dyn Observer> = vec![&mut self.series];
+        let mut v: Vec<&mut dyn Observer> = Vec::new();
+        if let Some(s) = self.series.as_mut() {
+            v.push(s);
+        }
         if let Some(p) = self.probes.as_mut() {
             v.push(p);
         }

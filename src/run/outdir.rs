@@ -30,22 +30,42 @@ const FIXED: [&str; 9] = [
 
 /// Whether `name` is a file rsph writes into an output directory (or the temporary file of
 /// one being written): the names of [`FIXED`], `frame_<digits>.vtu` and
-/// `particles_<digits>.csv`.
+/// `particles_<digits>.csv`, and those of distributed runs: `frame_<digits>.pvtu`,
+/// `frame_<digits>_p<digits>.vtu`, `boundary.pvtu` and `boundary_p<digits>.vtu`.
 pub(crate) fn is_owned(name: &str) -> bool {
     let name = name.strip_suffix(".tmp").unwrap_or(name);
-    FIXED.contains(&name) || numbered(name).is_some()
+    let boundary_piece = name
+        .strip_prefix("boundary_p")
+        .and_then(|n| n.strip_suffix(".vtu"))
+        .is_some_and(all_digits);
+    FIXED.contains(&name) || name == "boundary.pvtu" || boundary_piece || numbered(name).is_some()
 }
 
-/// The number of a frame file, `frame_<k>.vtu` or `particles_<k>.csv`.
+fn all_digits(s: &str) -> bool {
+    !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit())
+}
+
+/// The number of a frame file: `frame_<k>.vtu`, `particles_<k>.csv`, and in distributed runs
+/// `frame_<k>.pvtu` and its pieces `frame_<k>_p<rank>.vtu`.
 pub(crate) fn numbered(name: &str) -> Option<usize> {
+    let piece = |n: &str| -> Option<String> {
+        let (k, r) = n.strip_suffix(".vtu")?.split_once("_p")?;
+        all_digits(r).then(|| k.to_owned())
+    };
     let digits = name
         .strip_prefix("frame_")
-        .and_then(|n| n.strip_suffix(".vtu"))
+        .and_then(|n| {
+            n.strip_suffix(".pvtu")
+                .map(str::to_owned)
+                .or_else(|| piece(n))
+                .or_else(|| n.strip_suffix(".vtu").map(str::to_owned))
+        })
         .or_else(|| {
             name.strip_prefix("particles_")
                 .and_then(|n| n.strip_suffix(".csv"))
+                .map(str::to_owned)
         })?;
-    if digits.is_empty() || !digits.bytes().all(|b| b.is_ascii_digit()) {
+    if !all_digits(&digits) {
         return None;
     }
     digits.parse().ok()
@@ -187,6 +207,10 @@ mod tests {
             "last_good.rsphck.tmp",
             "boundary.vtu",
             "diagnostics.csv",
+            "frame_00012.pvtu",
+            "frame_00012_p0003.vtu",
+            "boundary.pvtu",
+            "boundary_p0001.vtu",
         ] {
             assert!(is_owned(name), "{name}");
         }
@@ -198,11 +222,17 @@ mod tests {
             "my.rsphck",
             "particles.csv",
             "config.toml~",
+            "frame_00012_p.vtu",
+            "frame_00012_px1.vtu",
+            "boundary_p.vtu",
+            "frame_00012.pvtu.bak",
         ] {
             assert!(!is_owned(name), "{name}");
         }
         assert_eq!(numbered("frame_00012.vtu"), Some(12));
         assert_eq!(numbered("particles_00003.csv"), Some(3));
         assert_eq!(numbered("frames.pvd"), None);
+        assert_eq!(numbered("frame_00012.pvtu"), Some(12));
+        assert_eq!(numbered("frame_00007_p0002.vtu"), Some(7));
     }
 }

@@ -16,7 +16,8 @@ use anyhow::{Context, Result};
 use rsph_geometry::Vector;
 use rsph_models::registry::Builder;
 use rsph_models::{Model, ModelError, Waves};
-use rsph_solver::{DynSimulation, ExactSolutionFn, Integrator, Simulation};
+use rsph_solver::{Communicator, DynSimulation, ExactSolutionFn, Integrator, Part, Simulation};
+use std::sync::Arc;
 
 /// A simulation ready to step, with what the summary needs from its setup.
 pub(crate) struct Built {
@@ -38,8 +39,15 @@ pub(crate) struct Built {
 /// # Errors
 /// Model, setup, initial-condition and solver errors, each under the configuration key at
 /// fault.
-pub(crate) fn build(c: &RunConfig, warnings: &Warnings) -> Result<Built> {
-    let builder = SimulationBuilder { c, warnings };
+///
+/// With `ranks`, this rank's share of a distributed run: every rank builds the whole particle
+/// set, decomposes it the same way and keeps what it holds (`docs/scaling.md`).
+pub(crate) fn build(
+    c: &RunConfig,
+    warnings: &Warnings,
+    ranks: Option<Arc<dyn Communicator>>,
+) -> Result<Built> {
+    let builder = SimulationBuilder { c, warnings, ranks };
     rsph_models::registry::build(&c.model.name, &c.model.parameters, builder)
         .map_err(model_error)?
 }
@@ -73,6 +81,7 @@ fn model_error(e: ModelError) -> anyhow::Error {
 struct SimulationBuilder<'a> {
     c: &'a RunConfig,
     warnings: &'a Warnings,
+    ranks: Option<Arc<dyn Communicator>>,
 }
 
 impl Builder for SimulationBuilder<'_> {
@@ -140,16 +149,17 @@ impl Builder for SimulationBuilder<'_> {
             .zip(s.particles.volumes())
             .map(|(&x, w)| w * u0.value(x, 0.0).iter().map(|v| v.abs()).sum::<f64>())
             .sum();
-        let mut sim = Simulation::new(
-            model,
-            s.domain,
-            s.kernel,
-            s.particles,
-            |x| u0.value(x, 0.0),
-            s.solver,
-        )
-        .map_err(with_key)
-        .context("setting up the simulation")?;
+        let u0 = |x| u0.value(x, 0.0);
+        let sim = match self.ranks {
+            None => Simulation::new(model, s.domain, s.kernel, s.particles, u0, s.solver),
+            Some(comm) => {
+                let ranks = comm.size();
+                let (local, part) = Part::split(&s.domain, &s.kernel, &s.particles, comm)
+                    .with_context(|| format!("decomposing the particles over {ranks} ranks"))?;
+                Simulation::new_distributed(model, s.domain, s.kernel, local, u0, s.solver, part)
+            }
+        };
+        let mut sim = sim.map_err(with_key).context("setting up the simulation")?;
         if let Some(e) = init.exact {
             let f: ExactSolutionFn<V, P> = Box::new(move |x, t| e.value(x, t));
             sim = sim.with_exact_solution(f);
@@ -281,7 +291,7 @@ mod tests {
         assert!(files.len() > 10);
         for file in files {
             let c = RunConfig::from_file(&file, &[]).unwrap();
-            let built = build(&c, &Warnings::new(&c, None)).unwrap();
+            let built = build(&c, &Warnings::new(&c, None), None).unwrap();
             let measured = built.sim.memory_bytes() as f64;
             let estimate = built.memory.bytes();
             assert_eq!(built.memory.particles, built.sim.len() as f64, "{file:?}");

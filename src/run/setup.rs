@@ -426,6 +426,7 @@ fn solver_key(option: &str) -> &'static str {
         "pair_correction" => "scheme.pair_correction",
         "kernel_width" => "kernel.width",
         "boundary" => "boundary",
+        "model" => "model.name",
         _ => "scheme",
     }
 }

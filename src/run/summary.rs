@@ -54,6 +54,28 @@ pub struct RunSummary {
     pub bytes_per_particle: f64,
     /// Threads of the rayon pool.
     pub threads: usize,
+    /// In a distributed run: the decomposition and the halo exchanges (`docs/scaling.md`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub distributed: Option<DistributedSummary>,
+}
+
+/// The decomposition of a distributed run and what its halo exchanges cost (`docs/scaling.md`).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct DistributedSummary {
+    /// Number of ranks.
+    pub ranks: usize,
+    /// `max_r work_r / mean_r work_r` of the decomposition (work: `Σ (1 + neighbours)`).
+    pub imbalance: f64,
+    /// Halo particles of all ranks together, per particle of the run.
+    pub halo_per_particle: f64,
+    /// Bytes all ranks send per exchange (one exchange per stage).
+    pub bytes_per_exchange: usize,
+    /// Messages all ranks send per exchange.
+    pub messages_per_exchange: usize,
+    /// Halo exchanges of each rank in this process.
+    pub exchanges: usize,
+    /// The largest wall time a rank spent in them, seconds (waiting for its peers included).
+    pub exchange_seconds: f64,
 }
 
 /// What left through the faces of the box (`docs/theory.md` §12).
@@ -102,6 +124,28 @@ pub(crate) struct Timing {
     pub first_dt: f64,
 }
 
+/// The summary of the decomposition of a distributed run: collective (every rank calls it).
+fn distributed(sim: &dyn DynSimulation) -> Option<DistributedSummary> {
+    let part = sim.part()?;
+    let comm = part.communicator();
+    let (bytes, messages) = part.halo_traffic(sim.components());
+    let halo = part.local().len() - part.local().owned_len();
+    let mut sums = [halo as f64, bytes as f64, messages as f64];
+    comm.sum(&mut sums);
+    let (exchanges, seconds) = part.exchange_time();
+    let mut slowest = [seconds];
+    comm.max(&mut slowest);
+    Some(DistributedSummary {
+        ranks: comm.size(),
+        imbalance: part.imbalance(),
+        halo_per_particle: sums[0] / part.total() as f64,
+        bytes_per_exchange: sums[1] as usize,
+        messages_per_exchange: sums[2] as usize,
+        exchanges,
+        exchange_seconds: slowest[0],
+    })
+}
+
 /// The summary of `sim` after its run; `h` is the spacing of the set and `abs_mass` the scale
 /// `Σ_i w_i Σ_c |u_ic(0)|` of the mass drift.
 pub(crate) fn summarize(
@@ -125,12 +169,12 @@ pub(crate) fn summarize(
     RunSummary {
         model: sim.model_name().to_owned(),
         dimension: sim.dimension(),
-        particles: sim.len(),
+        particles: sim.part().map_or(sim.len(), |p| p.total()),
         steps: sim.steps(),
         final_time: sim.time(),
         wall_seconds: timing.wall,
         particle_steps_per_second: if timing.wall > 0.0 {
-            (sim.len() * timing.steps) as f64 / timing.wall
+            (sim.part().map_or(sim.len(), |p| p.total()) * timing.steps) as f64 / timing.wall
         } else {
             0.0
         },
@@ -158,6 +202,7 @@ pub(crate) fn summarize(
         h,
         bytes_per_particle: sim.memory_bytes() as f64 / sim.len() as f64,
         threads: rayon::current_num_threads(),
+        distributed: distributed(sim),
     }
 }
 

@@ -17,8 +17,8 @@ const BLOCK: usize = 2048;
 const REACH: usize = 2;
 
 /// The neighbours of every particle: for particle `i`, `indices[offsets[i]..offsets[i + 1]]`
-/// are the `j ≠ i` with `|x_i − x_j| < radius` (minimum image on periodic axes), in a
-/// deterministic order (by cell, then by index).
+/// are the `j ≠ i` with `|x_i − x_j| < radius` (minimum image on periodic axes), in ascending
+/// index — an order that does not depend on the cell grid of the search.
 ///
 /// Memory: `8 (N + 1) + 4 · (number of directed pairs)` bytes.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
@@ -334,6 +334,10 @@ impl CellGrid {
                             }
                         }
                     }
+                    // Ascending index: the order does not depend on the cells, so a subset
+                    // of the particles (a rank's share) lists the neighbours they keep in
+                    // the same order whatever grid its search uses.
+                    buf[..w].sort_unstable();
                     idx.extend_from_slice(&buf[..w]);
                     counts.push(idx.len() - before);
                 }

@@ -44,8 +44,9 @@ pub struct Decomposition {
 /// ascending global index, and the lists of the halo exchange.
 ///
 /// Local numbering keeps the global order, so a neighbour list built on the local particles
-/// lists every owned particle's neighbours in the order of the global list (cells, then
-/// ascending index: [`NeighborList`]), and every sum over them is bitwise the global one.
+/// lists every owned particle's neighbours in the order of the global list (ascending index,
+/// whatever the cells of either search: [`NeighborList`]), and every sum over them is bitwise
+/// the global one.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct LocalSet {
     /// The global index of each local particle, ascending.

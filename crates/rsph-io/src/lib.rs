@@ -67,6 +67,6 @@ pub use polygon::read_polygon;
 pub use pvd::{PvdEntry, PvdWriter, read_pvd};
 pub use surface::{SurfaceMesh, read_surface};
 pub use vtu::{
-    ArrayValues, Encoding, PointArray, PointData, VtuArray, VtuData, read_vtu, write_vtu,
-    write_vtu_lines, write_vtu_triangles,
+    ArrayValues, Encoding, PointArray, PointData, VtuArray, VtuData, read_pvtu, read_vtu,
+    write_pvtu, write_vtu, write_vtu_lines, write_vtu_triangles,
 };

@@ -264,6 +264,8 @@ impl<V: Vector> Exterior<V> {
                 .map(|&q| q - layer.len() as u32)
                 .collect();
         }
+        // In image order (ascending, as the neighbour lists are): the same for a subset of the
+        // particles, whose search sees fewer images.
         self.offsets.clear();
         self.offsets.push(0);
         self.near.clear();

@@ -137,6 +137,8 @@ pub trait DynSimulation: Send {
     /// [`SolverError::InvalidInitialState`] when the dimension, the state size or the
     /// particle count differ from this run's, or a value is not finite.
     fn restore(&mut self, snapshot: FlatSnapshot) -> Result<(), SolverError>;
+    /// [`Simulation::part`]: this rank's share of a distributed run.
+    fn part(&self) -> Option<&crate::Part>;
 }
 
 fn flatten<V: Vector>(xs: &[V]) -> Vec<f64> {
@@ -295,8 +297,12 @@ impl<V: Vector, M: Model<V, P> + 'static, const P: usize> DynSimulation for Simu
             },
         }
     }
+    fn part(&self) -> Option<&crate::Part> {
+        Simulation::part(self)
+    }
     fn restore(&mut self, s: FlatSnapshot) -> Result<(), SolverError> {
-        let n = Simulation::len(self);
+        // A distributed run restores the whole run's snapshot.
+        let n = Simulation::part(self).map_or(Simulation::len(self), |p| p.total());
         if s.dimension != V::DIM || s.components != P || s.volumes.len() != n {
             return Err(SolverError::InvalidInitialState(format!(
                 "the snapshot holds {} particles of {} unknowns in {}D; this run has {n} \

@@ -44,6 +44,9 @@ pub trait Communicator: Send + Sync {
     fn min(&self, values: &mut [f64]);
     /// Replaces `values` by their maximum over the ranks, entry by entry.
     fn max(&self, values: &mut [f64]);
+    /// On rank 0, every rank's `values` one after the other in rank order (the lengths may
+    /// differ); empty on the other ranks.
+    fn gather(&self, values: &[f64]) -> Vec<f64>;
 }
 
 /// One rank's share of a distributed run: its [`LocalSet`] and the [`Communicator`], with the
@@ -55,6 +58,11 @@ pub struct Part {
     receive: Vec<Vec<f64>>,
     /// The work of each rank, for the imbalance.
     imbalance: f64,
+    /// Particles of the whole run.
+    total: usize,
+    /// Halo exchanges so far, and the wall time spent in them (packing, transport, unpacking).
+    exchanges: usize,
+    exchange_time: std::time::Duration,
 }
 
 impl std::fmt::Debug for Part {
@@ -97,14 +105,17 @@ impl Part {
             .iter()
             .map(|&g| set.volumes()[g as usize])
             .collect();
-        let part = Self::new(local, comm, d.imbalance());
+        let part = Self::new(local, comm, d.imbalance(), x.len());
         Ok((ParticleSet::new(positions, volumes)?, part))
     }
 
-    /// The share `local` of this rank (`comm.rank()`) with its transport; `imbalance` is the
-    /// decomposition's ([`Decomposition::imbalance`]).
-    pub fn new(local: LocalSet, comm: Arc<dyn Communicator>, imbalance: f64) -> Self {
+    /// The share `local` of this rank (`comm.rank()`) of a run of `total` particles, with its
+    /// transport; `imbalance` is the decomposition's ([`Decomposition::imbalance`]).
+    pub fn new(local: LocalSet, comm: Arc<dyn Communicator>, imbalance: f64, total: usize) -> Self {
         Self {
+            total,
+            exchanges: 0,
+            exchange_time: std::time::Duration::ZERO,
             send: local.send.iter().map(|_| Vec::new()).collect(),
             receive: local.receive.iter().map(|_| Vec::new()).collect(),
             local,
@@ -125,6 +136,14 @@ impl Part {
     pub fn communicator(&self) -> &Arc<dyn Communicator> {
         &self.comm
     }
+    /// Particles of the whole run.
+    pub fn total(&self) -> usize {
+        self.total
+    }
+    /// Whether this is rank 0, which writes what is written once.
+    pub fn is_root(&self) -> bool {
+        self.comm.rank() == 0
+    }
     /// The global index of local particle `i`.
     pub fn global(&self, i: usize) -> usize {
         self.local.global[i] as usize
@@ -139,8 +158,15 @@ impl Part {
         (values * components * 8, self.local.send.len())
     }
 
+    /// Halo exchanges so far and the wall time they took on this rank, seconds (waiting for
+    /// the peers included).
+    pub fn exchange_time(&self) -> (usize, f64) {
+        (self.exchanges, self.exchange_time.as_secs_f64())
+    }
+
     /// Overwrites the halo's states with their owners'.
     pub(crate) fn exchange<const P: usize>(&mut self, u: &mut [State<P>]) {
+        let start = std::time::Instant::now();
         for ((_, list), buf) in self.local.send.iter().zip(&mut self.send) {
             buf.clear();
             buf.extend(list.iter().flat_map(|&l| u[l as usize]));
@@ -168,6 +194,8 @@ impl Part {
                 u[l as usize].copy_from_slice(v);
             }
         }
+        self.exchanges += 1;
+        self.exchange_time += start.elapsed();
     }
 
     pub(crate) fn sum(&self, x: f64) -> f64 {

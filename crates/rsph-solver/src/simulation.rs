@@ -568,7 +568,13 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
     }
 
     /// The state needed to continue this run bitwise.
+    ///
+    /// Distributed runs: collective; the whole run in global order on rank 0, and on the other
+    /// ranks a snapshot without particles (the time, step and sums only).
     pub fn snapshot(&self) -> Snapshot<V, P> {
+        if let Some(part) = &self.part {
+            return self.gathered_snapshot(part);
+        }
         Snapshot {
             time: self.time,
             step: self.step,
@@ -585,20 +591,74 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         }
     }
 
+    /// The whole run's snapshot on rank 0 (owned particles gathered by global index).
+    fn gathered_snapshot(&self, part: &Part) -> Snapshot<V, P> {
+        let d = V::DIM;
+        let stride = 1 + d + 1 + P;
+        let mut mine = Vec::with_capacity(stride * self.len());
+        for i in (0..self.len()).filter(|&i| part.owned()[i]) {
+            mine.push(part.global(i) as f64);
+            mine.extend((0..d).map(|a| self.state.x[i].get(a)));
+            mine.push(self.state.w[i]);
+            mine.extend_from_slice(&self.state.u[i]);
+        }
+        let all = part.communicator().gather(&mine);
+        let n = if part.is_root() { part.total() } else { 0 };
+        let (mut x, mut w, mut u) = (vec![V::ZERO; n], vec![0.0; n], vec![[0.0; P]; n]);
+        for r in all.chunks_exact(stride) {
+            let g = r[0] as usize;
+            x[g] = V::from_fn(|a| r[1 + a]);
+            w[g] = r[1 + d];
+            u[g].copy_from_slice(&r[2 + d..]);
+        }
+        Snapshot {
+            time: self.time,
+            step: self.step,
+            reference_positions: x.clone(),
+            positions: x,
+            volumes: w,
+            states: u,
+            spacetime_error_squared: self.spacetime_error_squared,
+            boundary_flux: self.state.flux,
+        }
+    }
+
     /// Continues from a snapshot of a run with the same model, kernel, particle count and
     /// options: rebuilds the neighbour lists from the snapshot's reference positions and the
     /// renormalization from its positions, so the continued run is bitwise the uninterrupted one.
     ///
+    /// Distributed runs: every rank passes the whole run's snapshot (of any number of ranks,
+    /// or of a serial run) and keeps what it holds.
+    ///
     /// # Errors
-    /// [`SolverError::InvalidInitialState`] when the sizes differ or a value is not finite;
-    /// [`SolverError::BadOption`] for a distributed run (not available yet).
+    /// [`SolverError::InvalidInitialState`] when the sizes differ or a value is not finite.
     pub fn restore(&mut self, snap: Snapshot<V, P>) -> Result<(), SolverError> {
-        if self.part.is_some() {
-            return Err(SolverError::BadOption {
-                option: "restart",
-                message: "restarting a distributed run is not available yet".to_owned(),
-            });
-        }
+        let snap = match &self.part {
+            Some(part)
+                if snap.states.len() == part.total() && part.total() == snap.positions.len() =>
+            {
+                let pick = |g: &u32| *g as usize;
+                let global = &part.local().global;
+                Snapshot {
+                    positions: global.iter().map(|g| snap.positions[pick(g)]).collect(),
+                    volumes: global.iter().map(|g| snap.volumes[pick(g)]).collect(),
+                    states: global.iter().map(|g| snap.states[pick(g)]).collect(),
+                    reference_positions: global
+                        .iter()
+                        .map(|g| snap.reference_positions[pick(g)])
+                        .collect(),
+                    ..snap
+                }
+            }
+            Some(part) => {
+                return Err(SolverError::InvalidInitialState(format!(
+                    "the snapshot holds {} particles, the distributed run {}",
+                    snap.states.len(),
+                    part.total()
+                )));
+            }
+            None => snap,
+        };
         let n = self.len();
         let sizes = [
             snap.positions.len(),

@@ -442,17 +442,18 @@ mod tests {
 
     #[test]
     fn the_conjugate_gradient_ends_where_its_true_residual_stalls() {
-        // Asked for 1e-15, below what round-off lets the true residual reach from a cold start
-        // on this set (measured: it ends at 42 iterations), the recursive residual still gets
-        // there; the true one, checked at each restart, does not. The solve must end (flagged
-        // as stalled, for the refinement rounds to go on) instead of restarting until the
-        // iteration limit.
+        // Asked for 2e-15, below what round-off lets the true residual reach from a cold start
+        // on this set (measured: 6.5e-15 on the second right-hand side), the recursive
+        // residual still gets there (38 iterations); the true one, checked at each restart,
+        // does not. The solve must end (flagged as stalled, for the refinement rounds to go
+        // on) instead of restarting until the iteration limit. (At 1e-15 the recursive
+        // residual of this set never gets there and the iteration runs to its limit.)
         with_random_system(24, |sys| {
             let coarse = Coarse::build(sys, COARSE_RATIO).unwrap().unwrap();
             let mut scratch = coarse.scratch();
             let mut cycle = Cycle::new(sys.rhs.len());
             let mut lambda = vec![0.0; sys.rhs.len()];
-            let outcome = conjugate_gradient(sys, &mut lambda, 1e-15, 5000, &mut |r, z| {
+            let outcome = conjugate_gradient(sys, &mut lambda, 2e-15, 5000, &mut |r, z| {
                 cycle.apply(sys, &coarse, &mut scratch, r, z)
             })
             .unwrap();

@@ -41,7 +41,7 @@ impl ArrayValues<'_> {
     }
 
     /// The VTK XML type name.
-    fn vtk_type(&self) -> &'static str {
+    pub(crate) fn vtk_type(&self) -> &'static str {
         match self {
             ArrayValues::F64(_) => "Float64",
             ArrayValues::U32(_) => "UInt32",
@@ -375,7 +375,7 @@ impl Source<'_> {
         }
     }
 
-    fn vtk_type(&self) -> &'static str {
+    pub(crate) fn vtk_type(&self) -> &'static str {
         match self {
             Source::Given(v) => v.vtk_type(),
             Source::Cells(Generated::Types(_)) => "UInt8",

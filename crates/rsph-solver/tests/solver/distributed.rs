@@ -36,7 +36,7 @@ struct Threads {
 
 impl Threads {
     /// All ranks' values, in rank order, once every rank has given its own.
-    fn gather(&self, values: &[f64]) -> Vec<Vec<f64>> {
+    fn all(&self, values: &[f64]) -> Vec<Vec<f64>> {
         self.hub.slots.lock().unwrap()[self.rank] = values.to_vec();
         self.hub.barrier.wait();
         let all = self.hub.slots.lock().unwrap().clone();
@@ -45,7 +45,7 @@ impl Threads {
         all
     }
     fn fold(&self, values: &mut [f64], f: fn(f64, f64) -> f64) {
-        let all = self.gather(values);
+        let all = self.all(values);
         for (k, v) in values.iter_mut().enumerate() {
             *v = all.iter().map(|r| r[k]).reduce(f).unwrap();
         }
@@ -92,6 +92,14 @@ impl Communicator for Threads {
     }
     fn max(&self, values: &mut [f64]) {
         self.fold(values, f64::max);
+    }
+    fn gather(&self, values: &[f64]) -> Vec<f64> {
+        let all = self.all(values);
+        if self.rank == 0 {
+            all.concat()
+        } else {
+            Vec::new()
+        }
     }
 }
 
@@ -172,31 +180,39 @@ impl<V: Vector, M: Model<V, P> + Clone + Send + Sync, const P: usize> Problem<V,
         self.finish(sim)
     }
 
-    /// The outcomes of every rank of a run on `ranks` threads.
-    fn distributed(&self, ranks: usize) -> Vec<Outcome<P>> {
+    /// This rank's simulation of a run over `comm`.
+    fn share(&self, comm: Arc<dyn Communicator>) -> Simulation<V, M, P> {
+        let (local, part) = Part::split(&self.domain, &self.kernel, &self.set, comm).unwrap();
+        Simulation::new_distributed(
+            self.model.clone(),
+            self.domain,
+            self.kernel,
+            local,
+            self.u0,
+            self.options,
+            part,
+        )
+        .unwrap()
+    }
+
+    /// `run(rank's simulation)` on every rank of a run on `ranks` threads.
+    fn on_ranks<T: Send>(
+        &self,
+        ranks: usize,
+        run: impl Fn(Simulation<V, M, P>) -> T + Sync,
+    ) -> Vec<T> {
         std::thread::scope(|s| {
             let runs: Vec<_> = communicators(ranks)
                 .into_iter()
-                .map(|comm| {
-                    s.spawn(move || {
-                        let (local, part) =
-                            Part::split(&self.domain, &self.kernel, &self.set, comm).unwrap();
-                        let sim = Simulation::new_distributed(
-                            self.model.clone(),
-                            self.domain,
-                            self.kernel,
-                            local,
-                            self.u0,
-                            self.options,
-                            part,
-                        )
-                        .unwrap();
-                        self.finish(sim)
-                    })
-                })
+                .map(|comm| s.spawn(|| run(self.share(comm))))
                 .collect();
             runs.into_iter().map(|r| r.join().unwrap()).collect()
         })
+    }
+
+    /// The outcomes of every rank of a run on `ranks` threads.
+    fn distributed(&self, ranks: usize) -> Vec<Outcome<P>> {
+        self.on_ranks(ranks, |sim| self.finish(sim))
     }
 
     /// Runs serially and on 1–4 ranks and compares.
@@ -460,4 +476,87 @@ fn what_cannot_be_distributed_is_refused_clearly() {
             .contains("moving particles are not available in distributed runs"),
         "{e}"
     );
+}
+
+/// A run stopped on some number of ranks continues on another (or serially) bitwise: the
+/// snapshot holds the whole run in global order.
+#[test]
+fn snapshots_continue_on_another_number_of_ranks_bitwise() {
+    let problem = acoustics_2d(
+        Distribution::Lattice,
+        false,
+        muscl(Integrator::SspRk3),
+        Some(walls_and_absorbing),
+    );
+    let half = 0.5 * problem.t_end;
+    // The serial run stops at the same time (the step sizes depend on where a run stops).
+    let mut serial = Simulation::new(
+        problem.model,
+        problem.domain,
+        problem.kernel,
+        problem.set.clone(),
+        problem.u0,
+        problem.options,
+    )
+    .unwrap()
+    .with_boundary(walls_and_absorbing())
+    .unwrap();
+    serial.advance_to(half, |_| {}).unwrap();
+    serial.advance_to(problem.t_end, |_| {}).unwrap();
+    for (first, second) in [(3, 2), (2, 4), (4, 1)] {
+        let snaps = problem.on_ranks(first, |mut sim| {
+            sim = sim.with_boundary(walls_and_absorbing()).unwrap();
+            sim.advance_to(half, |_| {}).unwrap();
+            sim.snapshot()
+        });
+        // Rank 0 holds the whole run, the others none of it.
+        assert_eq!(snaps[0].states.len(), problem.set.len());
+        assert!(snaps[1..].iter().all(|s| s.states.is_empty()));
+        let snap = &snaps[0];
+        let runs = problem.on_ranks(second, |mut sim| {
+            sim = sim.with_boundary(walls_and_absorbing()).unwrap();
+            sim.restore(snap.clone()).unwrap();
+            sim.advance_to(problem.t_end, |_| {}).unwrap();
+            (0..sim.len())
+                .filter(|&i| sim.part().unwrap().owned()[i])
+                .map(|i| (sim.part().unwrap().global(i), sim.states()[i]))
+                .collect::<Vec<_>>()
+        });
+        for (g, u) in runs.into_iter().flatten() {
+            assert_eq!(
+                u,
+                serial.states()[g],
+                "{first} then {second} ranks: particle {g}"
+            );
+        }
+    }
+}
+
+/// A 160 × 80 box with walls: the search for the mirror images coarsens its cells when it
+/// sees few particles (a rank's share), and the lists must not depend on the cells.
+#[test]
+fn runs_whose_searches_use_other_cells_are_bitwise_the_serial_run() {
+    let domain = Domain::new(DVec2::ZERO, DVec2::new(2.0, 1.0), [false; 3]).unwrap();
+    let set = Distribution::Lattice.generate(&domain, &[160, 80]).unwrap();
+    let kernel = Kernel::new(KernelKind::WendlandC2, 2, 1.5 * set.spacing()).unwrap();
+    let problem = Problem {
+        domain,
+        set,
+        kernel,
+        model: Acoustics::new(1.0).unwrap(),
+        u0: |x: DVec2| {
+            let g = (-(x - DVec2::new(0.1, 0.1)).length_squared() / 0.002).exp();
+            [g, 0.0, 0.0]
+        },
+        options: SolverOptions::default(),
+        boundary: Some(|| {
+            ["x-", "x+", "y-", "y+"]
+                .into_iter()
+                .fold(Boundary::new(), |b, f| {
+                    b.with(Face::parse(f, 2).unwrap(), Condition::Wall, None)
+                })
+        }),
+        t_end: 0.1,
+    };
+    problem.check("160 × 80 walls");
 }
