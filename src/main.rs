@@ -144,7 +144,8 @@ fn real_main(cli: Cli, ranks: Option<run::Ranks>) -> Result<()> {
             );
             if let Some(d) = &s.distributed {
                 println!(
-                    "{} ranks: imbalance {:.3}, halo {:.1} % of the particles, {} messages and                      {:.3e} bytes per exchange, {:.2} s in {} exchanges",
+                    "{} ranks: imbalance {:.3}, halo {:.1} % of the particles, {} messages and \
+                     {:.3e} bytes per exchange, {:.2} s in {} exchanges",
                     d.ranks,
                     d.imbalance,
                     100.0 * d.halo_per_particle,
