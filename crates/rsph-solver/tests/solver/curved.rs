@@ -15,7 +15,7 @@ use rsph_solver::{
 type Sim = Simulation<DVec2, Acoustics, 3>;
 
 /// The periodic box [−1, 1]² with a disk of radius `a` kept (`Role::Inside`) or removed.
-fn disk_region(role: Role, a: f64) -> Region<DVec2> {
+pub(crate) fn disk_region(role: Role, a: f64) -> Region<DVec2> {
     let domain = Domain::new(DVec2::splat(-1.0), DVec2::splat(2.0), [true; 3]).unwrap();
     Region::new(
         domain,

@@ -3,9 +3,7 @@
 //! every integrator, periodic seams, box faces and a curved region, in 1D, 2D and 3D; the
 //! diagnostics agree to round-off; bad input is refused with a clear error.
 
-use rsph_geometry::{
-    DVec2, DVec3, Distribution, Domain, Face, ParticleSet, Region, Role, Shape, TaggedShape, Vector,
-};
+use rsph_geometry::{DVec2, DVec3, Distribution, Domain, Face, ParticleSet, Region, Role, Vector};
 use rsph_kernels::{Kernel, KernelKind};
 use rsph_models::{Acoustics, Advection, Condition, Model, State};
 use rsph_operators::voronoi_volumes_in;
@@ -351,19 +349,7 @@ fn runs_in_a_box_with_walls_and_absorbing_faces_are_bitwise_the_serial_run() {
 }
 
 fn disk() -> Region<DVec2> {
-    let domain = Domain::new(DVec2::splat(-1.0), DVec2::splat(2.0), [true; 3]).unwrap();
-    Region::new(
-        domain,
-        vec![TaggedShape {
-            shape: Shape::Disk {
-                center: [0.0, 0.0],
-                radius: 0.9,
-            },
-            role: Role::Inside,
-            tag: "wall".into(),
-        }],
-    )
-    .unwrap()
+    crate::curved::disk_region(Role::Inside, 0.9)
 }
 
 fn rigid_disk() -> Boundary<DVec2, 3> {
