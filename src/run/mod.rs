@@ -183,8 +183,10 @@ pub fn run(config: &RunConfig, options: &RunOptions) -> Result<RunResult> {
                 Some(Err(_)) => 3.0,
                 None => 0.0,
             };
+            // Every rank learns the outcome before rank 0 reports its error.
+            let code = from_root(c.as_ref(), code);
             let prepared = p.transpose()?;
-            match from_root(c.as_ref(), code) {
+            match code {
                 1.0 => Some(outdir::Prepared::Fresh),
                 2.0 => Some(outdir::Prepared::Continued),
                 3.0 => anyhow::bail!("rank 0 could not prepare the output directory"),

@@ -70,7 +70,7 @@ fn rsph(np: usize, config: &Path, out: &Path, args: &[&str]) -> Output {
         .arg(config)
         .arg("--out")
         .arg(out)
-        .args(["--threads", "1", "--overwrite"])
+        .args(["--threads", "1"])
         .args(args);
     finish(command, Duration::from_secs(300))
 }
@@ -186,12 +186,12 @@ fn distributed_runs_write_the_serial_runs_results_on_one_to_four_ranks() {
     for name in EXAMPLES {
         let config = example(name);
         let serial = root.path().join(format!("{name}-serial"));
-        succeeded(name, &rsph(0, &config, &serial, &[]));
+        succeeded(name, &rsph(0, &config, &serial, &["--overwrite"]));
         let serial_frames = frames(&serial);
         for np in 1..=4 {
             let what = format!("{name} on {np} ranks");
             let out = root.path().join(format!("{name}-{np}"));
-            succeeded(&what, &rsph(np, &config, &out, &[]));
+            succeeded(&what, &rsph(np, &config, &out, &["--overwrite"]));
             let distributed_frames = frames(&out);
             assert_eq!(distributed_frames.len(), serial_frames.len(), "{what}");
             for (s, d) in serial_frames.iter().zip(&distributed_frames) {
@@ -263,4 +263,10 @@ fn bad_distributed_runs_end_every_rank_with_a_clear_error() {
         assert!(!o.status.success(), "{name} succeeded");
         assert!(err.contains(message), "{name}: {err}");
     }
+    // Rank 0 finds another run's files in the output directory: every rank stops.
+    let taken = root.path().join("taken");
+    succeeded("first run", &rsph(2, &example("advection-1d"), &taken, &[]));
+    let o = rsph(3, &example("acoustics-2d"), &taken, &[]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("--overwrite"), "{err}");
 }
