@@ -35,6 +35,44 @@
 //! assert!((d.mass[0] - 0.0).abs() < 1e-13);      // conservation
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
+//!
+//! A distributed run (`docs/scaling.md`) is one [`Simulation::new_distributed`] per rank over a
+//! [`Communicator`] — MPI in the `rsph` command line; here a single rank, whose share is the
+//! whole set, and whose states are bitwise the serial run's:
+//!
+//! ```
+//! use rsph_geometry::{DVec2, Distribution, Domain};
+//! use rsph_kernels::{Kernel, KernelKind};
+//! use rsph_models::Acoustics;
+//! use rsph_solver::{Communicator, Part, Simulation, SolverOptions};
+//! use std::sync::Arc;
+//!
+//! /// One rank: nothing to exchange, reductions are the identity.
+//! struct Alone;
+//! impl Communicator for Alone {
+//!     fn rank(&self) -> usize { 0 }
+//!     fn size(&self) -> usize { 1 }
+//!     fn exchange(&self, _: &[(usize, &[f64])], _: &mut [(usize, &mut [f64])]) {}
+//!     fn sum(&self, _: &mut [f64]) {}
+//!     fn min(&self, _: &mut [f64]) {}
+//!     fn max(&self, _: &mut [f64]) {}
+//!     fn gather(&self, values: &[f64]) -> Vec<f64> { values.to_vec() }
+//! }
+//!
+//! let domain = Domain::<DVec2>::unit_periodic();
+//! let set = Distribution::Lattice.generate(&domain, &[32, 32])?;
+//! let kernel = Kernel::new(KernelKind::WendlandC2, 2, 1.5 * set.spacing())?;
+//! let u0 = |x: DVec2| [(6.0 * x.x).sin(), 0.0, 0.0];
+//! let model = Acoustics::new(1.0)?;
+//! let (local, part) = Part::split(&domain, &kernel, &set, Arc::new(Alone))?;
+//! let options = SolverOptions::default();
+//! let mut shared = Simulation::new_distributed(model, domain, kernel, local, u0, options, part)?;
+//! let mut serial = Simulation::new(model, domain, kernel, set, u0, options)?;
+//! shared.advance_to(0.1, |_| {})?;
+//! serial.advance_to(0.1, |_| {})?;
+//! assert_eq!(shared.states(), serial.states());
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 mod boundary;
 mod diagnostics;
