@@ -8,6 +8,7 @@ use crate::config::{Compression, RunConfig};
 use anyhow::{Context, Result};
 use rsph_models::{Variable, VariableKind};
 use rsph_solver::DynSimulation;
+use std::borrow::Cow;
 use std::path::{Path, PathBuf};
 
 /// Writes the frames of a run into its output directory.
@@ -121,15 +122,18 @@ impl Frames {
         let keep: Option<Vec<usize>> = sim
             .part()
             .map(|part| (0..sim.len()).filter(|&i| part.owned()[i]).collect());
-        let pick = |values: &[f64], per: usize| -> Vec<f64> {
-            match &keep {
-                None => values.to_vec(),
+        // A serial run writes its arrays as they are; a distributed one its owned rows.
+        fn rows<'a>(keep: Option<&[usize]>, values: &'a [f64], per: usize) -> Cow<'a, [f64]> {
+            match keep {
+                None => values.into(),
                 Some(keep) => keep
                     .iter()
                     .flat_map(|&i| values[i * per..(i + 1) * per].iter().copied())
-                    .collect(),
+                    .collect::<Vec<f64>>()
+                    .into(),
             }
-        };
+        }
+        let keep_rows = keep.as_deref();
         let all_points = sim.positions();
         let points: Vec<[f64; 3]> = match &keep {
             None => all_points,
@@ -140,13 +144,18 @@ impl Frames {
             _ => (0..sim.len() as u32).collect(),
         };
         let p = sim.components();
-        let states = pick(sim.states(), p);
+        let states = rows(keep_rows, sim.states(), p);
         let mut fields = columns(&self.variables, &states, p, "");
         if let Some(errors) = sim.errors() {
-            fields.extend(columns(&self.variables, &pick(&errors, p), p, "error_"));
+            fields.extend(columns(
+                &self.variables,
+                &rows(keep_rows, &errors, p),
+                p,
+                "error_",
+            ));
         }
-        let volumes = pick(sim.volumes(), 1);
-        let widths = sim.kernel_widths().map(|w| pick(w, 1));
+        let volumes = rows(keep_rows, sim.volumes(), 1);
+        let widths = sim.kernel_widths().map(|w| rows(keep_rows, w, 1));
         let mut data = rsph_io::PointData::new(&points);
         for (n, comps, values) in &fields {
             data.arrays
