@@ -18,10 +18,14 @@
 //! neighbours in the order of its list. Both passes are gather form: the result is bitwise
 //! that of the per-particle loop of `scheme::rhs` and independent of the thread count.
 //!
+//! The sums read per directed pair what they need in the order of the list: the index of the
+//! undirected pair, `±w_j`, and with MUSCL the vector of the gradient's term, `r_ij F_ij w_j`
+//! (or `Ã_ij w_j`), each formed once by the same operations as the per-pair loop.
+//!
 //! Memory (2D, `P` components): 8 B of indices, 16 B of `A_ij`, 16 B of `|A_ij|, 1/|A_ij|` and
-//! `8P` B of flux per undirected pair, 16 B of `r_ij` and 8 B of `F_ij` more with the MUSCL
-//! reconstruction, and 4 B per directed pair: 64 B per undirected pair for first-order 2D
-//! acoustics, i.e. about 290 B per particle with 8 neighbours and 960 B with 27.
+//! `8P` B of flux per undirected pair, and 12 B per directed pair; with the MUSCL
+//! reconstruction 16 B of `r_ij` more per undirected pair and 16 B per directed pair. For 2D
+//! acoustics that is 352 B per particle with 8 neighbours (MUSCL: 544 B) and 1188 B with 27.
 
 use crate::muscl::Slopes;
 use crate::scheme::{PairStates, finish};
@@ -52,9 +56,14 @@ pub(crate) struct FixedPairs<V: Vector, const P: usize> {
     len_inv: Vec<[f64; 2]>,
     /// `r_ij = x_i − x_j` (MUSCL only).
     r: Vec<V>,
-    /// `F_ij` (MUSCL with the paper's vectors only: the renormalized gradient sums
-    /// `w_j (u_j − u_i) F_ij r_ij`).
-    f: Vec<f64>,
+    /// Per directed pair, in the CSR order: `±w_j`, the sign of its entry of `dir` times the
+    /// neighbour's volume (`w_j (±G) = (±w_j) G` bitwise: negation is exact).
+    signed_volume: Vec<f64>,
+    /// Per directed pair (MUSCL only): the vector `c_ij` of the gradient's term
+    /// `(u_j − u_i) ⊗ c_ij`, i.e. `r_ij (F_ij w_j)` with the paper's vectors (the renormalized
+    /// gradient, Lanson & Vila 2005, eq. (2), before its matrix `B_i`) or `A_ij (1 w_j)` with
+    /// stored ones, as `Slopes::compute` forms it.
+    grad_weight: Vec<V>,
     /// The flux `G_ij` of each undirected pair (a scratch of the right-hand side).
     flux: Vec<State<P>>,
 }
@@ -169,15 +178,45 @@ impl<V: Vector, const P: usize> FixedPairs<V, P> {
             a: Vec::with_capacity(m),
             len_inv: Vec::with_capacity(m),
             r: Vec::with_capacity(if muscl { m } else { 0 }),
-            f: Vec::with_capacity(if muscl && paper { m } else { 0 }),
+            signed_volume: vec![0.0; nb.num_pairs()],
+            grad_weight: Vec::new(),
             flux: vec![[0.0; P]; m],
         };
-        for (ij, a, li, r, f) in parts {
+        let mut f = Vec::with_capacity(if muscl && paper { m } else { 0 });
+        for (ij, a, li, r, fp) in parts {
             out.ij.extend(ij);
             out.a.extend(a);
             out.len_inv.extend(li);
             out.r.extend(r);
-            out.f.extend(f);
+            f.extend(fp);
+        }
+        let volumes = p.volumes;
+        let dir = &out.dir;
+        rsph_operators::split_by_particle(nb, &mut out.signed_volume)
+            .into_par_iter()
+            .for_each(|(range, sv)| {
+                let pairs = nb.offsets()[range.start]..nb.offsets()[range.end];
+                let (d, js) = (&dir[pairs.clone()], &nb.indices()[pairs]);
+                for ((s, &d), &j) in sv.iter_mut().zip(d).zip(js) {
+                    let w = volumes[j as usize];
+                    *s = if d & SWAPPED != 0 { -w } else { w };
+                }
+            });
+        if muscl {
+            let (r, a) = (&out.r, &out.a);
+            out.grad_weight = vec![V::ZERO; nb.num_pairs()];
+            rsph_operators::split_by_particle(nb, &mut out.grad_weight)
+                .into_par_iter()
+                .for_each(|(range, gw)| {
+                    let pairs = nb.offsets()[range.start]..nb.offsets()[range.end];
+                    let (d, js) = (&dir[pairs.clone()], &nb.indices()[pairs]);
+                    for ((c, &d), &j) in gw.iter_mut().zip(d).zip(js) {
+                        let e = (d & !SWAPPED) as usize;
+                        let (v, s) = if paper { (r[e], f[e]) } else { (a[e], 1.0) };
+                        let v = if d & SWAPPED != 0 { -v } else { v };
+                        *c = v * (s * volumes[j as usize]);
+                    }
+                });
         }
         Some(out)
     }
@@ -188,7 +227,8 @@ impl<V: Vector, const P: usize> FixedPairs<V, P> {
             + self.ij.capacity() * 8
             + (self.a.capacity() + self.r.capacity()) * std::mem::size_of::<V>()
             + self.len_inv.capacity() * 16
-            + self.f.capacity() * 8
+            + self.signed_volume.capacity() * 8
+            + self.grad_weight.capacity() * std::mem::size_of::<V>()
             + self.flux.capacity() * 8 * P
     }
 
@@ -205,7 +245,7 @@ impl<V: Vector, const P: usize> FixedPairs<V, P> {
     ) {
         let p = &pairs.particles;
         let n = p.positions.len();
-        let (u, volumes, positions) = (&u[..n], &p.volumes[..n], &p.positions[..n]);
+        let (u, positions) = (&u[..n], &p.positions[..n]);
         let (ij, a, len_inv, r) = (&self.ij, &self.a, &self.len_inv, &self.r);
         // Pass 1: G_ij of every undirected pair (the coefficients are constant: x is unused).
         self.flux
@@ -233,20 +273,18 @@ impl<V: Vector, const P: usize> FixedPairs<V, P> {
                 }
             });
         // Pass 2: Σ_j w_j G_ij in the order of each particle's list (G_ji = −G_ij exactly).
-        let (flux, dir, nb) = (&self.flux, &self.dir, p.neighbors);
+        let (flux, dir, sv, nb) = (&self.flux, &self.dir, &self.signed_volume, p.neighbors);
         out.par_iter_mut()
             .with_min_len(MIN_LEN)
             .enumerate()
             .for_each(|(i, o)| {
                 let mut acc = [0.0; P];
-                for (&d, &j) in dir[nb.range(i)].iter().zip(nb.neighbors(i)) {
+                let range = nb.range(i);
+                for (&d, &w) in dir[range.clone()].iter().zip(&sv[range]) {
                     let g = &flux[(d & !SWAPPED) as usize];
-                    // ±1 from the flag, without a branch: `w (s g)` is bitwise `w G_ij` of the
-                    // per-pair loop (`s g` is exactly `g` or `−g`).
-                    let s = f64::from_bits(1f64.to_bits() | (u64::from(d & SWAPPED) << 32));
-                    let w = volumes[j as usize];
+                    // `(±w_j) g` is bitwise `w_j G_ij` of the per-pair loop.
                     for k in 0..P {
-                        acc[k] += w * (s * g[k]);
+                        acc[k] += w * g[k];
                     }
                 }
                 *o = finish(model, positions[i], t, &u[i], acc);
@@ -254,47 +292,47 @@ impl<V: Vector, const P: usize> FixedPairs<V, P> {
     }
 
     /// The MUSCL gradients and rooms of `u` from the stored geometry: bitwise
-    /// `Slopes::compute` (the same terms `w_j (u_j − u_i) F_ij r_ij`, or `w_j (u_j − u_i) Ã_ij`
-    /// with stored vectors, summed in the same order).
+    /// `Slopes::compute` (the same terms `(u_j − u_i) ⊗ r_ij (F_ij w_j)`, or
+    /// `(u_j − u_i) ⊗ Ã_ij w_j` with stored vectors, summed in the same order).
     pub(crate) fn slopes(&self, pairs: &Pairs<'_, V>, u: &[State<P>], slopes: &mut Slopes<V, P>) {
-        let p = &pairs.particles;
-        let nb = p.neighbors;
-        let n = p.positions.len();
-        let (u, volumes) = (&u[..n], &p.volumes[..n]);
-        let renorm = pairs.renormalization();
-        let (dir, r, f, a) = (&self.dir, &self.r, &self.f, &self.a);
-        slopes.fill(|i| {
-            let ui = u[i];
-            let (mut lo, mut hi) = (ui, ui);
-            let mut acc = <State<P> as Field>::zero_grad::<V>();
-            for (&d, &j) in dir[nb.range(i)].iter().zip(nb.neighbors(i)) {
-                let e = (d & !SWAPPED) as usize;
-                let swapped = d & SWAPPED != 0;
-                let j = j as usize;
-                let (v, s) = match renorm {
-                    Some(_) => (r[e], f[e]),
-                    None => (a[e], 1.0),
-                };
-                let v = if swapped { -v } else { v };
-                let uj = u[j];
-                uj.minus(ui).add_outer(v * (s * volumes[j]), &mut acc);
+        if slopes.bounded() {
+            slopes.fill::<true>(u, |i| self.gradient::<true>(pairs, u, i));
+        } else {
+            slopes.fill::<false>(u, |i| self.gradient::<false>(pairs, u, i));
+        }
+    }
+
+    /// `∇u_i` and, when `RANGE`, the smallest and largest values `[m_i, M_i]` of `i` and its
+    /// neighbours.
+    #[inline(always)]
+    fn gradient<const RANGE: bool>(
+        &self,
+        pairs: &Pairs<'_, V>,
+        u: &[State<P>],
+        i: usize,
+    ) -> ([V; P], [State<P>; 2]) {
+        let nb = pairs.particles.neighbors;
+        let ui = u[i];
+        let (mut lo, mut hi) = (ui, ui);
+        let mut acc = <State<P> as Field>::zero_grad::<V>();
+        for (&c, &j) in self.grad_weight[nb.range(i)].iter().zip(nb.neighbors(i)) {
+            let uj = u[j as usize];
+            uj.minus(ui).add_outer(c, &mut acc);
+            if RANGE {
                 // The compare-and-selects of `Slopes::compute`, in its operand order.
                 for k in 0..P {
                     lo[k] = if lo[k] < uj[k] { lo[k] } else { uj[k] };
                     hi[k] = if hi[k] > uj[k] { hi[k] } else { uj[k] };
                 }
             }
-            let grad = match renorm {
-                Some(b) => {
-                    let b = b.matrix(i);
-                    <State<P> as Field>::map_grad(acc, |g| b.mul_vec(g))
-                }
-                None => acc,
-            };
-            (
-                grad,
-                std::array::from_fn(|k| [ui[k] - hi[k], ui[k] - lo[k]]),
-            )
-        });
+        }
+        let grad = match pairs.renormalization() {
+            Some(b) => {
+                let b = b.matrix(i);
+                <State<P> as Field>::map_grad(acc, |g| b.mul_vec(g))
+            }
+            None => acc,
+        };
+        (grad, [lo, hi])
     }
 }

@@ -138,17 +138,12 @@ impl FromStr for Limiter {
 pub(crate) struct Slopes<V: Vector, const P: usize> {
     limiter: Limiter,
     bounded: bool,
-    /// Per particle, together (one neighbour's data in consecutive bytes).
-    slopes: Vec<Slope<V, P>>,
-}
-
-/// The reconstruction data of one particle: `∇u_i` per component and the room
-/// `[u_i − M_i, u_i − m_i]`, the interval an increment `δ` may take for its reflection
-/// `u_i − δ` to stay within `[m_i, M_i]`.
-#[derive(Clone, Copy)]
-struct Slope<V: Vector, const P: usize> {
-    grad: [V; P],
-    room: [[f64; 2]; P],
+    /// `∇u_i` per component, per particle (all components of a particle in consecutive bytes).
+    grad: Vec<[V; P]>,
+    /// The room `[u_i − M_i, u_i − m_i]` per component: the interval an increment `δ` may take
+    /// for its reflection `u_i − δ` to stay within `[m_i, M_i]`. Empty when not bounded: the
+    /// unbounded reconstruction never reads it, and its pair loop then streams half the bytes.
+    room: Vec<[[f64; 2]; P]>,
 }
 
 impl<V: Vector, const P: usize> Slopes<V, P> {
@@ -156,31 +151,47 @@ impl<V: Vector, const P: usize> Slopes<V, P> {
         Self {
             limiter,
             bounded,
-            slopes: vec![
-                Slope {
-                    grad: [V::ZERO; P],
-                    room: [[0.0; 2]; P],
-                };
-                n
-            ],
+            grad: vec![[V::ZERO; P]; n],
+            room: if bounded {
+                vec![[[0.0; 2]; P]; n]
+            } else {
+                Vec::new()
+            },
         }
     }
 
-    pub(crate) fn memory_bytes(&self) -> usize {
-        self.slopes.capacity() * std::mem::size_of::<Slope<V, P>>()
+    /// Whether the increments are clipped to the local range (the rooms are kept).
+    pub(crate) fn bounded(&self) -> bool {
+        self.bounded
     }
 
-    /// Gradients and rooms of the states `u` on the pairs of `pairs`.
+    pub(crate) fn memory_bytes(&self) -> usize {
+        self.grad.capacity() * std::mem::size_of::<[V; P]>()
+            + self.room.capacity() * std::mem::size_of::<[[f64; 2]; P]>()
+    }
+
+    /// Gradients (and, when bounded, rooms) of the states `u` on the pairs of `pairs`.
     pub(crate) fn compute(&mut self, pairs: &Pairs<'_, V>, u: &[State<P>]) {
-        self.slopes
+        if !self.bounded {
+            self.grad
+                .par_iter_mut()
+                .with_min_len(MIN_LEN)
+                .enumerate()
+                // One scratch block per task: every entry is written before it is read.
+                .for_each_init(PairBlock::default, |g, (i, s)| {
+                    *s = pairs.gradient_at(i, u, g, |_| {});
+                });
+            return;
+        }
+        self.grad
             .par_iter_mut()
+            .zip(self.room.par_iter_mut())
             .with_min_len(MIN_LEN)
             .enumerate()
-            // One scratch block per task: every entry is written before it is read.
-            .for_each_init(PairBlock::default, |g, (i, s)| {
+            .for_each_init(PairBlock::default, |g, (i, (s, room))| {
                 let ui = u[i];
                 let (mut lo, mut hi) = (ui, ui);
-                s.grad = pairs.gradient_at(i, u, g, |j| {
+                *s = pairs.gradient_at(i, u, g, |j| {
                     let uj = u[j];
                     for k in 0..P {
                         lo[k] = lesser(lo[k], uj[k]);
@@ -188,22 +199,42 @@ impl<V: Vector, const P: usize> Slopes<V, P> {
                     }
                 });
                 for k in 0..P {
-                    s.room[k] = [ui[k] - hi[k], ui[k] - lo[k]];
+                    room[k] = [ui[k] - hi[k], ui[k] - lo[k]];
                 }
             });
     }
 }
 
 impl<V: Vector, const P: usize> Slopes<V, P> {
-    /// Sets every particle's gradient and room from `each(i) = (∇u_i, [u_i − M_i, u_i − m_i])`
-    /// (the stored pair geometry's pass, `crate::fixed`), in parallel.
+    /// Sets every particle's gradient from `each(i) = (∇u_i, [m_i, M_i])` (the stored pair
+    /// geometry's pass, `crate::fixed`), in parallel; the range is asked for (`RANGE`) and
+    /// kept as the room `[u_i − M_i, u_i − m_i]` only when bounded.
     #[allow(clippy::type_complexity)]
-    pub(crate) fn fill(&mut self, each: impl Fn(usize) -> ([V; P], [[f64; 2]; P]) + Sync) {
-        self.slopes
+    pub(crate) fn fill<const RANGE: bool>(
+        &mut self,
+        u: &[State<P>],
+        each: impl Fn(usize) -> ([V; P], [State<P>; 2]) + Sync,
+    ) {
+        assert_eq!(RANGE, self.bounded, "the range is computed when bounded");
+        if !RANGE {
+            self.grad
+                .par_iter_mut()
+                .with_min_len(MIN_LEN)
+                .enumerate()
+                .for_each(|(i, s)| *s = each(i).0);
+            return;
+        }
+        self.grad
             .par_iter_mut()
+            .zip(self.room.par_iter_mut())
             .with_min_len(MIN_LEN)
             .enumerate()
-            .for_each(|(i, s)| (s.grad, s.room) = each(i));
+            .for_each(|(i, (s, room))| {
+                let (grad, [lo, hi]) = each(i);
+                *s = grad;
+                let ui = u[i];
+                *room = std::array::from_fn(|k| [ui[k] - hi[k], ui[k] - lo[k]]);
+            });
     }
 }
 
@@ -213,12 +244,13 @@ impl<V: Vector, const P: usize> Slopes<V, P> {
     /// limiter: beyond the face there is no neighbour to compare the slope with).
     #[inline]
     pub(crate) fn at_point(&self, i: usize, d: V, ui: &State<P>) -> State<P> {
-        let s = &self.slopes[i];
+        let grad = &self.grad[i];
         std::array::from_fn(|k| {
-            let delta = s.grad[k].dot(d);
+            let delta = grad[k].dot(d);
             let delta = if self.bounded {
                 // u_i + δ ∈ [m_i, M_i] ⇔ δ ∈ [−room₁, −room₀].
-                lesser(greater(delta, -s.room[k][1]), -s.room[k][0])
+                let room = &self.room[i][k];
+                lesser(greater(delta, -room[1]), -room[0])
             } else {
                 delta
             };
@@ -233,7 +265,7 @@ impl<V: Vector, const P: usize> Slopes<V, P> {
     /// [`PairStates::states`] (clipped to the local range when bounded).
     #[inline]
     pub(crate) fn toward(&self, i: usize, e: V, ui: &State<P>, uj: &State<P>) -> State<P> {
-        let s = &self.slopes[i];
+        let grad = &self.grad[i];
         let half_phi: fn(f64, f64) -> f64 = match self.limiter {
             Limiter::Unlimited => |a, _| 0.5 * a,
             Limiter::Minmod => half_minmod,
@@ -241,9 +273,10 @@ impl<V: Vector, const P: usize> Slopes<V, P> {
             Limiter::Mc => half_mc,
         };
         std::array::from_fn(|k| {
-            let mut d = half_phi(s.grad[k].dot(e), uj[k] - ui[k]);
+            let mut d = half_phi(grad[k].dot(e), uj[k] - ui[k]);
             if self.bounded {
-                d = lesser(greater(d, s.room[k][0]), s.room[k][1]);
+                let room = &self.room[i][k];
+                d = lesser(greater(d, room[0]), room[1]);
             }
             ui[k] + d
         })
@@ -252,7 +285,7 @@ impl<V: Vector, const P: usize> Slopes<V, P> {
     /// `∇u_i` per component.
     #[inline]
     pub(crate) fn gradient(&self, i: usize) -> &[V; P] {
-        &self.slopes[i].grad
+        &self.grad[i]
     }
 
     /// Replaces `∇u_i` and widens the range of particle `i` to `[lo, hi]` (values of the
@@ -265,13 +298,15 @@ impl<V: Vector, const P: usize> Slopes<V, P> {
         lo: &State<P>,
         hi: &State<P>,
     ) {
-        let s = &mut self.slopes[i];
-        s.grad = grad;
-        for k in 0..P {
-            s.room[k] = [
-                lesser(s.room[k][0], ui[k] - hi[k]),
-                greater(s.room[k][1], ui[k] - lo[k]),
-            ];
+        self.grad[i] = grad;
+        if self.bounded {
+            let room = &mut self.room[i];
+            for k in 0..P {
+                room[k] = [
+                    lesser(room[k][0], ui[k] - hi[k]),
+                    greater(room[k][1], ui[k] - lo[k]),
+                ];
+            }
         }
     }
 }
@@ -311,8 +346,7 @@ impl<V: Vector, const P: usize> Slopes<V, P> {
         ui: &State<P>,
         uj: &State<P>,
     ) -> (State<P>, State<P>) {
-        let (si, sj) = (&self.slopes[i], &self.slopes[j]);
-        let (gi, gj) = (&si.grad, &sj.grad);
+        let (gi, gj) = (&self.grad[i], &self.grad[j]);
         // Side 0 is `i`, side 1 is `j`: φ(slope, jump) for both sides and every component in
         // one flat loop of 2P, which the compiler vectorises (two limiters per instruction).
         let mut slope = [[0.0; P]; 2];
@@ -334,7 +368,7 @@ impl<V: Vector, const P: usize> Slopes<V, P> {
             *d = half_phi(a, b);
         }
         if self.bounded {
-            for (side, room) in [&si.room, &sj.room].into_iter().enumerate() {
+            for (side, room) in [&self.room[i], &self.room[j]].into_iter().enumerate() {
                 for (d, room) in delta[side].iter_mut().zip(room) {
                     *d = lesser(greater(*d, room[0]), room[1]);
                 }
