@@ -178,7 +178,7 @@ impl<V: Vector, const P: usize> FixedPairs<V, P> {
             a: Vec::with_capacity(m),
             len_inv: Vec::with_capacity(m),
             r: Vec::with_capacity(if muscl { m } else { 0 }),
-            signed_volume: vec![0.0; nb.num_pairs()],
+            signed_volume: Vec::new(),
             grad_weight: Vec::new(),
             flux: vec![[0.0; P]; m],
         };
@@ -190,33 +190,24 @@ impl<V: Vector, const P: usize> FixedPairs<V, P> {
             out.r.extend(r);
             f.extend(fp);
         }
-        let volumes = p.volumes;
-        let dir = &out.dir;
-        rsph_operators::split_by_particle(nb, &mut out.signed_volume)
-            .into_par_iter()
-            .for_each(|(range, sv)| {
-                let pairs = nb.offsets()[range.start]..nb.offsets()[range.end];
-                let (d, js) = (&dir[pairs.clone()], &nb.indices()[pairs]);
-                for ((s, &d), &j) in sv.iter_mut().zip(d).zip(js) {
-                    let w = volumes[j as usize];
-                    *s = if d & SWAPPED != 0 { -w } else { w };
-                }
-            });
+        // Each directed entry depends on its own (flag, j) only.
+        let (volumes, dir, js) = (p.volumes, &out.dir, nb.indices());
+        out.signed_volume = (dir.par_iter().zip(js))
+            .map(|(&d, &j)| {
+                let w = volumes[j as usize];
+                if d & SWAPPED != 0 { -w } else { w }
+            })
+            .collect();
         if muscl {
             let (r, a) = (&out.r, &out.a);
-            out.grad_weight = vec![V::ZERO; nb.num_pairs()];
-            rsph_operators::split_by_particle(nb, &mut out.grad_weight)
-                .into_par_iter()
-                .for_each(|(range, gw)| {
-                    let pairs = nb.offsets()[range.start]..nb.offsets()[range.end];
-                    let (d, js) = (&dir[pairs.clone()], &nb.indices()[pairs]);
-                    for ((c, &d), &j) in gw.iter_mut().zip(d).zip(js) {
-                        let e = (d & !SWAPPED) as usize;
-                        let (v, s) = if paper { (r[e], f[e]) } else { (a[e], 1.0) };
-                        let v = if d & SWAPPED != 0 { -v } else { v };
-                        *c = v * (s * volumes[j as usize]);
-                    }
-                });
+            out.grad_weight = (dir.par_iter().zip(js))
+                .map(|(&d, &j)| {
+                    let e = (d & !SWAPPED) as usize;
+                    let (v, s) = if paper { (r[e], f[e]) } else { (a[e], 1.0) };
+                    let v = if d & SWAPPED != 0 { -v } else { v };
+                    v * (s * volumes[j as usize])
+                })
+                .collect();
         }
         Some(out)
     }
