@@ -69,6 +69,7 @@ impl MemoryEstimate {
             bytes += neighbors * 2.0 * 8.0 * p * p;
         }
         if s.slopes {
+            // The gradients, and the rooms (kept only when bounded: an upper bound).
             bytes += 8.0 * p * (d + 2.0);
         }
         if s.consistent {
@@ -76,10 +77,11 @@ impl MemoryEstimate {
         }
         if s.stored_pairs {
             // Per undirected pair (half the neighbours): indices, A_ij, |A_ij| and 1/|A_ij|,
-            // the flux, and r_ij and F_ij with MUSCL; 4 B per directed pair.
-            let per_pair =
-                8.0 + vector + 16.0 + 8.0 * p + if s.slopes { vector + 8.0 } else { 0.0 };
-            bytes += 0.5 * neighbors * per_pair + 4.0 * neighbors;
+            // the flux, and r_ij with MUSCL; per directed pair the entry and ±w_j, and the
+            // gradient's vector with MUSCL.
+            let muscl = if s.slopes { vector } else { 0.0 };
+            let per_pair = 8.0 + vector + 16.0 + 8.0 * p + muscl;
+            bytes += 0.5 * neighbors * per_pair + (12.0 + muscl) * neighbors;
         }
         // While the set is built: the generated set, the search's sorted copy of it and the
         // neighbours found before they are packed into the lists.
