@@ -443,8 +443,8 @@ pub struct SchemeConfig {
 /// the diagonal ones with a small weight), where the renormalized operator is consistent
 /// without a correction; η = 1.2 on other sets, whose consistent pair coefficients need more
 /// neighbours (at η = 1 the correction's set-up is the longer part, and the time to a given
-/// error 1.6 times that of η = 1.2 on a ±0.2h jittered set); CFL 2 with SSP-RK3, the largest value measured stable on lattices and jittered sets
-/// ([`rsph_solver::Integrator::max_cfl`]).
+/// error 1.6 times that of η = 1.2 on a ±0.2h jittered set); CFL 2 with SSP-RK3, the largest
+/// value measured stable on lattices and jittered sets ([`rsph_solver::Integrator::max_cfl`]).
 pub const PRESETS: &[(&str, &[PresetKey])] = &[
     ("paper", &[]),
     (

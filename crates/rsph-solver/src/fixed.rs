@@ -27,7 +27,7 @@
 //! reconstruction 16 B of `r_ij` more per undirected pair and 16 B per directed pair. For 2D
 //! acoustics that is 352 B per particle with 8 neighbours (MUSCL: 544 B) and 1188 B with 27.
 
-use crate::muscl::Slopes;
+use crate::muscl::{Slopes, greater, lesser};
 use crate::scheme::{PairStates, finish};
 use rayon::prelude::*;
 use rsph_geometry::{Matrix, Vector};
@@ -312,8 +312,8 @@ impl<V: Vector, const P: usize> FixedPairs<V, P> {
             if RANGE {
                 // The compare-and-selects of `Slopes::compute`, in its operand order.
                 for k in 0..P {
-                    lo[k] = if lo[k] < uj[k] { lo[k] } else { uj[k] };
-                    hi[k] = if hi[k] > uj[k] { hi[k] } else { uj[k] };
+                    lo[k] = lesser(lo[k], uj[k]);
+                    hi[k] = greater(hi[k], uj[k]);
                 }
             }
         }

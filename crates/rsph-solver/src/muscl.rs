@@ -69,13 +69,13 @@ fn minmod(a: f64, b: f64) -> f64 {
 /// instructions in the limiters; a NaN state still reaches the flux through the states
 /// themselves, where the step's finiteness check catches it).
 #[inline(always)]
-fn lesser(a: f64, b: f64) -> f64 {
+pub(crate) fn lesser(a: f64, b: f64) -> f64 {
     if a < b { a } else { b }
 }
 
 /// `max(a, b)` as one compare-and-select (see [`lesser`]).
 #[inline(always)]
-fn greater(a: f64, b: f64) -> f64 {
+pub(crate) fn greater(a: f64, b: f64) -> f64 {
     if a > b { a } else { b }
 }
 
