@@ -410,7 +410,7 @@ pub struct SchemeConfig {
     /// States of the pair flux (default `none`, the paper's scheme).
     #[serde(default)]
     pub reconstruction: ReconstructionChoice,
-    /// Slope limiter of `muscl` (default `van-leer`).
+    /// Slope limiter of `muscl` (default `van-leer`; `third-order` is the κ = 1/3 blend).
     #[serde(default)]
     pub limiter: Limiter,
     /// Bound the `muscl` increments by the local range, so that no new extrema appear on a
@@ -439,22 +439,23 @@ pub struct SchemeConfig {
 /// The presets of `scheme.preset` and the keys they set: `(key, value on lattices, value on
 /// other sets)`. `fast` is the fastest combination measured to reach a given L2 error on the
 /// 2D acoustic plane wave (`cargo xtask bench --accuracy`, `docs/performance.md` "Time to
-/// accuracy"): η = 0.75 on lattices (support 1.5h: the 8 nearest neighbours in 2D, 26 in 3D,
-/// the diagonal ones with a small weight), where the renormalized operator is consistent
-/// without a correction; η = 1.2 on other sets, whose consistent pair coefficients need more
-/// neighbours (at η = 1 the correction's set-up is the longer part, and the time to a given
-/// error 1.6 times that of η = 1.2 on a ±0.2h jittered set); CFL 2 with SSP-RK3, the largest
-/// value measured stable on lattices and jittered sets ([`rsph_solver::Integrator::max_cfl`]).
+/// accuracy"): MUSCL with the κ = 1/3 blend (`third-order`, `docs/theory.md` §10: third order
+/// on lattices, half the particles of `mc` for the same error), η = 0.75 on lattices (support
+/// 1.5h: the 8 nearest neighbours in 2D, 26 in 3D, the diagonal ones with a small weight), where
+/// the renormalized operator is consistent without a correction; η = 1.2 on other sets, whose
+/// consistent pair coefficients need more neighbours (at η = 1 the correction's set-up is the
+/// longer part); SSP-RK3 at CFL 1.8, below the blend's measured limit (random initial data on the
+/// η = 0.75 lattice: stable at 1.9, unstable at 2).
 pub const PRESETS: &[(&str, &[PresetKey])] = &[
     ("paper", &[]),
     (
         "fast",
         &[
             ("scheme", "reconstruction", "muscl", "muscl"),
-            ("scheme", "limiter", "mc", "mc"),
+            ("scheme", "limiter", "third-order", "third-order"),
             ("scheme", "bounded", "false", "false"),
             ("time", "integrator", "ssp-rk3", "ssp-rk3"),
-            ("time", "cfl", "2.0", "2.0"),
+            ("time", "cfl", "1.8", "1.8"),
             ("kernel", "eta", "0.75", "1.2"),
         ],
     ),

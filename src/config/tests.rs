@@ -123,12 +123,7 @@ fn library_choices_read_and_print_the_same_names() {
             i
         );
     }
-    for l in [
-        Limiter::Unlimited,
-        Limiter::Minmod,
-        Limiter::VanLeer,
-        Limiter::Mc,
-    ] {
+    for l in Limiter::ALL {
         assert_eq!(read("scheme.limiter", l.name()).unwrap().scheme.limiter, l);
     }
     for w in [KernelWidth::Uniform, KernelWidth::Voronoi] {
@@ -143,13 +138,13 @@ fn the_fast_preset_fills_in_the_keys_not_given() {
         o.extend(extra.iter().map(|s| s.to_string()));
         RunConfig::from_toml(BASE, "base", &o).unwrap()
     };
-    // On a lattice: MUSCL, MC, unbounded, SSP-RK3 at CFL 2, η = 0.75.
+    // On a lattice: MUSCL, the κ = 1/3 blend, unbounded, SSP-RK3 at CFL 1.8, η = 0.75.
     let c = fast(&[]);
     assert_eq!(c.scheme.reconstruction, ReconstructionChoice::Muscl);
-    assert_eq!(c.scheme.limiter, Limiter::Mc);
+    assert_eq!(c.scheme.limiter, Limiter::ThirdOrder);
     assert!(!c.scheme.bounded);
     assert_eq!(c.time.integrator, Integrator::SspRk3);
-    assert_eq!(c.time.cfl, 2.0);
+    assert_eq!(c.time.cfl, 1.8);
     assert_eq!(c.kernel.eta, 0.75);
     // On other sets the wider kernel; keys given explicitly are kept.
     let c = fast(&["particles.distribution=jittered", "time.cfl=1.5"]);

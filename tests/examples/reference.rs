@@ -12,7 +12,8 @@
 /// `acoustics-2d-rigid-disk`, `acoustics-2d-polygon-room` and `acoustics-2d-cylinder` with the
 /// curved boundaries of regions, `acoustics-3d-sphere-stl` with the surfaces of 3D regions
 /// and `acoustics-2d-fast` with
-/// `scheme.preset = "fast"`.
+/// `scheme.preset = "fast"` (pinned again when the preset took the κ = 1/3 blend at CFL 1.8 and
+/// the example a 96² lattice).
 pub const REFERENCE: &[(&str, usize, Option<f64>, f64)] = &[
     (
         "acoustics-2d",
@@ -29,9 +30,9 @@ pub const REFERENCE: &[(&str, usize, Option<f64>, f64)] = &[
     ),
     (
         "acoustics-2d-fast",
-        64,
-        Some(0.001779716291698088),
-        0.9985108167252281,
+        54,
+        Some(0.0012437539526268988),
+        0.9964859515608095,
     ),
     (
         "acoustics-2d-muscl",

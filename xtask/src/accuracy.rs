@@ -221,6 +221,30 @@ const VARIANTS: &[Variant] = &[
         ],
     },
     Variant {
+        name: "muscl koren unbounded, rk3, eta 0.75, cfl 1.8",
+        set: "lattice",
+        overrides: &[
+            "scheme.reconstruction=muscl",
+            "scheme.limiter=koren",
+            "scheme.bounded=false",
+            "time.integrator=ssp-rk3",
+            "kernel.eta=0.75",
+            "time.cfl=1.8",
+        ],
+    },
+    Variant {
+        name: "muscl third-order, rk3, eta 1.0, cfl 1.8",
+        set: "lattice",
+        overrides: &[
+            "scheme.reconstruction=muscl",
+            "scheme.limiter=third-order",
+            "scheme.bounded=false",
+            "time.integrator=ssp-rk3",
+            "kernel.eta=1.0",
+            "time.cfl=1.8",
+        ],
+    },
+    Variant {
         name: "preset fast",
         set: "lattice",
         overrides: &["scheme.preset=fast"],
@@ -259,6 +283,18 @@ const VARIANTS: &[Variant] = &[
             "time.integrator=ssp-rk3",
             "kernel.eta=1.0",
             "time.cfl=2.0",
+        ],
+    },
+    Variant {
+        name: "jittered, consistent: muscl third-order, rk3, eta 1.0, cfl 1.8",
+        set: "jittered",
+        overrides: &[
+            "scheme.reconstruction=muscl",
+            "scheme.limiter=third-order",
+            "scheme.bounded=false",
+            "time.integrator=ssp-rk3",
+            "kernel.eta=1.0",
+            "time.cfl=1.8",
         ],
     },
     Variant {

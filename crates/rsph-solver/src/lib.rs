@@ -129,7 +129,9 @@ impl Integrator {
     /// particles, 4000 first-order and 1000 MUSCL steps) that was stable on the lattice and on
     /// the jittered sets with every reconstruction. Explicit Euler and SSP-RK2: 1.5 (both fail
     /// at 2); SSP-RK3: 2 (stable on the lattice and on jittered sets with and without MUSCL;
-    /// random sets with the bounded MUSCL reconstruction fail at 2 and need 1.5). The paper's
+    /// random sets with the bounded MUSCL reconstruction fail at 2 and need 1.5; the unlimited
+    /// κ = 1/3 blend, [`Limiter::ThirdOrder`], fails at 2 on the η = 0.75 lattice and holds at
+    /// 1.9 there with random initial data, so `scheme.preset = "fast"` runs it at 1.8). The paper's
     /// sufficient condition is `CFL < 1` (Lanson & Vila 2005, eq. (9); `docs/theory.md` §7).
     pub fn max_cfl(self) -> f64 {
         match self {

@@ -32,16 +32,34 @@ pub enum Limiter {
     VanLeer,
     /// `φ = minmod(2a, 2b, (a + b)/2)` (monotonised central).
     Mc,
+    /// `φ = (2a + b)/3`: no limiting; van Leer's κ = 1/3 blend of the gradient's increment and
+    /// the jump, third order on lattices (`docs/theory.md` §10). Oscillates at discontinuities.
+    ThirdOrder,
+    /// `φ = minmod(2a, 2b, (2a + b)/3)`: the κ = 1/3 blend bounded as `mc` bounds its centre
+    /// (Koren's limiter, in the pairwise form of this scheme).
+    Koren,
 }
 
 impl Limiter {
-    /// The configuration name: `unlimited`, `minmod`, `van-leer`, `mc`.
+    /// Every limiter, in the order of the documentation.
+    pub const ALL: [Limiter; 6] = [
+        Limiter::Unlimited,
+        Limiter::Minmod,
+        Limiter::VanLeer,
+        Limiter::Mc,
+        Limiter::ThirdOrder,
+        Limiter::Koren,
+    ];
+
+    /// The configuration name: `unlimited`, `minmod`, `van-leer`, `mc`, `third-order`, `koren`.
     pub fn name(self) -> &'static str {
         match self {
             Limiter::Unlimited => "unlimited",
             Limiter::Minmod => "minmod",
             Limiter::VanLeer => "van-leer",
             Limiter::Mc => "mc",
+            Limiter::ThirdOrder => "third-order",
+            Limiter::Koren => "koren",
         }
     }
 
@@ -54,6 +72,8 @@ impl Limiter {
             Limiter::Minmod => half_minmod(a, b),
             Limiter::VanLeer => half_van_leer(a, b),
             Limiter::Mc => half_mc(a, b),
+            Limiter::ThirdOrder => half_third(a, b),
+            Limiter::Koren => half_koren(a, b),
         }
     }
 }
@@ -106,6 +126,20 @@ fn half_mc(a: f64, b: f64) -> f64 {
     greater(lesser(0.25 * (a + b), greater(lo, 0.0)), lesser(hi, 0.0))
 }
 
+/// `½ (2a + b)/3 = (2a + b)/6`, the κ = 1/3 blend.
+#[inline(always)]
+fn half_third(a: f64, b: f64) -> f64 {
+    (2.0 * a + b) / 6.0
+}
+
+/// `½ minmod(2a, 2b, (2a + b)/3) = minmod(a, b, (2a + b)/6)`, branch-free as [`half_mc`]:
+/// `(2a + b)/6` clipped to `[min(hi, 0), max(lo, 0)]`.
+#[inline(always)]
+fn half_koren(a: f64, b: f64) -> f64 {
+    let (lo, hi) = (lesser(a, b), greater(a, b));
+    greater(lesser(half_third(a, b), greater(lo, 0.0)), lesser(hi, 0.0))
+}
+
 impl fmt::Display for Limiter {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.name())
@@ -115,19 +149,15 @@ impl fmt::Display for Limiter {
 impl FromStr for Limiter {
     type Err = SolverError;
     fn from_str(s: &str) -> Result<Self, SolverError> {
-        [
-            Limiter::Unlimited,
-            Limiter::Minmod,
-            Limiter::VanLeer,
-            Limiter::Mc,
-        ]
-        .into_iter()
-        .find(|l| l.name() == s)
-        .ok_or_else(|| {
-            SolverError::InvalidOption(format!(
-                "unknown limiter '{s}' (known: unlimited, minmod, van-leer, mc)"
-            ))
-        })
+        Limiter::ALL
+            .into_iter()
+            .find(|l| l.name() == s)
+            .ok_or_else(|| {
+                SolverError::InvalidOption(format!(
+                    "unknown limiter '{s}' (known: unlimited, minmod, van-leer, mc, third-order, \
+                 koren)"
+                ))
+            })
     }
 }
 
@@ -271,6 +301,8 @@ impl<V: Vector, const P: usize> Slopes<V, P> {
             Limiter::Minmod => half_minmod,
             Limiter::VanLeer => half_van_leer,
             Limiter::Mc => half_mc,
+            Limiter::ThirdOrder => half_third,
+            Limiter::Koren => half_koren,
         };
         std::array::from_fn(|k| {
             let mut d = half_phi(grad[k].dot(e), uj[k] - ui[k]);
@@ -331,6 +363,8 @@ impl<V: Vector, const P: usize> PairStates<V, P> for Slopes<V, P> {
             Limiter::Minmod => self.limited(half_minmod, i, j, r, ui, uj),
             Limiter::VanLeer => self.limited(half_van_leer, i, j, r, ui, uj),
             Limiter::Mc => self.limited(half_mc, i, j, r, ui, uj),
+            Limiter::ThirdOrder => self.limited(half_third, i, j, r, ui, uj),
+            Limiter::Koren => self.limited(half_koren, i, j, r, ui, uj),
         }
     }
 }
@@ -412,12 +446,7 @@ mod tests {
         let u: Vec<State<2>> = set.positions().iter().map(|&x| f(x)).collect();
         let margin = kernel.support_radius();
         let inside = |x: DVec2| x.min_element() > margin && x.max_element() < 1.0 - margin;
-        for limiter in [
-            Limiter::Unlimited,
-            Limiter::Minmod,
-            Limiter::VanLeer,
-            Limiter::Mc,
-        ] {
+        for limiter in Limiter::ALL {
             for bounded in [false, true] {
                 let mut slopes = Slopes::<DVec2, 2>::new(set.len(), limiter, bounded);
                 slopes.compute(&pairs, &u);
@@ -473,21 +502,20 @@ mod tests {
                     }
                 }
                 Limiter::Mc => minmod(minmod(2.0 * a, 2.0 * b), 0.5 * (a + b)),
+                Limiter::ThirdOrder => (2.0 * a + b) / 3.0,
+                Limiter::Koren => minmod(minmod(2.0 * a, 2.0 * b), (2.0 * a + b) / 3.0),
             }
         };
         let values = [0.0, 1e-9, 0.3, 1.0 / 3.0, 1.0, 2.5, 7.1e3];
         let signed: Vec<f64> = values.iter().flat_map(|&v| [v, -v]).collect();
-        for l in [
-            Limiter::Unlimited,
-            Limiter::Minmod,
-            Limiter::VanLeer,
-            Limiter::Mc,
-        ] {
+        for l in Limiter::ALL {
             let half = |a, b| match l {
                 Limiter::Unlimited => 0.5 * a,
                 Limiter::Minmod => half_minmod(a, b),
                 Limiter::VanLeer => half_van_leer(a, b),
                 Limiter::Mc => half_mc(a, b),
+                Limiter::ThirdOrder => half_third(a, b),
+                Limiter::Koren => half_koren(a, b),
             };
             for &a in &signed {
                 for &b in &signed {
@@ -512,7 +540,18 @@ mod tests {
         assert_eq!(Limiter::VanLeer.apply(1.0, 3.0), 1.5);
         assert_eq!(Limiter::Mc.apply(1.0, 3.0), 2.0);
         assert_eq!(Limiter::Mc.apply(1.0, 1.2), 1.1);
-        for l in [Limiter::Minmod, Limiter::VanLeer, Limiter::Mc] {
+        // κ = 1/3: (2a + b)/3 = 5/3, which `koren` caps at 2a = 2 only when it is smaller.
+        assert_eq!(Limiter::ThirdOrder.apply(1.0, 3.0), 5.0 / 3.0);
+        assert_eq!(Limiter::ThirdOrder.apply(1.0, -2.0), 0.0);
+        assert_eq!(Limiter::Koren.apply(1.0, 3.0), 5.0 / 3.0);
+        assert_eq!(Limiter::Koren.apply(1.0, 7.0), 2.0);
+        assert_eq!(Limiter::Koren.apply(3.0, 0.5), 1.0);
+        for l in [
+            Limiter::Minmod,
+            Limiter::VanLeer,
+            Limiter::Mc,
+            Limiter::Koren,
+        ] {
             assert_eq!(l.apply(1.0, -2.0), 0.0, "{l}");
             assert_eq!(l.apply(0.0, 2.0), 0.0, "{l}");
             // ½ φ never exceeds the jump: the reconstructed state stays between u_i and u_j.

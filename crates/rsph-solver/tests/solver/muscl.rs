@@ -1,6 +1,7 @@
 //! The MUSCL reconstruction (`docs/theory.md` §10) against independent expectations: exact
-//! conservation, no new extrema with the bounded minmod limiter on a square wave, second order
-//! on a smooth wave, thread independence, and the refusal of explicit Euler.
+//! conservation, no new extrema with the bounded limiters on a square wave, second order on a
+//! smooth wave (third with the κ = 1/3 blend), thread independence, and the refusal of explicit
+//! Euler.
 
 use rsph_geometry::{DVec2, Distribution, Domain};
 use rsph_kernels::{Kernel, KernelKind};
@@ -49,20 +50,26 @@ fn square(x: f64) -> f64 {
 }
 
 #[test]
-fn bounded_minmod_creates_no_new_extrema_on_a_square_wave() {
+fn bounded_limiters_create_no_new_extrema_on_a_square_wave() {
     // docs/theory.md §10: on a lattice, with a pairwise limiter and the local bound, every SSP
     // stage is a convex combination of values in [−1, 1] at CFL 1/2, so min ≥ −1 and max ≤ 1 up
     // to the round-off of Σ_j w_j A_ij = 0 (≈ 1e-16 per pair): 1e-12 is the bound.
-    for integrator in [Integrator::SspRk2, Integrator::SspRk3] {
+    let cases = [
+        (Limiter::Minmod, Integrator::SspRk2),
+        (Limiter::Minmod, Integrator::SspRk3),
+        (Limiter::Mc, Integrator::SspRk3),
+        (Limiter::Koren, Integrator::SspRk3),
+    ];
+    for (limiter, integrator) in cases {
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        let sim = run_1d(200, square, muscl(Limiter::Minmod, true, integrator), |s| {
+        let sim = run_1d(200, square, muscl(limiter, true, integrator), |s| {
             let d = s.diagnostics();
             lo = lo.min(d.min[0]);
             hi = hi.max(d.max[0]);
         });
         assert!(
             lo >= -1.0 - 1e-12 && hi <= 1.0 + 1e-12,
-            "{integrator}: range [{lo:e}, {hi:e}]"
+            "{limiter}, {integrator}: range [{lo:e}, {hi:e}]"
         );
         // And the reconstruction did something: less L1 error than the paper's scheme.
         let paper = run_1d(
@@ -94,17 +101,15 @@ fn pairwise_limiters_alone_overshoot_on_a_multi_neighbour_stencil() {
     assert!(lo < -1.05, "min {lo}");
 }
 
-#[test]
-fn unlimited_muscl_is_second_order_on_a_smooth_wave() {
-    // Measured 2.00 for N = 50 … 3200; band [1.9, 2.1] on N = 100, 200, 400, where the paper's
-    // scheme gives 0.9–1.0 (tests/scheme.rs).
+/// Observed orders of the L2 error of one period of a sine on 100, 200 and 400 particles.
+fn smooth_orders(limiter: Limiter) -> (Vec<f64>, Vec<f64>) {
     let errors: Vec<f64> = [100, 200, 400]
         .iter()
         .map(|&n| {
             run_1d(
                 n,
                 |x| (TAU * x).sin(),
-                muscl(Limiter::Unlimited, false, Integrator::SspRk3),
+                muscl(limiter, false, Integrator::SspRk3),
                 |_| {},
             )
             .diagnostics()
@@ -112,10 +117,37 @@ fn unlimited_muscl_is_second_order_on_a_smooth_wave() {
             .unwrap()
         })
         .collect();
-    let orders: Vec<f64> = errors.windows(2).map(|e| (e[0] / e[1]).log2()).collect();
+    let orders = errors.windows(2).map(|e| (e[0] / e[1]).log2()).collect();
+    (errors, orders)
+}
+
+#[test]
+fn unlimited_muscl_is_second_order_on_a_smooth_wave() {
+    // Measured 2.00 for N = 50 … 3200; band [1.9, 2.1] on N = 100, 200, 400, where the paper's
+    // scheme gives 0.9–1.0 (tests/scheme.rs).
+    let (errors, orders) = smooth_orders(Limiter::Unlimited);
     assert!(
         orders.iter().all(|o| (1.9..2.1).contains(o)),
         "errors {errors:?}, orders {orders:?}"
+    );
+}
+
+#[test]
+fn the_third_order_blend_is_third_order_on_a_smooth_wave() {
+    // docs/theory.md §10: on a lattice the κ = 1/3 blend's midpoint state differs from the
+    // exact one by −h²u''/24 + O(h³), the part a conservative difference turns into O(h³), and
+    // SSP-RK3 is third order in time: the band [2.8, 3.2] excludes the second order of every
+    // other choice (measured 2.998 and 3.000). Its error is also below the unlimited gradient's
+    // at every N.
+    let (errors, orders) = smooth_orders(Limiter::ThirdOrder);
+    assert!(
+        orders.iter().all(|o| (2.8..3.2).contains(o)),
+        "errors {errors:?}, orders {orders:?}"
+    );
+    let (second, _) = smooth_orders(Limiter::Unlimited);
+    assert!(
+        errors.iter().zip(&second).all(|(e, s)| e < s),
+        "{errors:?} against {second:?}"
     );
 }
 
