@@ -441,11 +441,11 @@ pub struct SchemeConfig {
 /// 2D acoustic plane wave (`cargo xtask bench --accuracy`, `docs/performance.md` "Time to
 /// accuracy"): MUSCL with the κ = 1/3 blend (`third-order`, `docs/theory.md` §10: third order
 /// on lattices, half the particles of `mc` for the same error), η = 0.75 on lattices (support
-/// 1.5h: the 8 nearest neighbours in 2D, 26 in 3D, the diagonal ones with a small weight), where
-/// the renormalized operator is consistent without a correction; η = 1.2 on other sets, whose
-/// consistent pair coefficients need more neighbours (at η = 1 the correction's set-up is the
-/// longer part); SSP-RK3 at CFL 1.8, below the blend's measured limit (random initial data on the
-/// η = 0.75 lattice: stable at 1.9, unstable at 2).
+/// 1.5h: the 8 nearest neighbours in 2D, the 18 face and edge ones in 3D, the diagonal ones
+/// with a small weight), where the renormalized operator is consistent without a correction;
+/// η = 1.2 on other sets, whose consistent pair coefficients need more neighbours (at η = 1
+/// the correction's set-up is the longer part); SSP-RK3 at CFL 1.8, below the blend's measured
+/// limit (random initial data on the η = 0.75 lattice: stable at 1.9, unstable at 2).
 pub const PRESETS: &[(&str, &[PresetKey])] = &[
     ("paper", &[]),
     (
