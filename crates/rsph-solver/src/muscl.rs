@@ -67,15 +67,27 @@ impl Limiter {
     #[inline(always)]
     pub fn apply(self, a: f64, b: f64) -> f64 {
         // Doubling is exact: these are the bits of the formulas written with φ.
-        2.0 * match self {
-            Limiter::Unlimited => 0.5 * a,
-            Limiter::Minmod => half_minmod(a, b),
-            Limiter::VanLeer => half_van_leer(a, b),
-            Limiter::Mc => half_mc(a, b),
-            Limiter::ThirdOrder => half_third(a, b),
-            Limiter::Koren => half_koren(a, b),
+        2.0 * self.half()(a, b)
+    }
+
+    /// `½ φ`, the form the reconstruction uses (`u_i→ij = u_i + ½ φ`). The pair loop matches
+    /// on the limiter itself so that each of these is inlined into its own loop.
+    fn half(self) -> fn(f64, f64) -> f64 {
+        match self {
+            Limiter::Unlimited => half_unlimited,
+            Limiter::Minmod => half_minmod,
+            Limiter::VanLeer => half_van_leer,
+            Limiter::Mc => half_mc,
+            Limiter::ThirdOrder => half_third,
+            Limiter::Koren => half_koren,
         }
     }
+}
+
+/// `½ a`: no limiting.
+#[inline(always)]
+fn half_unlimited(a: f64, _b: f64) -> f64 {
+    0.5 * a
 }
 
 /// `minmod(a, b) = median(a, b, 0)`: the argument of smaller magnitude when `a` and `b` have
@@ -154,8 +166,8 @@ impl FromStr for Limiter {
             .find(|l| l.name() == s)
             .ok_or_else(|| {
                 SolverError::InvalidOption(format!(
-                    "unknown limiter '{s}' (known: unlimited, minmod, van-leer, mc, third-order, \
-                 koren)"
+                    "unknown limiter '{s}' (known: {})",
+                    Limiter::ALL.map(Limiter::name).join(", ")
                 ))
             })
     }
@@ -296,14 +308,7 @@ impl<V: Vector, const P: usize> Slopes<V, P> {
     #[inline]
     pub(crate) fn toward(&self, i: usize, e: V, ui: &State<P>, uj: &State<P>) -> State<P> {
         let grad = &self.grad[i];
-        let half_phi: fn(f64, f64) -> f64 = match self.limiter {
-            Limiter::Unlimited => |a, _| 0.5 * a,
-            Limiter::Minmod => half_minmod,
-            Limiter::VanLeer => half_van_leer,
-            Limiter::Mc => half_mc,
-            Limiter::ThirdOrder => half_third,
-            Limiter::Koren => half_koren,
-        };
+        let half_phi = self.limiter.half();
         std::array::from_fn(|k| {
             let mut d = half_phi(grad[k].dot(e), uj[k] - ui[k]);
             if self.bounded {
@@ -359,7 +364,7 @@ impl<V: Vector, const P: usize> PairStates<V, P> for Slopes<V, P> {
     ) -> (State<P>, State<P>) {
         // One predictable branch per pair; the component loop is specialised per limiter.
         match self.limiter {
-            Limiter::Unlimited => self.limited(|a, _| 0.5 * a, i, j, r, ui, uj),
+            Limiter::Unlimited => self.limited(half_unlimited, i, j, r, ui, uj),
             Limiter::Minmod => self.limited(half_minmod, i, j, r, ui, uj),
             Limiter::VanLeer => self.limited(half_van_leer, i, j, r, ui, uj),
             Limiter::Mc => self.limited(half_mc, i, j, r, ui, uj),
@@ -509,14 +514,7 @@ mod tests {
         let values = [0.0, 1e-9, 0.3, 1.0 / 3.0, 1.0, 2.5, 7.1e3];
         let signed: Vec<f64> = values.iter().flat_map(|&v| [v, -v]).collect();
         for l in Limiter::ALL {
-            let half = |a, b| match l {
-                Limiter::Unlimited => 0.5 * a,
-                Limiter::Minmod => half_minmod(a, b),
-                Limiter::VanLeer => half_van_leer(a, b),
-                Limiter::Mc => half_mc(a, b),
-                Limiter::ThirdOrder => half_third(a, b),
-                Limiter::Koren => half_koren(a, b),
-            };
+            let half = l.half();
             for &a in &signed {
                 for &b in &signed {
                     let want = 0.5 * textbook(l, a, b);
