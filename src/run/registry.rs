@@ -16,7 +16,7 @@ use anyhow::{Context, Result};
 use rsph_geometry::Vector;
 use rsph_models::registry::Builder;
 use rsph_models::{Model, ModelError, Waves};
-use rsph_solver::{Communicator, DynSimulation, ExactSolutionFn, Integrator, Part, Simulation};
+use rsph_solver::{Communicator, DynSimulation, ExactSolutionFn, Integrator, Simulation};
 use std::sync::Arc;
 
 /// A simulation ready to step, with what the summary needs from its setup.
@@ -152,12 +152,15 @@ impl Builder for SimulationBuilder<'_> {
         let u0 = |x| u0.value(x, 0.0);
         let sim = match self.ranks {
             None => Simulation::new(model, s.domain, s.kernel, s.particles, u0, s.solver),
-            Some(comm) => {
-                let ranks = comm.size();
-                let (local, part) = Part::split(&s.domain, &s.kernel, &s.particles, comm)
-                    .with_context(|| format!("decomposing the particles over {ranks} ranks"))?;
-                Simulation::new_distributed(model, s.domain, s.kernel, local, u0, s.solver, part)
-            }
+            Some(comm) => Simulation::new_distributed(
+                model,
+                s.domain,
+                s.kernel,
+                s.particles,
+                u0,
+                s.solver,
+                comm,
+            ),
         };
         let mut sim = sim.map_err(with_key).context("setting up the simulation")?;
         if let Some(e) = init.exact {

@@ -14,6 +14,18 @@ pub enum CorrectionError {
         /// What is wrong.
         message: String,
     },
+    /// A pair of a subset's neighbour lists that the whole set's lists do not hold
+    /// ([`crate::ConsistentPairs::restrict`]).
+    #[error(
+        "particle {particle} has the neighbour {neighbour} in the subset's lists but not in the \
+         lists the consistent pair coefficients were built on"
+    )]
+    PairNotInSet {
+        /// The particle, by its index in the whole set.
+        particle: usize,
+        /// The neighbour, by its index in the whole set.
+        neighbour: usize,
+    },
     /// Consistent pair coefficients need a periodic box (`docs/theory.md` §11).
     #[error(
         "consistent pair coefficients need every axis periodic, but axis {axis} is not: in a closed \

@@ -79,7 +79,7 @@ pub use bounded::{ImagePair, ImagePairs};
 pub use curved::BoundaryTargets;
 pub use error::CorrectionError;
 
-use rsph_geometry::Vector;
+use rsph_geometry::{NeighborList, Vector};
 use rsph_operators::{Pairs, Particles, Renormalization};
 use solve::{Kept, Prepared};
 use system::System;
@@ -328,6 +328,72 @@ impl<V: Vector> ConsistentPairs<V> {
         } else {
             self.solve(p, b, options, None, None)
         }
+    }
+
+    /// The vectors of a subset of the particles, laid out like the subset's own lists: particle
+    /// `l` of the subset is particle `global[l]` of the set these were built on, whose lists are
+    /// `whole`; `local` lists the subset's pairs by subset index, each of which `whole` must
+    /// hold (a subset's lists built at the same radius hold the pairs between its particles).
+    /// The values are copied, not recomputed: a distributed run's share reads the whole set's
+    /// vectors bitwise. The multipliers follow their particles; a two-level solver's coarse
+    /// level is not kept.
+    ///
+    /// # Errors
+    /// [`CorrectionError::PairNotInSet`] naming the first pair of `local` that `whole` does not
+    /// list; [`CorrectionError::InvalidOption`] when the lengths disagree.
+    pub fn restrict(
+        &self,
+        whole: &NeighborList,
+        local: &NeighborList,
+        global: &[u32],
+    ) -> Result<Self, CorrectionError> {
+        if whole.offsets().last().copied().unwrap_or(0) != self.a.len()
+            || local.len() != global.len()
+        {
+            return Err(CorrectionError::InvalidOption(format!(
+                "restricting {} pair vectors: the whole lists hold {} pairs, the subset has {} \
+                 particles and {} global indices",
+                self.a.len(),
+                whole.offsets().last().copied().unwrap_or(0),
+                local.len(),
+                global.len()
+            )));
+        }
+        let mut a = Vec::with_capacity(local.indices().len());
+        for (l, &g) in global.iter().enumerate() {
+            let g = g as usize;
+            let (listed, start) = (whole.neighbors(g), whole.range(g).start);
+            // Both lists ascend (the subset's order is the whole set's): one merge.
+            let mut k = 0;
+            for &m in local.neighbors(l) {
+                let target = global[m as usize];
+                while k < listed.len() && listed[k] < target {
+                    k += 1;
+                }
+                if k == listed.len() || listed[k] != target {
+                    return Err(CorrectionError::PairNotInSet {
+                        particle: g,
+                        neighbour: target as usize,
+                    });
+                }
+                a.push(self.a[start + k]);
+            }
+        }
+        let m = V::DIM * (1 + V::DIM);
+        let multipliers = if self.multipliers.len() == whole.len() * m {
+            global
+                .iter()
+                .flat_map(|&g| &self.multipliers[g as usize * m..(g as usize + 1) * m])
+                .copied()
+                .collect()
+        } else {
+            Vec::new()
+        };
+        Ok(Self {
+            a,
+            multipliers,
+            kept: Kept::default(),
+        })
     }
 
     /// `Ã_ij` of directed pair `k` (CSR order).

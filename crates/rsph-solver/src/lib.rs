@@ -64,9 +64,9 @@
 //! let kernel = Kernel::new(KernelKind::WendlandC2, 2, 1.5 * set.spacing())?;
 //! let u0 = |x: DVec2| [(6.0 * x.x).sin(), 0.0, 0.0];
 //! let model = Acoustics::new(1.0)?;
-//! let (local, part) = Part::split(&domain, &kernel, &set, Arc::new(Alone))?;
 //! let options = SolverOptions::default();
-//! let mut shared = Simulation::new_distributed(model, domain, kernel, local, u0, options, part)?;
+//! let alone = Arc::new(Alone);
+//! let mut shared = Simulation::new_distributed(model, domain, kernel, set.clone(), u0, options, alone)?;
 //! let mut serial = Simulation::new(model, domain, kernel, set, u0, options)?;
 //! shared.advance_to(0.1, |_| {})?;
 //! serial.advance_to(0.1, |_| {})?;

@@ -93,8 +93,25 @@ impl Part {
     ) -> Result<(ParticleSet<V>, Self), GeometryError> {
         let x: Vec<V> = set.positions().iter().map(|&x| domain.wrap(x)).collect();
         let list = NeighborList::build(domain, &x, kernel.support_radius())?;
-        let d = Decomposition::new(domain, &x, &list, comm.size())?;
-        let local = d.local(comm.rank(), &list, HALO_DEPTH);
+        Self::split_with_list(domain, set, &list, comm)
+    }
+
+    /// As [`Part::split`], with the neighbour lists `list` of the whole set: the pieces are
+    /// weighted by its pair counts and the halo spans [`HALO_DEPTH`] hops of it, so it must
+    /// hold every pair the run's lists hold (with per-particle kernel widths, the widened
+    /// pairs).
+    ///
+    /// # Errors
+    /// [`GeometryError::Decomposition`] for more ranks than particles.
+    pub fn split_with_list<V: Vector>(
+        domain: &Domain<V>,
+        set: &ParticleSet<V>,
+        list: &NeighborList,
+        comm: Arc<dyn Communicator>,
+    ) -> Result<(ParticleSet<V>, Self), GeometryError> {
+        let x: Vec<V> = set.positions().iter().map(|&x| domain.wrap(x)).collect();
+        let d = Decomposition::new(domain, &x, list, comm.size())?;
+        let local = d.local(comm.rank(), list, HALO_DEPTH);
         let positions = local
             .global
             .iter()

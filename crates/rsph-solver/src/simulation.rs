@@ -4,7 +4,7 @@ use crate::boundary::{BoundaryFlux, Conditions, cfl_share};
 use crate::diagnostics::{self, Diagnostics};
 use crate::fixed::FixedPairs;
 use crate::muscl::Slopes;
-use crate::partition::Part;
+use crate::partition::{Communicator, Part};
 use crate::scheme;
 
 mod boundary;
@@ -22,6 +22,7 @@ use rsph_operators::{
     BoundaryVectors, CurvedBoundary, Exterior, MIN_LEN, Pairs, Particles, Renormalization,
     retain_widened_pairs, voronoi_widths,
 };
+use std::sync::Arc;
 
 /// An exact solution `u(x, t)` owned by a simulation (for error norms).
 pub type ExactSolutionFn<V, const P: usize> = Box<dyn Fn(V, f64) -> State<P> + Send + Sync>;
@@ -186,16 +187,23 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         Self::build(model, domain, kernel, particles, u0, options, None)
     }
 
-    /// Sets up one rank's share of a distributed run (`docs/scaling.md`): `particles` are the
-    /// ones it holds and `part` says which it owns ([`Part::split`] makes both from the whole
-    /// set). Every rank calls this, then every method that steps or reports, in the same
-    /// order: they exchange the halo's states and reduce over the ranks. The states of the
-    /// owned particles are bitwise those of the serial run, the diagnostics equal to
-    /// round-off; errors name particles by their global index.
+    /// Sets up one rank's share of a distributed run (`docs/scaling.md`): every rank passes
+    /// the whole particle set and the run's [`Communicator`]; the set is decomposed
+    /// ([`Part::split_with_list`]) and the rank keeps the particles it owns with their halo.
+    /// Every rank calls this, then every method that steps or reports, in the same order: they
+    /// exchange the halo's states and reduce over the ranks. The states of the owned particles
+    /// are bitwise those of the serial run, the diagnostics equal to round-off; errors name
+    /// particles by their global index.
+    ///
+    /// What depends on the whole set is computed on the whole set, on every rank, as the serial
+    /// run computes it, and each rank keeps its share: the per-particle kernel widths and the
+    /// consistent pair coefficients (their solve is therefore not distributed: it costs every
+    /// rank the serial set-up's time and memory).
     ///
     /// # Errors
-    /// As [`Simulation::new`], and [`SolverError::BadOption`] for what is not distributed yet:
-    /// moving particles, per-particle kernel widths and the consistent pair coefficients.
+    /// As [`Simulation::new`], [`rsph_geometry::GeometryError::Decomposition`] for more ranks
+    /// than particles, and [`SolverError::BadOption`] for what is not distributed yet: moving
+    /// particles, and the consistent pair coefficients with boundary conditions.
     pub fn new_distributed(
         model: M,
         domain: Domain<V>,
@@ -203,7 +211,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         particles: ParticleSet<V>,
         u0: impl Fn(V) -> State<P> + Sync,
         options: SolverOptions,
-        part: Part,
+        comm: Arc<dyn Communicator>,
     ) -> Result<Self, SolverError> {
         let refuse = |option: &'static str, what: &str| {
             Err(SolverError::BadOption {
@@ -214,20 +222,29 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         if model.has_transport() {
             return refuse("model", "moving particles");
         }
-        if options.kernel_width != KernelWidth::Uniform {
-            return refuse("kernel_width", "per-particle kernel widths");
+        let consistent = matches!(options.pair_correction, PairCorrection::Consistent(_));
+        if consistent && (0..V::DIM).any(|a| !domain.is_periodic(a)) {
+            return refuse(
+                "pair_correction",
+                "the consistent pair coefficients with boundary conditions",
+            );
         }
-        if matches!(options.pair_correction, PairCorrection::Consistent(_)) {
-            return refuse("pair_correction", "the consistent pair coefficients");
+        options.validate()?;
+        if kernel.dim() != V::DIM {
+            return Err(kernel_dimension::<V>(&kernel));
         }
-        if part.local().len() != particles.len() {
-            return Err(SolverError::InvalidOption(format!(
-                "{} particles for a share of {}",
-                particles.len(),
-                part.local().len()
-            )));
-        }
-        Self::build(model, domain, kernel, particles, u0, options, Some(part))
+        let whole = Geometry::whole(&domain, &kernel, &particles, &options)?;
+        let (local, part) = Part::split_with_list(&domain, &particles, &whole.neighbors, comm)?;
+        drop(particles);
+        Self::build(
+            model,
+            domain,
+            kernel,
+            local,
+            u0,
+            options,
+            Some((part, whole)),
+        )
     }
 
     fn build(
@@ -237,34 +254,16 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         particles: ParticleSet<V>,
         u0: impl Fn(V) -> State<P> + Sync,
         options: SolverOptions,
-        part: Option<Part>,
+        distributed: Option<(Part, Geometry<V>)>,
     ) -> Result<Self, SolverError> {
         options.validate()?;
+        let (part, whole) = distributed.unzip();
         let name = |i: usize| part.as_ref().map_or(i, |p| p.global(i));
         if kernel.dim() != V::DIM {
-            return Err(SolverError::InvalidOption(format!(
-                "kernel dimension {} does not match the {}D domain",
-                kernel.dim(),
-                V::DIM
-            )));
+            return Err(kernel_dimension::<V>(&kernel));
         }
         let (x, w) = particles.into_parts();
-        if let Some(i) = x.iter().position(|&xi| !domain.contains(xi)) {
-            return Err(SolverError::InvalidInitialState(format!(
-                "particle {} at {:?} lies outside the box",
-                name(i),
-                x[i]
-            )));
-        }
-        let x: Vec<V> = x.into_iter().map(|xi| domain.wrap(xi)).collect();
-        if let Some((first, second)) = rsph_geometry::coincident_particles(&domain, &x) {
-            return Err(rsph_geometry::GeometryError::CoincidentParticles {
-                first: name(first),
-                second: name(second),
-                position: format!("{:?}", x[first]),
-            }
-            .into());
-        }
+        let x = wrapped(&domain, x, name)?;
         let u: Vec<State<P>> = x
             .par_iter()
             .with_min_len(MIN_LEN)
@@ -279,38 +278,17 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             )));
         }
         let moving = model.has_transport();
-        let skin = if moving { options.skin } else { 0.0 };
-        let widths = match options.kernel_width {
-            KernelWidth::Uniform => None,
-            KernelWidth::Voronoi if moving => {
-                return Err(SolverError::BadOption {
-                    option: "kernel_width",
-                    message: "kernel width 'voronoi' is computed once, for fixed particles; \
-                              this model moves them"
-                        .to_owned(),
-                });
-            }
-            KernelWidth::Voronoi => Some(voronoi_widths(&domain, &x)?),
+        let (widths, radius) = match &whole {
+            // A share of a distributed run: the whole set's widths and radius.
+            Some(whole) => (
+                whole.widths.as_ref().map(|s| {
+                    let local = &part.as_ref().expect("with the whole set").local().global;
+                    local.iter().map(|&g| s[g as usize]).collect()
+                }),
+                whole.radius,
+            ),
+            None => widths_and_radius(&domain, &kernel, &x, &options, moving)?,
         };
-        let widest = widths
-            .as_deref()
-            .map_or(1.0, |s| s.iter().copied().fold(1.0, f64::max));
-        let radius = kernel.support_radius() * widest * (1.0 + skin);
-        if let Some(s) = widths.as_deref()
-            && let Some(axis) = (0..V::DIM)
-                .find(|&a| domain.is_periodic(a) && 2.0 * radius >= domain.length().get(a))
-        {
-            let i = (0..s.len()).fold(0, |m, i| if s[i] > s[m] { i } else { m });
-            return Err(SolverError::BadOption {
-                option: "kernel_width",
-                message: format!(
-                    "kernel width 'voronoi': particle {i} at {:?} has the width factor {:.3}, \
-                     so its support {radius:.3e} exceeds half the periodic box on axis {axis}; \
-                     the set is too sparse there for this kernel (use more particles)",
-                    x[i], s[i],
-                ),
-            });
-        }
         let n = x.len();
         let mut geometry = Geometry {
             neighbors: NeighborList::default(),
@@ -329,11 +307,11 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         update_renormalization(
             &domain,
             &kernel,
-            &x,
-            &w,
+            (&x, &w),
             &mut geometry,
             &options,
             part.as_ref(),
+            whole.as_ref(),
         )
         .map_err(|e| rename(e, &name))?;
         let state = Stage {
@@ -785,11 +763,11 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         update_renormalization(
             &self.domain,
             &self.kernel,
-            &self.state.x,
-            &self.state.w,
+            (&self.state.x, &self.state.w),
             &mut self.geometry,
             &self.options,
             part,
+            None,
         )
         .map_err(|e| rename(e, &|i| part.map_or(i, |p| p.global(i))))
     }
@@ -850,6 +828,37 @@ impl<V: Vector> Geometry<V> {
     /// round-off of the positions, and whether the search keeps them depends on that round-off
     /// (on a lattice at `η = 1` the pairs at distance `2h = κε` are kept at some resolutions and
     /// not at others: 12 instead of 8 neighbours at 144²).
+    /// The geometry of the whole set of a distributed run, as the serial run of fixed
+    /// particles builds it: the kernel widths, the search radius, the neighbour lists and, with
+    /// the consistent pair coefficients, `B_i` and `Ã_ij` (no boundary: a distributed run with
+    /// both is refused).
+    fn whole(
+        domain: &Domain<V>,
+        kernel: &Kernel,
+        particles: &ParticleSet<V>,
+        options: &SolverOptions,
+    ) -> Result<Self, SolverError> {
+        let x = wrapped(domain, particles.positions().to_vec(), |i| i)?;
+        let (widths, radius) = widths_and_radius(domain, kernel, &x, options, false)?;
+        let mut g = Self {
+            neighbors: NeighborList::default(),
+            grid: CellGrid::default(),
+            renorm: Renormalization::identity(x.len()),
+            reference: Vec::new(),
+            radius,
+            widths,
+            pairs: None,
+            boundary: None,
+            curved: None,
+        };
+        g.list(domain, kernel, &x)?;
+        if matches!(options.pair_correction, PairCorrection::Consistent(_)) {
+            let w = particles.volumes();
+            update_renormalization(domain, kernel, (&x, w), &mut g, options, None, None)?;
+        }
+        Ok(g)
+    }
+
     fn list(&mut self, domain: &Domain<V>, kernel: &Kernel, x: &[V]) -> Result<(), SolverError> {
         self.grid
             .build(domain, x, self.radius, &mut self.neighbors)?;
@@ -898,7 +907,7 @@ fn refresh_geometry<V: Vector, const P: usize>(
         g.list(domain, kernel, &s.x)?;
         g.reference.clone_from(&s.x);
     }
-    update_renormalization(domain, kernel, &s.x, &s.w, g, options, None)
+    update_renormalization(domain, kernel, (&s.x, &s.w), g, options, None, None)
 }
 
 /// A renormalization error naming its particle by `name(i)` (the global index in a
@@ -935,14 +944,94 @@ fn reaches_across_seams<V: Vector>(p: &Particles<'_, V>) -> bool {
     })
 }
 
-fn update_renormalization<V: Vector>(
+/// The error of a kernel of another dimension than the domain's.
+fn kernel_dimension<V: Vector>(kernel: &Kernel) -> SolverError {
+    SolverError::InvalidOption(format!(
+        "kernel dimension {} does not match the {}D domain",
+        kernel.dim(),
+        V::DIM
+    ))
+}
+
+/// The positions wrapped into the box, after checking that none lies outside a bounded axis
+/// and that no two coincide; `name` gives a particle's index in the errors.
+fn wrapped<V: Vector>(
+    domain: &Domain<V>,
+    x: Vec<V>,
+    name: impl Fn(usize) -> usize,
+) -> Result<Vec<V>, SolverError> {
+    if let Some(i) = x.iter().position(|&xi| !domain.contains(xi)) {
+        return Err(SolverError::InvalidInitialState(format!(
+            "particle {} at {:?} lies outside the box",
+            name(i),
+            x[i]
+        )));
+    }
+    let x: Vec<V> = x.into_iter().map(|xi| domain.wrap(xi)).collect();
+    if let Some((first, second)) = rsph_geometry::coincident_particles(domain, &x) {
+        return Err(rsph_geometry::GeometryError::CoincidentParticles {
+            first: name(first),
+            second: name(second),
+            position: format!("{:?}", x[first]),
+        }
+        .into());
+    }
+    Ok(x)
+}
+
+/// The per-particle width factors of [`KernelWidth::Voronoi`] (`docs/theory.md` §3) and the
+/// neighbour search radius: the kernel support times the largest width factor, times
+/// `1 + skin` for moving particles.
+fn widths_and_radius<V: Vector>(
     domain: &Domain<V>,
     kernel: &Kernel,
     x: &[V],
-    w: &[f64],
+    options: &SolverOptions,
+    moving: bool,
+) -> Result<(Option<Vec<f64>>, f64), SolverError> {
+    let skin = if moving { options.skin } else { 0.0 };
+    let widths = match options.kernel_width {
+        KernelWidth::Uniform => None,
+        KernelWidth::Voronoi if moving => {
+            return Err(SolverError::BadOption {
+                option: "kernel_width",
+                message: "kernel width 'voronoi' is computed once, for fixed particles; \
+                              this model moves them"
+                    .to_owned(),
+            });
+        }
+        KernelWidth::Voronoi => Some(voronoi_widths(domain, x)?),
+    };
+    let widest = widths
+        .as_deref()
+        .map_or(1.0, |s| s.iter().copied().fold(1.0, f64::max));
+    let radius = kernel.support_radius() * widest * (1.0 + skin);
+    if let Some(s) = widths.as_deref()
+        && let Some(axis) =
+            (0..V::DIM).find(|&a| domain.is_periodic(a) && 2.0 * radius >= domain.length().get(a))
+    {
+        let i = (0..s.len()).fold(0, |m, i| if s[i] > s[m] { i } else { m });
+        return Err(SolverError::BadOption {
+            option: "kernel_width",
+            message: format!(
+                "kernel width 'voronoi': particle {i} at {:?} has the width factor {:.3}, \
+                     so its support {radius:.3e} exceeds half the periodic box on axis {axis}; \
+                     the set is too sparse there for this kernel (use more particles)",
+                x[i], s[i],
+            ),
+        });
+    }
+    Ok((widths, radius))
+}
+
+fn update_renormalization<V: Vector>(
+    domain: &Domain<V>,
+    kernel: &Kernel,
+    (x, w): (&[V], &[f64]),
     g: &mut Geometry<V>,
     options: &SolverOptions,
     part: Option<&Part>,
+    whole: Option<&Geometry<V>>,
 ) -> Result<(), SolverError> {
     let checked = part.map(Part::owned);
     let p = Particles::new(domain, x, w, &g.neighbors, kernel).with_widths(g.widths.as_deref());
@@ -972,6 +1061,26 @@ fn update_renormalization<V: Vector>(
         PairCorrection::Consistent(c) => Some(c),
         PairCorrection::Paper => None,
     };
+    // A share of a distributed run: the whole set's vectors of the share's pairs, solved at
+    // set-up as the serial run solves them (`Geometry::whole`).
+    if let (Some(part), Some(_)) = (part, consistent) {
+        let Some(whole) = whole.filter(|_| g.boundary.is_none()) else {
+            return Err(SolverError::BadOption {
+                option: "pair_correction",
+                message: "the consistent pair coefficients with boundary conditions are not \
+                          available in distributed runs yet"
+                    .to_owned(),
+            });
+        };
+        g.pairs = match &whole.pairs {
+            Some((pairs, report)) => Some((
+                pairs.restrict(&whole.neighbors, &g.neighbors, &part.local().global)?,
+                *report,
+            )),
+            None => None,
+        };
+        return Ok(());
+    }
     match (&mut g.boundary, consistent) {
         // A region with a curved boundary (docs/theory.md §13): the constraints with the
         // boundary's terms, the shared boundary vectors.

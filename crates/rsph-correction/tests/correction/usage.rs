@@ -343,3 +343,61 @@ fn iterative_settings_out_of_range_name_their_field() {
     let err = ConsistentPairs::build(&p, &b, &with(-1.0, 10)).unwrap_err();
     assert!(err.to_string().contains("`tolerance`"), "{err}");
 }
+
+#[test]
+fn a_subset_reads_the_whole_sets_vectors_of_its_own_pairs() {
+    // The particles of a disk and its neighbours, as a rank of a distributed run holds them:
+    // their lists, rebuilt on the subset alone, must find in `restrict` the whole set's vector
+    // of each pair, found here by searching the whole lists pair by pair.
+    let fx = moving_set(12);
+    let (pairs, _) = fx.build(&cg(1e-12));
+    let x = fx.set.positions();
+    let centre = DVec2::new(0.05, 0.5);
+    let global: Vec<u32> = (0..fx.set.len() as u32)
+        .filter(|&g| fx.domain.displacement(x[g as usize], centre).norm() < 0.3)
+        .collect();
+    let sub: Vec<DVec2> = global.iter().map(|&g| x[g as usize]).collect();
+    let radius = fx.kernel.support_radius();
+    let local = NeighborList::build(&fx.domain, &sub, radius).unwrap();
+    assert!(local.num_pairs() > 0 && global.len() < fx.set.len());
+    let restricted = pairs.restrict(&fx.neighbors, &local, &global).unwrap();
+    assert_eq!(restricted.as_slice().len(), local.num_pairs());
+    for l in 0..global.len() {
+        let g = global[l] as usize;
+        for (k, &m) in local.range(l).zip(local.neighbors(l)) {
+            let target = global[m as usize];
+            let kw = fx
+                .neighbors
+                .range(g)
+                .zip(fx.neighbors.neighbors(g))
+                .find(|&(_, &j)| j == target)
+                .map(|(kw, _)| kw)
+                .unwrap();
+            assert!(restricted.pair_vector(k) == pairs.pair_vector(kw));
+        }
+    }
+    let m = 2 * 3;
+    for (l, &g) in global.iter().enumerate() {
+        let g = g as usize;
+        assert!(
+            restricted.multipliers()[l * m..(l + 1) * m] == pairs.multipliers()[g * m..(g + 1) * m]
+        );
+    }
+    // Lists of a wider radius hold pairs the whole lists do not: named by global index.
+    let wide = NeighborList::build(&fx.domain, &sub, 1.5 * radius).unwrap();
+    match pairs.restrict(&fx.neighbors, &wide, &global) {
+        Err(CorrectionError::PairNotInSet {
+            particle,
+            neighbour,
+        }) => {
+            let r = fx.domain.displacement(x[neighbour], x[particle]).norm();
+            assert!(global.contains(&(particle as u32)) && r >= radius && r < 1.5 * radius);
+        }
+        other => panic!("expected PairNotInSet, got {other:?}"),
+    }
+    // Index arrays of the wrong length.
+    assert!(matches!(
+        pairs.restrict(&fx.neighbors, &local, &global[1..]),
+        Err(CorrectionError::InvalidOption(_))
+    ));
+}

@@ -6,9 +6,10 @@
 use rsph_geometry::{DVec2, DVec3, Distribution, Domain, Face, ParticleSet, Region, Role, Vector};
 use rsph_kernels::{Kernel, KernelKind};
 use rsph_models::{Acoustics, Advection, Condition, Model, State};
-use rsph_operators::voronoi_volumes_in;
+use rsph_operators::{voronoi_volumes, voronoi_volumes_in};
 use rsph_solver::{
-    Boundary, Communicator, Integrator, Limiter, Part, Reconstruction, Simulation, SolverOptions,
+    Boundary, Communicator, CorrectionOptions, Integrator, KernelWidth, Limiter, PairCorrection,
+    Part, Reconstruction, Simulation, SolverOptions,
 };
 use std::collections::{HashMap, VecDeque};
 use std::sync::{Arc, Barrier, Condvar, Mutex};
@@ -180,15 +181,14 @@ impl<V: Vector, M: Model<V, P> + Clone + Send + Sync, const P: usize> Problem<V,
 
     /// This rank's simulation of a run over `comm`.
     fn share(&self, comm: Arc<dyn Communicator>) -> Simulation<V, M, P> {
-        let (local, part) = Part::split(&self.domain, &self.kernel, &self.set, comm).unwrap();
         Simulation::new_distributed(
             self.model.clone(),
             self.domain,
             self.kernel,
-            local,
+            self.set.clone(),
             self.u0,
             self.options,
-            part,
+            comm,
         )
         .unwrap()
     }
@@ -326,6 +326,48 @@ fn periodic_runs_are_bitwise_the_serial_run_on_every_rank_count() {
     }
 }
 
+/// The set of `dist` with Voronoi volumes (the cells partition the box).
+fn with_voronoi_volumes(mut problem: Problem<DVec2, Acoustics, 3>) -> Problem<DVec2, Acoustics, 3> {
+    let x = problem.set.positions().to_vec();
+    let w = voronoi_volumes(&problem.domain, &x).unwrap();
+    problem.set = ParticleSet::new(x, w).unwrap();
+    problem
+}
+
+#[test]
+fn consistent_coefficients_and_voronoi_widths_are_bitwise_the_serial_run() {
+    // What depends on the whole set is computed on the whole set by every rank; the lists with
+    // Voronoi widths hold pairs longer than the uniform support, which the halo must follow.
+    let consistent = SolverOptions {
+        pair_correction: PairCorrection::Consistent(CorrectionOptions::default()),
+        ..muscl(Integrator::SspRk3)
+    };
+    let both = SolverOptions {
+        kernel_width: KernelWidth::Voronoi,
+        ..SolverOptions {
+            integrator: Integrator::SspRk2,
+            ..consistent
+        }
+    };
+    let jitter = Distribution::Jittered {
+        amplitude: 0.3,
+        seed: 5,
+    };
+    let random = Distribution::Random { seed: 2 };
+    for (what, dist, options) in [
+        ("consistent, jittered", jitter, consistent),
+        ("consistent with voronoi widths, random", random, both),
+    ] {
+        let problem = with_voronoi_volumes(acoustics_2d(dist, true, options, None));
+        if options.kernel_width == KernelWidth::Voronoi {
+            // The check is only worth something if some support is wider than the uniform one.
+            let s = rsph_operators::voronoi_widths(&problem.domain, problem.set.positions());
+            assert!(s.unwrap().iter().any(|&s| s > 1.2), "{what}");
+        }
+        problem.check(what);
+    }
+}
+
 fn walls_and_absorbing() -> Boundary<DVec2, 3> {
     Boundary::new()
         .with(Face::parse("x-", 2).unwrap(), Condition::Absorbing, None)
@@ -443,17 +485,15 @@ fn what_cannot_be_distributed_is_refused_clearly() {
         "{e}"
     );
     // Moving particles.
-    let (local, part) =
-        Part::split(&problem.domain, &problem.kernel, &problem.set, comm.clone()).unwrap();
     let moving = rsph_models::LagrangianAdvection::new(DVec2::new(1.0, 0.5)).unwrap();
     let e = Simulation::new_distributed(
         moving,
         problem.domain,
         problem.kernel,
-        local,
+        problem.set.clone(),
         |_| [0.0],
         SolverOptions::default(),
-        part,
+        comm.clone(),
     )
     .err()
     .unwrap();
@@ -462,6 +502,48 @@ fn what_cannot_be_distributed_is_refused_clearly() {
             .contains("moving particles are not available in distributed runs"),
         "{e}"
     );
+    // The consistent coefficients with boundary conditions: a box with faces, refused at once,
+    // and a region in a periodic box, refused with its conditions.
+    let consistent = SolverOptions {
+        pair_correction: PairCorrection::Consistent(CorrectionOptions::default()),
+        ..SolverOptions::default()
+    };
+    let bounded = acoustics_2d(Distribution::Lattice, false, consistent, None);
+    let message = "the consistent pair coefficients with boundary conditions are not available \
+                   in distributed runs";
+    let e = Simulation::new_distributed(
+        bounded.model,
+        bounded.domain,
+        bounded.kernel,
+        bounded.set.clone(),
+        pulse,
+        consistent,
+        comm.clone(),
+    )
+    .err()
+    .unwrap();
+    assert!(e.to_string().contains(message), "{e}");
+    let region = disk();
+    let set = Distribution::Lattice
+        .generate(region.domain(), &[20, 20])
+        .unwrap();
+    let h = set.spacing();
+    let set = region.clip(set, 0.25 * h).unwrap();
+    let w = voronoi_volumes_in(&region, set.positions()).unwrap();
+    let set = ParticleSet::new(set.positions().to_vec(), w).unwrap();
+    let kernel = Kernel::new(KernelKind::WendlandC2, 2, 1.5 * h).unwrap();
+    let sim = Simulation::new_distributed(
+        Acoustics::new(1.0).unwrap(),
+        *region.domain(),
+        kernel,
+        set,
+        pulse,
+        consistent,
+        comm.clone(),
+    )
+    .unwrap();
+    let e = sim.with_boundary(rigid_disk()).err().unwrap();
+    assert!(e.to_string().contains(message), "{e}");
 }
 
 /// A run stopped on some number of ranks continues on another (or serially) bitwise: the
