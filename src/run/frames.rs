@@ -192,10 +192,105 @@ impl Frames {
         }
         if self.csv_particles {
             let path = self.dir.join(format!("particles_{k:05}.csv"));
-            rsph_io::write_particles_csv(&path, sim.dimension(), &data)
-                .with_context(|| format!("writing {}", path.display()))?;
+            let write = |data: &rsph_io::PointData<'_>| {
+                rsph_io::write_particles_csv(&path, sim.dimension(), data)
+                    .with_context(|| format!("writing {}", path.display()))
+            };
+            match sim.part() {
+                None => write(&data)?,
+                // One file in global order, written by rank 0: the serial run's file.
+                Some(part) => {
+                    if let Some(whole) = Gathered::of(part.communicator().as_ref(), &data, &ids) {
+                        write(&whole.data())?;
+                    }
+                }
+            }
         }
         Ok(())
+    }
+}
+
+/// The rows of every rank's [`rsph_io::PointData`] in global order, on rank 0.
+struct Gathered {
+    points: Vec<[f64; 3]>,
+    arrays: Vec<(String, usize, GatheredValues)>,
+}
+
+/// The values of one gathered array, in its own type.
+enum GatheredValues {
+    F64(Vec<f64>),
+    U32(Vec<u32>),
+}
+
+impl Gathered {
+    /// Collective: every rank passes its owned rows and their global `ids`; `None` on the
+    /// ranks other than 0. Values travel as `f64`: exact for the `f64` and `u32` arrays that
+    /// frames hold.
+    fn of(
+        comm: &dyn rsph_solver::Communicator,
+        data: &rsph_io::PointData<'_>,
+        ids: &[u32],
+    ) -> Option<Self> {
+        let width = 4 + data.arrays.iter().map(|a| a.components).sum::<usize>();
+        let mut rows = Vec::with_capacity(ids.len() * width);
+        for (i, (&id, p)) in ids.iter().zip(data.points).enumerate() {
+            rows.push(f64::from(id));
+            rows.extend_from_slice(p);
+            for a in &data.arrays {
+                let range = i * a.components..(i + 1) * a.components;
+                match a.values {
+                    rsph_io::ArrayValues::F64(v) => rows.extend_from_slice(&v[range]),
+                    rsph_io::ArrayValues::U32(v) => {
+                        rows.extend(v[range].iter().map(|&x| f64::from(x)))
+                    }
+                    rsph_io::ArrayValues::I64(v) => rows.extend(v[range].iter().map(|&x| x as f64)),
+                    rsph_io::ArrayValues::U8(v) => {
+                        rows.extend(v[range].iter().map(|&x| f64::from(x)))
+                    }
+                }
+            }
+        }
+        let all = comm.gather(&rows);
+        if comm.rank() != 0 {
+            return None;
+        }
+        let n = all.len() / width;
+        let mut order = vec![0; n];
+        for (r, row) in all.chunks_exact(width).enumerate() {
+            order[row[0] as usize] = r;
+        }
+        let row = |g: usize| &all[order[g] * width..(order[g] + 1) * width];
+        let points = (0..n).map(|g| [row(g)[1], row(g)[2], row(g)[3]]).collect();
+        let mut at = 4;
+        let arrays = data
+            .arrays
+            .iter()
+            .map(|a| {
+                let columns = at..at + a.components;
+                at += a.components;
+                let values = (0..n).flat_map(|g| row(g)[columns.clone()].to_vec());
+                let values = match a.values {
+                    rsph_io::ArrayValues::U32(_) => {
+                        GatheredValues::U32(values.map(|x| x as u32).collect())
+                    }
+                    _ => GatheredValues::F64(values.collect()),
+                };
+                (a.name.to_owned(), a.components, values)
+            })
+            .collect();
+        Some(Self { points, arrays })
+    }
+
+    /// As point data.
+    fn data(&self) -> rsph_io::PointData<'_> {
+        let mut data = rsph_io::PointData::new(&self.points);
+        for (name, components, values) in &self.arrays {
+            data.push(match values {
+                GatheredValues::F64(v) => rsph_io::PointArray::new(name, *components, &v[..]),
+                GatheredValues::U32(v) => rsph_io::PointArray::new(name, *components, &v[..]),
+            });
+        }
+        data
     }
 }
 

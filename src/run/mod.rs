@@ -66,20 +66,6 @@ impl std::fmt::Debug for Ranks {
     }
 }
 
-/// What a distributed run cannot do yet, refused before anything is built.
-fn refuse_in_distributed_runs(config: &RunConfig) -> Result<()> {
-    let refuse = |key: &str, what: &str| {
-        anyhow::bail!("key `{key}`: {what} are not available in distributed runs yet")
-    };
-    if !config.probe.is_empty() {
-        return refuse("probe", "probes");
-    }
-    if config.output.csv_particles {
-        return refuse("output.csv_particles", "particle CSV files");
-    }
-    Ok(())
-}
-
 /// Every rank learns `value` of rank 0 (values ≥ 0; the others pass anything).
 fn from_root(comm: &dyn rsph_solver::Communicator, value: f64) -> f64 {
     let mut v = [if comm.rank() == 0 { value } else { 0.0 }];
@@ -151,9 +137,6 @@ pub fn run(config: &RunConfig, options: &RunOptions) -> Result<RunResult> {
         .map(|r| r.0.clone())
         .filter(|c| c.size() > 1);
     let root = comm.as_ref().is_none_or(|c| c.rank() == 0);
-    if comm.is_some() {
-        refuse_in_distributed_runs(config)?;
-    }
     // Rank 0 speaks for the run.
     let warnings = Warnings::new(config, options.warn.filter(|_| root));
     let schedule = FrameTimes::new(config.output.interval, config.time.final_time)?;

@@ -11,9 +11,10 @@ use rsph_models::Variable;
 use rsph_solver::DynSimulation;
 use std::path::Path;
 
-/// The probes of a run.
+/// The probes of a run. In a distributed run every rank computes its owned particles' share
+/// of each probe's sum and rank 0, which holds the writer, writes the total.
 pub(crate) struct Probes {
-    writer: rsph_io::CsvSeriesWriter,
+    writer: Option<rsph_io::CsvSeriesWriter>,
     points: Vec<(String, [f64; 3])>,
     /// The stencils, kept when the particles do not move.
     stencils: Option<Vec<Stencil>>,
@@ -69,11 +70,17 @@ impl Probes {
             }
         }
         let path = dir.join("probes.csv");
-        let writer = match continue_after {
-            Some(step) => rsph_io::CsvSeriesWriter::resume(&path, &columns, step as f64),
-            None => rsph_io::CsvSeriesWriter::create(&path, &columns),
-        }
-        .with_context(|| format!("opening {}", path.display()))?;
+        let writer = match (sim.part().is_none_or(|p| p.is_root()), continue_after) {
+            (false, _) => None,
+            (true, Some(step)) => Some(
+                rsph_io::CsvSeriesWriter::resume(&path, &columns, step as f64)
+                    .with_context(|| format!("opening {}", path.display()))?,
+            ),
+            (true, None) => Some(
+                rsph_io::CsvSeriesWriter::create(&path, &columns)
+                    .with_context(|| format!("opening {}", path.display()))?,
+            ),
+        };
         Ok(Some(Self {
             writer,
             points,
@@ -82,9 +89,10 @@ impl Probes {
     }
 
     fn row(&mut self, sim: &dyn DynSimulation) -> Result<()> {
-        let mut row = vec![sim.steps() as f64, sim.time()];
         let u = sim.states();
         let p = sim.components();
+        let mut values = Vec::with_capacity(self.points.len() * p);
+        let mut missing = vec![false; self.points.len()];
         for (k, (_, y)) in self.points.iter().enumerate() {
             let fresh;
             let stencil = match &self.stencils {
@@ -95,13 +103,34 @@ impl Probes {
                 }
             };
             match stencil {
-                Some(s) => row.extend((0..p).map(|c| s.apply(u, p, c))),
-                None => row.extend(std::iter::repeat_n(f64::NAN, p)),
+                Some(s) => values.extend((0..p).map(|c| s.apply(u, p, c))),
+                None => {
+                    missing[k] = true;
+                    values.extend(std::iter::repeat_n(0.0, p));
+                }
             }
         }
-        self.writer
+        reduce(sim, &mut values);
+        let Some(writer) = self.writer.as_mut() else {
+            return Ok(());
+        };
+        let mut row = vec![sim.steps() as f64, sim.time()];
+        for (k, v) in values.chunks_exact(p).enumerate() {
+            match missing[k] {
+                true => row.extend(std::iter::repeat_n(f64::NAN, p)),
+                false => row.extend_from_slice(v),
+            }
+        }
+        writer
             .write_row(&row)
-            .with_context(|| format!("writing {}", self.writer.path().display()))
+            .with_context(|| format!("writing {}", writer.path().display()))
+    }
+}
+
+/// The sum over the ranks of a distributed run, entry by entry (nothing in a serial run).
+fn reduce(sim: &dyn DynSimulation, values: &mut [f64]) {
+    if let Some(part) = sim.part() {
+        part.communicator().sum(values);
     }
 }
 
@@ -125,30 +154,44 @@ pub(crate) struct Stencil {
 }
 
 impl Stencil {
-    /// The stencil at `y`; `None` when no particle lies within the largest radius.
+    /// The stencil at `y`; `None` when no particle lies within the largest radius. In a
+    /// distributed run it is collective: each rank's stencil holds its owned particles, with
+    /// the coefficients of the fit over every rank's (the counts and the moment matrices are
+    /// summed over the ranks, so the fit is the serial one up to the order of its sums).
     pub(crate) fn new(sim: &dyn DynSimulation, y: [f64; 3]) -> Option<Self> {
         let (_, length, periodic) = sim.domain_box();
         let d = sim.dimension();
         let kernel = sim.kernel();
         let support = kernel.support_radius();
         let x = sim.positions_flat();
-        let offsets: Vec<(usize, [f64; 3], f64)> = {
-            let reach = support * 1.25f64.powi(GROWTH_STEPS);
-            (0..sim.len())
-                .filter_map(|j| {
-                    let mut r = [0.0; 3];
-                    for a in 0..d {
-                        r[a] = x[j * d + a] - y[a];
-                        if periodic[a] {
-                            r[a] -= length[a] * (r[a] / length[a]).round();
-                        }
+        let owned = sim.part().map(|p| p.owned());
+        let mut radii = [support; GROWTH_STEPS as usize + 1];
+        for k in 1..radii.len() {
+            radii[k] = radii[k - 1] * 1.25;
+        }
+        let reach = support * 1.25f64.powi(GROWTH_STEPS);
+        let offsets: Vec<(usize, [f64; 3], f64)> = (0..sim.len())
+            .filter(|&j| owned.is_none_or(|o| o[j]))
+            .filter_map(|j| {
+                let mut r = [0.0; 3];
+                for a in 0..d {
+                    r[a] = x[j * d + a] - y[a];
+                    if periodic[a] {
+                        r[a] -= length[a] * (r[a] / length[a]).round();
                     }
-                    let r2: f64 = r.iter().map(|v| v * v).sum();
-                    (r2 < reach * reach).then_some((j, r, r2.sqrt()))
-                })
-                .collect()
-        };
-        if offsets.is_empty() {
+                }
+                let r2: f64 = r.iter().map(|v| v * v).sum();
+                (r2 < reach * reach).then_some((j, r, r2.sqrt()))
+            })
+            .collect();
+        // The particles within each radius, and within reach, over every rank.
+        let mut counts: Vec<f64> = radii
+            .iter()
+            .map(|&r| offsets.iter().filter(|o| o.2 < r).count() as f64)
+            .chain([offsets.len() as f64])
+            .collect();
+        reduce(sim, &mut counts);
+        if counts[radii.len()] == 0.0 {
             return None;
         }
         let terms = |degree: usize| match degree {
@@ -156,13 +199,10 @@ impl Stencil {
             1 => 1 + d,
             _ => 1 + d + d * (d + 1) / 2,
         };
-        let mut radius = support;
-        for _ in 0..GROWTH_STEPS {
-            if offsets.iter().filter(|o| o.2 < radius).count() >= NEIGHBOURS_PER_TERM * terms(2) {
-                break;
-            }
-            radius *= 1.25;
-        }
+        let grown = (0..GROWTH_STEPS as usize)
+            .find(|&k| counts[k] >= (NEIGHBOURS_PER_TERM * terms(2)) as f64)
+            .unwrap_or(GROWTH_STEPS as usize);
+        let radius = radii[grown];
         let w = sim.volumes();
         let near: Vec<(usize, [f64; 3], f64)> = offsets
             .into_iter()
@@ -176,40 +216,56 @@ impl Stencil {
             })
             .filter(|o| o.2 > 0.0)
             .collect();
-        if near.is_empty() {
-            return None;
-        }
-        (0..=2).rev().find_map(|degree| {
-            let m = terms(degree);
-            let basis = |r: &[f64; 3]| -> Vec<f64> {
-                let mut b = Vec::with_capacity(m);
-                b.push(1.0);
-                if degree >= 1 {
-                    b.extend_from_slice(&r[..d]);
-                }
-                if degree >= 2 {
-                    for a in 0..d {
-                        for c in a..d {
-                            b.push(r[a] * r[c]);
-                        }
+        let basis = |degree: usize, r: &[f64; 3]| -> Vec<f64> {
+            let mut b = Vec::with_capacity(terms(degree));
+            b.push(1.0);
+            if degree >= 1 {
+                b.extend_from_slice(&r[..d]);
+            }
+            if degree >= 2 {
+                for a in 0..d {
+                    for c in a..d {
+                        b.push(r[a] * r[c]);
                     }
                 }
-                b
-            };
+            }
+            b
+        };
+        // The number of particles of the fit and its moment matrices of degree 2, 1 and 0,
+        // summed over the ranks in one reduction.
+        let mut moments = vec![near.len() as f64];
+        for degree in (0..=2).rev() {
+            let m = terms(degree);
             let mut gram = vec![0.0; m * m];
             for (_, r, omega) in &near {
-                let b = basis(r);
+                let b = basis(degree, r);
                 for i in 0..m {
                     for k in 0..m {
                         gram[i * m + k] += omega * b[i] * b[k];
                     }
                 }
             }
-            let z = solve_first_column(&mut gram, m)?;
+            moments.extend(gram);
+        }
+        reduce(sim, &mut moments);
+        if moments[0] == 0.0 {
+            return None;
+        }
+        let mut at = 1;
+        (0..=2).rev().find_map(|degree| {
+            let m = terms(degree);
+            let gram = &mut moments[at..at + m * m];
+            at += m * m;
+            let z = solve_first_column(gram, m)?;
             let coefficients = near
                 .iter()
                 .map(|(_, r, omega)| {
-                    omega * basis(r).iter().zip(&z).map(|(b, z)| b * z).sum::<f64>()
+                    omega
+                        * basis(degree, r)
+                            .iter()
+                            .zip(&z)
+                            .map(|(b, z)| b * z)
+                            .sum::<f64>()
                 })
                 .collect();
             Some(Self {

@@ -2,8 +2,9 @@
 //! for k = 1–4 on the 2-core machine (`--oversubscribe`) writes, for the examples that can be
 //! distributed, the serial run's frames (the states of every particle bitwise, read back
 //! through the `.pvtu` indices), its checkpoint (bitwise) and its diagnostics (the step sizes
-//! bitwise, the sums to round-off); a run stopped on 3 ranks continues on 2 bitwise; bad input
-//! ends every rank with a clear message.
+//! bitwise, the sums to round-off), its particle CSV files (byte for byte) and its probes (to
+//! round-off); a run stopped on 3 ranks continues on 2 bitwise; bad input ends every rank with a
+//! clear message.
 
 use rsph::io::{Checkpoint, VtuData, read_pvtu, read_vtu};
 use std::path::{Path, PathBuf};
@@ -11,11 +12,14 @@ use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 /// The examples compared: first order and MUSCL, periodic boxes, walls, absorbing, inflow and
-/// traction-free faces, a region with curved walls, 1D, 2D and 3D, closed-form, general and
-/// variable-coefficient models.
-const EXAMPLES: [&str; 11] = [
+/// traction-free faces, a region with curved walls, the consistent pair coefficients (two-level
+/// and Cholesky solvers) and Voronoi kernel widths on disordered sets, 1D, 2D and 3D,
+/// closed-form, general and variable-coefficient models.
+const EXAMPLES: [&str; 13] = [
     "acoustics-2d",
     "acoustics-2d-muscl",
+    "acoustics-2d-disordered",
+    "advection-1d-random",
     "acoustics-2d-rigid-box",
     "acoustics-2d-absorbing",
     "acoustics-2d-room",
@@ -211,6 +215,79 @@ fn distributed_runs_write_the_serial_runs_results_on_one_to_four_ranks() {
     }
 }
 
+/// `probes.csv`: same columns and rows; step and time bitwise, the values to round-off of the
+/// fit's sums in another order (`1e-12` of the largest value: the moment matrices are sums of
+/// at most a few hundred positive terms, well conditioned by the stencil's growth rule).
+fn same_probes(serial: &Path, distributed: &Path, what: &str) {
+    let read = |p: &Path| std::fs::read_to_string(p.join("probes.csv")).unwrap();
+    let (a, b) = (read(serial), read(distributed));
+    let (mut la, mut lb) = (a.lines(), b.lines());
+    assert_eq!(la.next(), lb.next(), "{what}: header");
+    let rows = |l: std::str::Lines<'_>| -> Vec<Vec<f64>> {
+        l.map(|r| r.split(',').map(|v| v.parse().unwrap()).collect())
+            .collect()
+    };
+    let (ra, rb) = (rows(la), rows(lb));
+    assert!(ra.len() > 10, "{what}: {} rows", ra.len());
+    assert_eq!(ra.len(), rb.len(), "{what}: rows");
+    let scale = ra
+        .iter()
+        .flat_map(|r| r[2..].iter())
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(scale > 0.1, "{what}: the probes see the wave ({scale})");
+    for (row, (x, y)) in ra.iter().zip(&rb).enumerate() {
+        assert_eq!(x[0].to_bits(), y[0].to_bits(), "{what}: row {row}, step");
+        assert_eq!(x[1].to_bits(), y[1].to_bits(), "{what}: row {row}, time");
+        for c in 2..x.len() {
+            assert!(
+                (x[c] - y[c]).abs() <= 1e-12 * scale,
+                "{what}: row {row}, column {c}: {} against {}",
+                x[c],
+                y[c]
+            );
+        }
+    }
+}
+
+#[test]
+fn probes_and_particle_files_of_distributed_runs_are_the_serial_runs() {
+    // The MUSCL plane wave with three probes (one on a periodic seam, one between particles)
+    // and particle CSV files: each file of rank 0 is the serial run's, byte for byte.
+    let root = tempfile::tempdir().unwrap();
+    let mut text = std::fs::read_to_string(example("acoustics-2d-muscl")).unwrap();
+    text = text.replace("[output]", "[output]\ncsv_particles = true");
+    for (name, point) in [
+        ("seam", "[0.0, 0.5]"),
+        ("between", "[0.3071, 0.7123]"),
+        ("corner", "[0.999, 0.001]"),
+    ] {
+        text.push_str(&format!(
+            "\n[[probe]]\nname = \"{name}\"\npoint = {point}\n"
+        ));
+    }
+    let config = root.path().join("probed.toml");
+    std::fs::write(&config, text).unwrap();
+    let serial = root.path().join("serial");
+    succeeded("serial", &rsph(0, &config, &serial, &[]));
+    let csv: Vec<String> = std::fs::read_dir(&serial)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|f| f.starts_with("particles_") && f.ends_with(".csv"))
+        .collect();
+    assert_eq!(csv.len(), 3, "{csv:?}");
+    for np in [2, 3] {
+        let what = format!("probes on {np} ranks");
+        let out = root.path().join(format!("np{np}"));
+        succeeded(&what, &rsph(np, &config, &out, &[]));
+        same_probes(&serial, &out, &what);
+        for f in &csv {
+            let a = std::fs::read(serial.join(f)).unwrap();
+            let b = std::fs::read(out.join(f)).unwrap();
+            assert!(a == b, "{what}: {f} differs from the serial run's");
+        }
+    }
+}
+
 #[test]
 fn a_run_stopped_on_three_ranks_continues_on_two_bitwise() {
     let root = tempfile::tempdir().unwrap();
@@ -252,9 +329,10 @@ fn bad_distributed_runs_end_every_rank_with_a_clear_error() {
             "moving particles are not available in distributed runs yet",
         ),
         (
-            "acoustics-2d-cylinder",
+            "acoustics-2d-polygon-room",
             vec![],
-            "probes are not available in distributed runs yet",
+            "the consistent pair coefficients with boundary conditions are not available in \
+             distributed runs yet",
         ),
     ];
     for (name, args, message) in cases {

@@ -44,7 +44,7 @@
 //! use rsph_geometry::{DVec2, Distribution, Domain};
 //! use rsph_kernels::{Kernel, KernelKind};
 //! use rsph_models::Acoustics;
-//! use rsph_solver::{Communicator, Part, Simulation, SolverOptions};
+//! use rsph_solver::{Communicator, Simulation, SolverOptions};
 //! use std::sync::Arc;
 //!
 //! /// One rank: nothing to exchange, reductions are the identity.
