@@ -13,13 +13,16 @@ use std::time::{Duration, Instant};
 
 /// The examples compared: first order and MUSCL, periodic boxes, walls, absorbing, inflow and
 /// traction-free faces, a region with curved walls, the consistent pair coefficients (two-level
-/// and Cholesky solvers) and Voronoi kernel widths on disordered sets, 1D, 2D and 3D,
-/// closed-form, general and variable-coefficient models.
-const EXAMPLES: [&str; 13] = [
+/// and Cholesky solvers; periodic, in a box with walls, in a polygon region) and Voronoi kernel
+/// widths on disordered sets, 1D, 2D and 3D, closed-form, general and variable-coefficient
+/// models.
+const EXAMPLES: [&str; 15] = [
     "acoustics-2d",
     "acoustics-2d-muscl",
     "acoustics-2d-disordered",
     "advection-1d-random",
+    "acoustics-2d-rigid-box-jittered",
+    "acoustics-2d-polygon-room",
     "acoustics-2d-rigid-box",
     "acoustics-2d-absorbing",
     "acoustics-2d-room",
@@ -327,12 +330,6 @@ fn bad_distributed_runs_end_every_rank_with_a_clear_error() {
             "moving-particles-2d",
             vec![],
             "moving particles are not available in distributed runs yet",
-        ),
-        (
-            "acoustics-2d-polygon-room",
-            vec![],
-            "the consistent pair coefficients with boundary conditions are not available in \
-             distributed runs yet",
         ),
     ];
     for (name, args, message) in cases {

@@ -62,6 +62,24 @@ impl<V: Vector> ImagePairs<V> {
         self.offsets.capacity() * std::mem::size_of::<usize>()
             + self.entries.capacity() * std::mem::size_of::<ImagePair<V>>()
     }
+
+    /// The images of a subset of the particles: particle `l` of the subset is particle
+    /// `global[l]` of the set these were built on (`global` ascending); each keeps the images
+    /// whose source is in the subset, renumbered, in the same order (a distributed run's share,
+    /// [`crate::ConsistentPairs::restrict`]). The vectors are copied bitwise.
+    pub fn restrict(&self, global: &[u32]) -> Self {
+        let mut offsets = Vec::with_capacity(global.len() + 1);
+        let mut entries = Vec::new();
+        offsets.push(0);
+        for &g in global {
+            entries.extend(self.of(g as usize).iter().filter_map(|e| {
+                let source = global.binary_search(&e.source).ok()? as u32;
+                Some(ImagePair { source, ..*e })
+            }));
+            offsets.push(entries.len());
+        }
+        Self { offsets, entries }
+    }
 }
 
 /// The unfolded box of a particle set: the torus, the copies and their neighbour lists.

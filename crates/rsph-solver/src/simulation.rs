@@ -14,7 +14,7 @@ use crate::{
     SolverOptions, TimeStepBounds,
 };
 use rayon::prelude::*;
-use rsph_correction::{BoundaryTargets, ConsistentPairs, CorrectionReport};
+use rsph_correction::{BoundaryTargets, ConsistentPairs, CorrectionReport, ImagePairs};
 use rsph_geometry::{CellGrid, Domain, NeighborList, ParticleSet, Vector};
 use rsph_kernels::Kernel;
 use rsph_models::{Model, State};
@@ -85,6 +85,14 @@ struct Geometry<V: Vector> {
     boundary: Option<(Exterior<V>, BoundaryVectors<V>)>,
     /// The curved boundary of a region (`docs/theory.md` §13), with its conditions.
     curved: Option<CurvedBoundary<V>>,
+    /// Whether this is the whole set of a distributed run ([`Geometry::whole`]), which keeps
+    /// the consistent vectors of the mirror images for its shares.
+    whole: bool,
+    /// Those vectors (a bounded box, the consistent pair coefficients, the whole set).
+    images: Option<ImagePairs<V>>,
+    /// The curved boundary's vectors per particle (the consistent pair coefficients, the
+    /// whole set): their shared parts divide by densities summed over every particle.
+    curved_vectors: Option<Vec<Vec<rsph_operators::CurvedVector<V>>>>,
 }
 
 /// A run of the scheme on one particle set: the model, the kernel, the particles and their
@@ -128,6 +136,9 @@ pub struct Simulation<V: Vector, M: Model<V, P>, const P: usize> {
     initial: Diagnostics<P>,
     /// This rank's share of a distributed run ([`Simulation::new_distributed`]).
     part: Option<Part>,
+    /// The whole particle set of a distributed run with the consistent pair coefficients:
+    /// [`Simulation::with_boundary`] solves for them on it again, with the boundary.
+    whole_set: Option<ParticleSet<V>>,
 }
 
 /// A step that makes `max_i |u_i|` larger than this factor times its initial value is refused
@@ -198,12 +209,14 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
     /// What depends on the whole set is computed on the whole set, on every rank, as the serial
     /// run computes it, and each rank keeps its share: the per-particle kernel widths and the
     /// consistent pair coefficients (their solve is therefore not distributed: it costs every
-    /// rank the serial set-up's time and memory).
+    /// rank the serial set-up's time and memory). With the consistent coefficients the share
+    /// keeps the whole set's positions and volumes: [`Simulation::with_boundary`] solves for
+    /// them again with the boundary's terms.
     ///
     /// # Errors
     /// As [`Simulation::new`], [`rsph_geometry::GeometryError::Decomposition`] for more ranks
     /// than particles, and [`SolverError::BadOption`] for what is not distributed yet: moving
-    /// particles, and the consistent pair coefficients with boundary conditions.
+    /// particles.
     pub fn new_distributed(
         model: M,
         domain: Domain<V>,
@@ -223,20 +236,13 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             return refuse("model", "moving particles");
         }
         let consistent = matches!(options.pair_correction, PairCorrection::Consistent(_));
-        if consistent && (0..V::DIM).any(|a| !domain.is_periodic(a)) {
-            return refuse(
-                "pair_correction",
-                "the consistent pair coefficients with boundary conditions",
-            );
-        }
         options.validate()?;
         if kernel.dim() != V::DIM {
             return Err(kernel_dimension::<V>(&kernel));
         }
-        let whole = Geometry::whole(&domain, &kernel, &particles, &options)?;
+        let whole = Geometry::whole(&domain, &kernel, &particles, &options, None)?;
         let (local, part) = Part::split_with_list(&domain, &particles, &whole.neighbors, comm)?;
-        drop(particles);
-        Self::build(
+        let mut sim = Self::build(
             model,
             domain,
             kernel,
@@ -244,7 +250,10 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             u0,
             options,
             Some((part, whole)),
-        )
+        )?;
+        // `with_boundary` solves for the consistent coefficients again, with the boundary.
+        sim.whole_set = consistent.then_some(particles);
+        Ok(sim)
     }
 
     fn build(
@@ -301,6 +310,9 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             pairs: None,
             boundary: None,
             curved: None,
+            whole: false,
+            images: None,
+            curved_vectors: None,
         };
         geometry.list(&domain, &kernel, &x)?;
         let owned = part.as_ref().map(Part::owned);
@@ -367,6 +379,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             last: first.clone(),
             initial: first,
             part,
+            whole_set: None,
         };
         sim.fixed_geometry();
         Ok(sim)
@@ -537,6 +550,9 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
                 .pairs
                 .as_ref()
                 .map_or(0, |(p, _)| p.memory_bytes())
+            + self.whole_set.as_ref().map_or(0, |s| {
+                std::mem::size_of_val(s.positions()) + std::mem::size_of_val(s.volumes())
+            })
     }
 
     /// What the last build of the consistent pair vectors did (iterations, constraint
@@ -759,6 +775,12 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
 
     /// `B_i` (with the images of the faces, and `Ã_ij`) of the current positions.
     fn renormalize(&mut self) -> Result<(), SolverError> {
+        self.renormalize_with(None)
+    }
+
+    /// As [`Simulation::renormalize`]; a share of a distributed run takes `Ã_ij` from the
+    /// `whole` set's geometry.
+    fn renormalize_with(&mut self, whole: Option<&Geometry<V>>) -> Result<(), SolverError> {
         let part = self.part.as_ref();
         update_renormalization(
             &self.domain,
@@ -767,7 +789,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             &mut self.geometry,
             &self.options,
             part,
-            None,
+            whole,
         )
         .map_err(|e| rename(e, &|i| part.map_or(i, |p| p.global(i))))
     }
@@ -830,16 +852,22 @@ impl<V: Vector> Geometry<V> {
     /// not at others: 12 instead of 8 neighbours at 144²).
     /// The geometry of the whole set of a distributed run, as the serial run of fixed
     /// particles builds it: the kernel widths, the search radius, the neighbour lists and, with
-    /// the consistent pair coefficients, `B_i` and `Ã_ij` (no boundary: a distributed run with
-    /// both is refused).
+    /// the consistent pair coefficients, `B_i`, `Ã_ij` and, with `boundary` (the mirror images
+    /// of the box's faces and the curved boundary, not built yet), the consistent vectors of
+    /// the boundary.
     fn whole(
         domain: &Domain<V>,
         kernel: &Kernel,
         particles: &ParticleSet<V>,
         options: &SolverOptions,
+        boundary: Option<(Exterior<V>, Option<CurvedBoundary<V>>)>,
     ) -> Result<Self, SolverError> {
         let x = wrapped(domain, particles.positions().to_vec(), |i| i)?;
         let (widths, radius) = widths_and_radius(domain, kernel, &x, options, false)?;
+        let (boundary, curved) = match boundary {
+            Some((exterior, curved)) => (Some((exterior, BoundaryVectors::default())), curved),
+            None => (None, None),
+        };
         let mut g = Self {
             neighbors: NeighborList::default(),
             grid: CellGrid::default(),
@@ -848,8 +876,11 @@ impl<V: Vector> Geometry<V> {
             radius,
             widths,
             pairs: None,
-            boundary: None,
-            curved: None,
+            boundary,
+            curved,
+            whole: true,
+            images: None,
+            curved_vectors: None,
         };
         g.list(domain, kernel, &x)?;
         if matches!(options.pair_correction, PairCorrection::Consistent(_)) {
@@ -1061,46 +1092,68 @@ fn update_renormalization<V: Vector>(
         PairCorrection::Consistent(c) => Some(c),
         PairCorrection::Paper => None,
     };
-    // A share of a distributed run: the whole set's vectors of the share's pairs, solved at
-    // set-up as the serial run solves them (`Geometry::whole`).
-    if let (Some(part), Some(_)) = (part, consistent) {
-        let Some(whole) = whole.filter(|_| g.boundary.is_none()) else {
-            return Err(SolverError::BadOption {
-                option: "pair_correction",
-                message: "the consistent pair coefficients with boundary conditions are not \
-                          available in distributed runs yet"
-                    .to_owned(),
-            });
-        };
-        g.pairs = match &whole.pairs {
-            Some((pairs, report)) => Some((
-                pairs.restrict(&whole.neighbors, &g.neighbors, &part.local().global)?,
-                *report,
-            )),
-            None => None,
-        };
-        return Ok(());
+    // A share of a distributed run takes the whole set's vectors of its pairs, solved at set-up
+    // as the serial run solves them (`Geometry::whole`).
+    let share = part.zip(whole);
+    if part.is_some() && consistent.is_some() && share.is_none() {
+        return Err(SolverError::BadOption {
+            option: "pair_correction",
+            message: "the consistent pair coefficients of a distributed run are computed on the \
+                      whole set at set-up; they cannot be recomputed on a share"
+                .to_owned(),
+        });
     }
+    let restricted = |whole: &Geometry<V>, part: &Part, neighbors: &NeighborList| {
+        whole
+            .pairs
+            .as_ref()
+            .map(|(pairs, report)| {
+                let global = &part.local().global;
+                Ok::<_, SolverError>((
+                    pairs.restrict(&whole.neighbors, neighbors, global)?,
+                    *report,
+                ))
+            })
+            .transpose()
+    };
     match (&mut g.boundary, consistent) {
         // A region with a curved boundary (docs/theory.md §13): the constraints with the
         // boundary's terms, the shared boundary vectors.
         (Some((exterior, vectors)), Some(c)) if g.curved.is_some() => {
             let curved = g.curved.as_ref().expect("matched");
-            let shared: Vec<Vec<rsph_operators::CurvedVector<V>>> = (0..p.len())
-                .into_par_iter()
-                .with_min_len(MIN_LEN)
-                .map(|i| curved.vectors(&p, i))
-                .collect();
-            let targets = BoundaryTargets::new(
-                &p,
-                shared
-                    .iter()
-                    .enumerate()
-                    .flat_map(|(i, v)| v.iter().map(move |e| (i, e.shared, e.point))),
-            );
-            g.pairs = Some(ConsistentPairs::build_with_boundary(
-                &p, &g.renorm, &c, &targets,
-            )?);
+            let shared: Vec<Vec<rsph_operators::CurvedVector<V>>> = match share {
+                // The shared vectors divide by the nodes' densities over every particle: the
+                // whole set's.
+                Some((part, whole)) => {
+                    let all = whole.curved_vectors.as_ref().ok_or_else(|| {
+                        SolverError::InvalidOption(
+                            "the whole set of a distributed run has no curved vectors".to_owned(),
+                        )
+                    })?;
+                    let global = &part.local().global;
+                    global.iter().map(|&k| all[k as usize].clone()).collect()
+                }
+                None => (0..p.len())
+                    .into_par_iter()
+                    .with_min_len(MIN_LEN)
+                    .map(|i| curved.vectors(&p, i))
+                    .collect(),
+            };
+            g.pairs = match share {
+                Some((part, whole)) => restricted(whole, part, &g.neighbors)?,
+                None => {
+                    let targets = BoundaryTargets::new(
+                        &p,
+                        shared
+                            .iter()
+                            .enumerate()
+                            .flat_map(|(i, v)| v.iter().map(move |e| (i, e.shared, e.point))),
+                    );
+                    Some(ConsistentPairs::build_with_boundary(
+                        &p, &g.renorm, &c, &targets,
+                    )?)
+                }
+            };
             let first = exterior.faces().len();
             *vectors = BoundaryVectors::compute(&p, &g.renorm, exterior).with_curved(
                 p.len(),
@@ -1112,23 +1165,38 @@ fn update_renormalization<V: Vector>(
                         .collect()
                 },
             );
+            if g.whole {
+                g.curved_vectors = Some(shared);
+            }
         }
         // The consistent vectors of a bounded box: the interior pairs and the images from the
         // unfolded box (docs/theory.md §12, "Consistent pair coefficients").
         (Some((exterior, vectors)), Some(c)) => {
-            let images = match &mut g.pairs {
+            let images = match (share, &mut g.pairs) {
+                (Some((part, whole)), _) => {
+                    g.pairs = restricted(whole, part, &g.neighbors)?;
+                    let images = whole.images.as_ref().ok_or_else(|| {
+                        SolverError::InvalidOption(
+                            "the whole set of a distributed run has no image pairs".to_owned(),
+                        )
+                    })?;
+                    images.restrict(&part.local().global)
+                }
                 // Moving particles: warm started from the previous multipliers.
-                Some((pairs, report)) => {
+                (None, Some((pairs, report))) => {
                     let (images, r) = pairs.rebuild_bounded(&p, &g.renorm, &c)?;
                     *report = r;
                     images
                 }
-                None => {
+                (None, None) => {
                     let (pairs, images, r) = ConsistentPairs::build_bounded(&p, &g.renorm, &c)?;
                     g.pairs = Some((pairs, r));
                     images
                 }
             };
+            if g.whole {
+                g.images = Some(images.clone());
+            }
             let a = |i: usize, k: u32, faces: u8| images.get(i, k, faces).unwrap_or(V::ZERO);
             *vectors = BoundaryVectors::compute_with_pairs(&p, &g.renorm, exterior, Some(&a));
         }
@@ -1139,6 +1207,10 @@ fn update_renormalization<V: Vector>(
                 *vectors = std::mem::take(vectors)
                     .with_curved(p.len(), first, |i| curved.paper_vectors(&p, &g.renorm, i));
             }
+        }
+        (None, Some(_)) if share.is_some() => {
+            let (part, whole) = share.expect("matched");
+            g.pairs = restricted(whole, part, &g.neighbors)?;
         }
         // A bounded box without conditions yet: the consistent vectors wait for them
         // (`Simulation::with_boundary`); stepping without them is refused.

@@ -278,3 +278,42 @@ fn random_sets_with_voronoi_cells_in_a_closed_box() {
     };
     exact_with_images(&fx, "random");
 }
+
+#[test]
+fn a_subset_keeps_the_images_of_its_own_sources() {
+    // A corner of a closed square, as a rank of a distributed run holds it: each of its
+    // particles keeps exactly the images whose source is in the subset, renumbered, with the
+    // whole set's vectors bitwise; checked against the whole set's lists entry by entry.
+    let fx = Fixture::<DVec2>::new(
+        closed([false; 3]),
+        Distribution::Jittered {
+            amplitude: 0.3,
+            seed: 6,
+        },
+        12,
+        1.5,
+    );
+    let p = fx.particles();
+    let b = renormalized(&p);
+    let (_, images, _) = ConsistentPairs::build_bounded(&p, &b, &cg(1e-12)).unwrap();
+    let x = fx.set.positions();
+    let global: Vec<u32> = (0..fx.set.len() as u32)
+        .filter(|&g| x[g as usize].x < 0.4 && x[g as usize].y < 0.6)
+        .collect();
+    let sub = images.restrict(&global);
+    let (mut kept, mut dropped) = (0, 0);
+    for (l, &g) in global.iter().enumerate() {
+        let mut want = Vec::new();
+        for e in images.of(g as usize) {
+            match global.iter().position(|&s| s == e.source) {
+                Some(s) => want.push((s as u32, e.faces, e.a)),
+                None => dropped += 1,
+            }
+        }
+        let got: Vec<_> = sub.of(l).iter().map(|e| (e.source, e.faces, e.a)).collect();
+        assert!(got == want, "particle {g}: {got:?} against {want:?}");
+        kept += got.len();
+    }
+    // Both cases occur: images of the subset's own particles, and of others near the corner.
+    assert!(kept > 0 && dropped > 0, "{kept} kept, {dropped} dropped");
+}

@@ -20,8 +20,9 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
     /// [`SolverError::BadOption`] (option `boundary`) for a face without a condition, a
     /// condition on a periodic axis, data missing or given where the condition takes none, a
     /// condition the model does not have, moving particles whose transport field crosses a
-    /// face, or the consistent pair coefficients (not available with boundaries yet);
-    /// renormalization errors.
+    /// face, or the consistent pair coefficients with both box faces and a curved boundary;
+    /// renormalization errors. In a distributed run with the consistent pair coefficients
+    /// they are solved again on the whole set, with the boundary ([`Simulation::new_distributed`]).
     pub fn with_boundary(mut self, boundary: Boundary<V, P>) -> Result<Self, SolverError> {
         let conditions = Conditions::new(boundary, &self.domain, &self.model)?;
         let bad = |message: String| SolverError::BadOption {
@@ -61,8 +62,20 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         if self.slopes.is_some() {
             exterior = exterior.with_image_neighbours(conditions.valued_faces());
         }
+        // A share of a distributed run with the consistent coefficients: they are solved on
+        // the whole set again, now with the boundary, as the serial run solves them.
+        let whole = match &self.whole_set {
+            Some(set) => Some(super::Geometry::whole(
+                &self.domain,
+                &self.kernel,
+                set,
+                &self.options,
+                Some((exterior.clone(), self.geometry.curved.clone())),
+            )?),
+            None => None,
+        };
         self.geometry.boundary = Some((exterior, BoundaryVectors::default()));
-        self.renormalize()?;
+        self.renormalize_with(whole.as_ref())?;
         if self.moving {
             self.check_tangential_transport()?;
         }

@@ -368,6 +368,31 @@ fn consistent_coefficients_and_voronoi_widths_are_bitwise_the_serial_run() {
     }
 }
 
+#[test]
+fn consistent_coefficients_with_boundaries_are_bitwise_the_serial_run() {
+    // The whole set's solve with the boundary's terms: the mirror images of a box's faces
+    // (their vectors restricted to a rank's share as the interior pairs are) and a curved
+    // region's constraints.
+    let consistent = SolverOptions {
+        pair_correction: PairCorrection::Consistent(CorrectionOptions::default()),
+        ..muscl(Integrator::SspRk2)
+    };
+    let jitter = Distribution::Jittered {
+        amplitude: 0.25,
+        seed: 9,
+    };
+    let boxed = with_voronoi_volumes(acoustics_2d(
+        jitter,
+        false,
+        consistent,
+        Some(walls_and_absorbing),
+    ));
+    boxed.check("consistent, walls and absorbing faces");
+    let mut disk = disk_problem(consistent);
+    disk.t_end = 0.25;
+    disk.check("consistent, disk");
+}
+
 fn walls_and_absorbing() -> Boundary<DVec2, 3> {
     Boundary::new()
         .with(Face::parse("x-", 2).unwrap(), Condition::Absorbing, None)
@@ -400,8 +425,8 @@ fn rigid_disk() -> Boundary<DVec2, 3> {
         .with_tag("wall", Condition::Wall, None)
 }
 
-#[test]
-fn runs_in_a_curved_region_are_bitwise_the_serial_run() {
+/// The MUSCL pulse in the disk of radius 0.9 with a rigid wall, on a jittered fill.
+fn disk_problem(options: SolverOptions) -> Problem<DVec2, Acoustics, 3> {
     let region = disk();
     let set = Distribution::Jittered {
         amplitude: 0.25,
@@ -413,17 +438,21 @@ fn runs_in_a_curved_region_are_bitwise_the_serial_run() {
     let set = region.clip(set, 0.25 * h).unwrap();
     let w = voronoi_volumes_in(&region, set.positions()).unwrap();
     let set = ParticleSet::new(set.positions().to_vec(), w).unwrap();
-    let problem = Problem {
+    Problem {
         domain: *region.domain(),
         set,
         kernel: Kernel::new(KernelKind::WendlandC2, 2, 1.5 * h).unwrap(),
         model: Acoustics::new(1.0).unwrap(),
         u0: |x: DVec2| pulse(x * 0.5 + DVec2::splat(0.5)),
-        options: muscl(Integrator::SspRk3),
+        options,
         boundary: Some(rigid_disk),
         t_end: 0.4,
-    };
-    problem.check("disk, muscl ssp-rk3");
+    }
+}
+
+#[test]
+fn runs_in_a_curved_region_are_bitwise_the_serial_run() {
+    disk_problem(muscl(Integrator::SspRk3)).check("disk, muscl ssp-rk3");
 }
 
 #[test]
@@ -502,48 +531,6 @@ fn what_cannot_be_distributed_is_refused_clearly() {
             .contains("moving particles are not available in distributed runs"),
         "{e}"
     );
-    // The consistent coefficients with boundary conditions: a box with faces, refused at once,
-    // and a region in a periodic box, refused with its conditions.
-    let consistent = SolverOptions {
-        pair_correction: PairCorrection::Consistent(CorrectionOptions::default()),
-        ..SolverOptions::default()
-    };
-    let bounded = acoustics_2d(Distribution::Lattice, false, consistent, None);
-    let message = "the consistent pair coefficients with boundary conditions are not available \
-                   in distributed runs";
-    let e = Simulation::new_distributed(
-        bounded.model,
-        bounded.domain,
-        bounded.kernel,
-        bounded.set.clone(),
-        pulse,
-        consistent,
-        comm.clone(),
-    )
-    .err()
-    .unwrap();
-    assert!(e.to_string().contains(message), "{e}");
-    let region = disk();
-    let set = Distribution::Lattice
-        .generate(region.domain(), &[20, 20])
-        .unwrap();
-    let h = set.spacing();
-    let set = region.clip(set, 0.25 * h).unwrap();
-    let w = voronoi_volumes_in(&region, set.positions()).unwrap();
-    let set = ParticleSet::new(set.positions().to_vec(), w).unwrap();
-    let kernel = Kernel::new(KernelKind::WendlandC2, 2, 1.5 * h).unwrap();
-    let sim = Simulation::new_distributed(
-        Acoustics::new(1.0).unwrap(),
-        *region.domain(),
-        kernel,
-        set,
-        pulse,
-        consistent,
-        comm.clone(),
-    )
-    .unwrap();
-    let e = sim.with_boundary(rigid_disk()).err().unwrap();
-    assert!(e.to_string().contains(message), "{e}");
 }
 
 /// A run stopped on some number of ranks continues on another (or serially) bitwise: the
