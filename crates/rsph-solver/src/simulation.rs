@@ -299,21 +299,11 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             None => widths_and_radius(&domain, &kernel, &x, &options, moving)?,
         };
         let n = x.len();
-        let mut geometry = Geometry {
-            neighbors: NeighborList::default(),
-            grid: CellGrid::default(),
-            renorm: Renormalization::identity(n),
-            // Only moving particles need the positions of the last build (Verlet skin).
-            reference: if moving { x.clone() } else { Vec::new() },
-            radius,
-            widths,
-            pairs: None,
-            boundary: None,
-            curved: None,
-            whole: false,
-            images: None,
-            curved_vectors: None,
-        };
+        let mut geometry = Geometry::empty(n, radius, widths);
+        // Only moving particles need the positions of the last build (Verlet skin).
+        if moving {
+            geometry.reference.clone_from(&x);
+        }
         geometry.list(&domain, &kernel, &x)?;
         let owned = part.as_ref().map(Part::owned);
         update_renormalization(
@@ -850,6 +840,25 @@ impl<V: Vector> Geometry<V> {
     /// round-off of the positions, and whether the search keeps them depends on that round-off
     /// (on a lattice at `η = 1` the pairs at distance `2h = κε` are kept at some resolutions and
     /// not at others: 12 instead of 8 neighbours at 144²).
+    /// The geometry of `n` particles before their lists are built: search `radius`, the
+    /// per-particle width factors, `B_i = I`, no boundary.
+    fn empty(n: usize, radius: f64, widths: Option<Vec<f64>>) -> Self {
+        Self {
+            neighbors: NeighborList::default(),
+            grid: CellGrid::default(),
+            renorm: Renormalization::identity(n),
+            reference: Vec::new(),
+            radius,
+            widths,
+            pairs: None,
+            boundary: None,
+            curved: None,
+            whole: false,
+            images: None,
+            curved_vectors: None,
+        }
+    }
+
     /// The geometry of the whole set of a distributed run, as the serial run of fixed
     /// particles builds it: the kernel widths, the search radius, the neighbour lists and, with
     /// the consistent pair coefficients, `B_i`, `Ã_ij` and, with `boundary` (the mirror images
@@ -869,18 +878,10 @@ impl<V: Vector> Geometry<V> {
             None => (None, None),
         };
         let mut g = Self {
-            neighbors: NeighborList::default(),
-            grid: CellGrid::default(),
-            renorm: Renormalization::identity(x.len()),
-            reference: Vec::new(),
-            radius,
-            widths,
-            pairs: None,
             boundary,
             curved,
             whole: true,
-            images: None,
-            curved_vectors: None,
+            ..Self::empty(x.len(), radius, widths)
         };
         g.list(domain, kernel, &x)?;
         if matches!(options.pair_correction, PairCorrection::Consistent(_)) {
