@@ -154,6 +154,12 @@ fn real_main(cli: Cli, ranks: Option<run::Ranks>) -> Result<()> {
                     d.exchange_seconds,
                     d.exchanges
                 );
+                if d.redistributions > 0 {
+                    println!(
+                        "moving particles: {} redistributions, {} of them cut the ranges again",
+                        d.redistributions, d.repartitions
+                    );
+                }
             }
             if let Some(e) = s.l2_error {
                 println!(

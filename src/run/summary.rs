@@ -64,7 +64,8 @@ pub struct RunSummary {
 pub struct DistributedSummary {
     /// Number of ranks.
     pub ranks: usize,
-    /// `max_r work_r / mean_r work_r` of the decomposition (work: `Σ (1 + neighbours)`).
+    /// `max_r work_r / mean_r work_r` of the decomposition (work: `Σ (1 + neighbours)`); for
+    /// moving particles, of the last redistribution.
     pub imbalance: f64,
     /// Halo particles of all ranks together, per particle of the run.
     pub halo_per_particle: f64,
@@ -76,6 +77,10 @@ pub struct DistributedSummary {
     pub exchanges: usize,
     /// The largest wall time a rank spent in them, seconds (waiting for its peers included).
     pub exchange_seconds: f64,
+    /// Moving particles: the shares formed again around the new positions (one per rebuild
+    /// of the neighbour lists), and how many of those cut the Morton ranges again.
+    pub redistributions: usize,
+    pub repartitions: usize,
 }
 
 /// What left through the faces of the box (`docs/theory.md` §12).
@@ -143,6 +148,8 @@ fn distributed(sim: &dyn DynSimulation) -> Option<DistributedSummary> {
         messages_per_exchange: sums[2] as usize,
         exchanges,
         exchange_seconds: slowest[0],
+        redistributions: part.redistributions().0,
+        repartitions: part.redistributions().1,
     })
 }
 

@@ -3,8 +3,8 @@
 //! distributed, the serial run's frames (the states of every particle bitwise, read back
 //! through the `.pvtu` indices), its checkpoint (bitwise) and its diagnostics (the step sizes
 //! bitwise, the sums to round-off), its particle CSV files (byte for byte) and its probes (to
-//! round-off); a run stopped on 3 ranks continues on 2 bitwise; bad input ends every rank with a
-//! clear message.
+//! round-off); a run stopped on 3 ranks continues on 2 bitwise (fixed and moving particles); bad
+//! input ends every rank with a clear message.
 
 use rsph::io::{Checkpoint, VtuData, read_pvtu, read_vtu};
 use std::path::{Path, PathBuf};
@@ -14,9 +14,9 @@ use std::time::{Duration, Instant};
 /// The examples compared: first order and MUSCL, periodic boxes, walls, absorbing, inflow and
 /// traction-free faces, a region with curved walls, the consistent pair coefficients (two-level
 /// and Cholesky solvers; periodic, in a box with walls, in a polygon region) and Voronoi kernel
-/// widths on disordered sets, 1D, 2D and 3D, closed-form, general and variable-coefficient
-/// models.
-const EXAMPLES: [&str; 15] = [
+/// widths on disordered sets, moving particles (migrating between the ranks), 1D, 2D and 3D,
+/// closed-form, general and variable-coefficient models.
+const EXAMPLES: [&str; 17] = [
     "acoustics-2d",
     "acoustics-2d-muscl",
     "acoustics-2d-disordered",
@@ -32,6 +32,8 @@ const EXAMPLES: [&str; 15] = [
     "variable-coefficient-1d",
     "elastic-strip",
     "linearized-euler-2d",
+    "moving-particles-2d",
+    "advection-lagrangian-2d",
 ];
 
 fn example(name: &str) -> PathBuf {
@@ -291,29 +293,34 @@ fn probes_and_particle_files_of_distributed_runs_are_the_serial_runs() {
     }
 }
 
+/// Fixed particles and moving ones (whose shares are formed again around the checkpoint's
+/// reference positions), stopped at a step that is not a rebuild of the lists.
 #[test]
 fn a_run_stopped_on_three_ranks_continues_on_two_bitwise() {
     let root = tempfile::tempdir().unwrap();
-    let config = example("acoustics-2d-muscl");
-    let serial = root.path().join("serial");
-    succeeded("serial", &rsph(0, &config, &serial, &[]));
-    let out = root.path().join("restarted");
-    succeeded(
-        "3 ranks, stopped",
-        &rsph(3, &config, &out, &["--stop-after", "40"]),
-    );
-    let ck = out.join("checkpoint.rsphck");
-    assert_eq!(Checkpoint::read(&ck).unwrap().step, 40);
-    let ck = ck.to_string_lossy().into_owned();
-    succeeded(
-        "2 ranks, restarted",
-        &rsph(2, &config, &out, &["--restart", &ck]),
-    );
-    let last = frames(&serial).pop().unwrap();
-    let a = read_vtu(serial.join(&last)).unwrap();
-    let b = read_pvtu(out.join(frames(&out).pop().unwrap())).unwrap();
-    same_frame(&a, &b, "restarted on 2 ranks");
-    same_checkpoint(&serial, &out, "restarted on 2 ranks");
+    for (name, stop) in [("acoustics-2d-muscl", 40), ("advection-lagrangian-2d", 23)] {
+        let config = example(name);
+        let serial = root.path().join(format!("{name}-serial"));
+        succeeded(name, &rsph(0, &config, &serial, &[]));
+        let out = root.path().join(format!("{name}-restarted"));
+        let stop_after = stop.to_string();
+        succeeded(
+            &format!("{name}: 3 ranks, stopped"),
+            &rsph(3, &config, &out, &["--stop-after", &stop_after]),
+        );
+        let ck = out.join("checkpoint.rsphck");
+        assert_eq!(Checkpoint::read(&ck).unwrap().step, stop);
+        let ck = ck.to_string_lossy().into_owned();
+        succeeded(
+            &format!("{name}: 2 ranks, restarted"),
+            &rsph(2, &config, &out, &["--restart", &ck]),
+        );
+        let last = frames(&serial).pop().unwrap();
+        let a = read_vtu(serial.join(&last)).unwrap();
+        let b = read_pvtu(out.join(frames(&out).pop().unwrap())).unwrap();
+        same_frame(&a, &b, &format!("{name} restarted on 2 ranks"));
+        same_checkpoint(&serial, &out, &format!("{name} restarted on 2 ranks"));
+    }
 }
 
 #[test]
@@ -328,8 +335,8 @@ fn bad_distributed_runs_end_every_rank_with_a_clear_error() {
         ),
         (
             "moving-particles-2d",
-            vec![],
-            "moving particles are not available in distributed runs yet",
+            vec!["--set", "scheme.pair_correction=consistent"],
+            "consistent pair coefficients of moving particles",
         ),
     ];
     for (name, args, message) in cases {

@@ -87,7 +87,7 @@ pub use boundary::{Boundary, BoundaryData, BoundaryFlux, BoundaryPoints};
 pub use diagnostics::{Diagnostics, ExactFn};
 pub use dynamic::{DiagnosticsView, DynSimulation, FlatSnapshot};
 pub use muscl::Limiter;
-pub use partition::{Communicator, HALO_DEPTH, Part};
+pub use partition::{Communicator, HALO_DEPTH, Part, REPARTITION_IMBALANCE};
 pub use rsph_correction::{CorrectionOptions, CorrectionReport, CorrectionSolver};
 pub use rsph_geometry::Face;
 pub use rsph_models::Condition;

@@ -13,8 +13,11 @@
 //! slopes and the local bounds of `j` are computed from the same numbers in the same order as
 //! in the serial run; and the time step is a minimum, exact under any reduction order.
 
+mod redistribute;
+pub use redistribute::REPARTITION_IMBALANCE;
+
 use rsph_geometry::{
-    Decomposition, Domain, GeometryError, LocalSet, NeighborList, ParticleSet, Vector,
+    Decomposition, Domain, GeometryError, LocalSet, NeighborList, ParticleSet, Vector, morton_key,
 };
 use rsph_kernels::Kernel;
 use rsph_models::State;
@@ -63,6 +66,12 @@ pub struct Part {
     /// Halo exchanges so far, and the wall time spent in them (packing, transport, unpacking).
     exchanges: usize,
     exchange_time: std::time::Duration,
+    /// The Morton keys where the ranks' ranges start, from rank 1 on (moving particles:
+    /// `redistribute`); empty until known.
+    cuts: Vec<u64>,
+    /// Redistributions of moving particles so far, and how many cut the ranges again.
+    redistributions: usize,
+    repartitions: usize,
 }
 
 impl std::fmt::Debug for Part {
@@ -122,7 +131,17 @@ impl Part {
             .iter()
             .map(|&g| set.volumes()[g as usize])
             .collect();
-        let part = Self::new(local, comm, d.imbalance(), x.len());
+        let mut part = Self::new(local, comm, d.imbalance(), x.len());
+        // Where each rank's piece starts along the curve: the ranges moving particles keep.
+        part.cuts = (1..d.ranks())
+            .map(|r| {
+                let first = d
+                    .owned(r)
+                    .iter()
+                    .map(|&g| morton_key(domain, x[g as usize]));
+                first.min().expect("every rank owns a particle")
+            })
+            .collect();
         Ok((ParticleSet::new(positions, volumes)?, part))
     }
 
@@ -138,6 +157,9 @@ impl Part {
             local,
             comm,
             imbalance,
+            cuts: Vec::new(),
+            redistributions: 0,
+            repartitions: 0,
         }
     }
 
@@ -165,7 +187,8 @@ impl Part {
     pub fn global(&self, i: usize) -> usize {
         self.local.global[i] as usize
     }
-    /// `max_r work_r / mean_r work_r` of the decomposition.
+    /// `max_r work_r / mean_r work_r` of the decomposition (for moving particles, of the last
+    /// redistribution).
     pub fn imbalance(&self) -> f64 {
         self.imbalance
     }
@@ -173,6 +196,12 @@ impl Part {
     pub fn halo_traffic(&self, components: usize) -> (usize, usize) {
         let values: usize = self.local.send.iter().map(|(_, l)| l.len()).sum();
         (values * components * 8, self.local.send.len())
+    }
+
+    /// Redistributions of moving particles so far (one per neighbour rebuild), and how many of
+    /// them cut the Morton curve again ([`REPARTITION_IMBALANCE`]).
+    pub fn redistributions(&self) -> (usize, usize) {
+        (self.redistributions, self.repartitions)
     }
 
     /// Halo exchanges so far and the wall time they took on this rank, seconds (waiting for

@@ -8,6 +8,7 @@ use crate::partition::{Communicator, Part};
 use crate::scheme;
 
 mod boundary;
+mod migrate;
 mod step;
 use crate::{
     DAMPING_REACH, Integrator, KernelWidth, PairCorrection, Reconstruction, SolverError,
@@ -215,8 +216,11 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
     ///
     /// # Errors
     /// As [`Simulation::new`], [`rsph_geometry::GeometryError::Decomposition`] for more ranks
-    /// than particles, and [`SolverError::BadOption`] for what is not distributed yet: moving
-    /// particles.
+    /// than particles, and [`SolverError::BadOption`] for what is not distributed yet: the
+    /// consistent pair coefficients of moving particles.
+    ///
+    /// Moving particles migrate between the ranks, and the halo follows them, whenever the
+    /// neighbour lists are rebuilt (`docs/scaling.md`, "Moving particles").
     pub fn new_distributed(
         model: M,
         domain: Domain<V>,
@@ -226,21 +230,22 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         options: SolverOptions,
         comm: Arc<dyn Communicator>,
     ) -> Result<Self, SolverError> {
-        let refuse = |option: &'static str, what: &str| {
-            Err(SolverError::BadOption {
-                option,
-                message: format!("{what} are not available in distributed runs yet"),
-            })
-        };
-        if model.has_transport() {
-            return refuse("model", "moving particles");
-        }
         let consistent = matches!(options.pair_correction, PairCorrection::Consistent(_));
+        let moving = model.has_transport();
+        if moving && consistent {
+            return Err(SolverError::BadOption {
+                option: "pair_correction",
+                message: "the consistent pair coefficients of moving particles are not \
+                          available in distributed runs yet: they are solved on the whole set, \
+                          on every rank, at set-up, and cannot follow the particles"
+                    .to_owned(),
+            });
+        }
         options.validate()?;
         if kernel.dim() != V::DIM {
             return Err(kernel_dimension::<V>(&kernel));
         }
-        let whole = Geometry::whole(&domain, &kernel, &particles, &options, None)?;
+        let whole = Geometry::whole(&domain, &kernel, &particles, &options, moving, None)?;
         let (local, part) = Part::split_with_list(&domain, &particles, &whole.neighbors, comm)?;
         let mut sim = Self::build(
             model,
@@ -578,27 +583,36 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
     /// The whole run's snapshot on rank 0 (owned particles gathered by global index).
     fn gathered_snapshot(&self, part: &Part) -> Snapshot<V, P> {
         let d = V::DIM;
-        let stride = 1 + d + 1 + P;
+        let stride = 1 + d + 1 + P + d;
+        // Moving particles: the positions of the last build (the lists are built from them).
+        let reference = if self.moving {
+            &self.geometry.reference
+        } else {
+            &self.state.x
+        };
         let mut mine = Vec::with_capacity(stride * self.len());
         for i in (0..self.len()).filter(|&i| part.owned()[i]) {
             mine.push(part.global(i) as f64);
             mine.extend((0..d).map(|a| self.state.x[i].get(a)));
             mine.push(self.state.w[i]);
             mine.extend_from_slice(&self.state.u[i]);
+            mine.extend((0..d).map(|a| reference[i].get(a)));
         }
         let all = part.communicator().gather(&mine);
         let n = if part.is_root() { part.total() } else { 0 };
         let (mut x, mut w, mut u) = (vec![V::ZERO; n], vec![0.0; n], vec![[0.0; P]; n]);
+        let mut reference = vec![V::ZERO; n];
         for r in all.chunks_exact(stride) {
             let g = r[0] as usize;
             x[g] = V::from_fn(|a| r[1 + a]);
             w[g] = r[1 + d];
-            u[g].copy_from_slice(&r[2 + d..]);
+            u[g].copy_from_slice(&r[2 + d..2 + d + P]);
+            reference[g] = V::from_fn(|a| r[2 + d + P + a]);
         }
         Snapshot {
             time: self.time,
             step: self.step,
-            reference_positions: x.clone(),
+            reference_positions: reference,
             positions: x,
             volumes: w,
             states: u,
@@ -617,43 +631,26 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
     /// # Errors
     /// [`SolverError::InvalidInitialState`] when the sizes differ or a value is not finite.
     pub fn restore(&mut self, snap: Snapshot<V, P>) -> Result<(), SolverError> {
-        let snap = match &self.part {
-            Some(part)
-                if snap.states.len() == part.total() && part.total() == snap.positions.len() =>
-            {
-                let pick = |g: &u32| *g as usize;
-                let global = &part.local().global;
-                Snapshot {
-                    positions: global.iter().map(|g| snap.positions[pick(g)]).collect(),
-                    volumes: global.iter().map(|g| snap.volumes[pick(g)]).collect(),
-                    states: global.iter().map(|g| snap.states[pick(g)]).collect(),
-                    reference_positions: global
-                        .iter()
-                        .map(|g| snap.reference_positions[pick(g)])
-                        .collect(),
-                    ..snap
-                }
-            }
-            Some(part) => {
-                return Err(SolverError::InvalidInitialState(format!(
-                    "the snapshot holds {} particles, the distributed run {}",
-                    snap.states.len(),
-                    part.total()
-                )));
-            }
-            None => snap,
-        };
-        let n = self.len();
         let sizes = [
             snap.positions.len(),
             snap.volumes.len(),
             snap.states.len(),
             snap.reference_positions.len(),
         ];
-        if sizes.iter().any(|&s| s != n) {
-            return Err(SolverError::InvalidInitialState(format!(
-                "snapshot sizes {sizes:?} do not match the {n} particles of this run"
-            )));
+        match &self.part {
+            Some(part) if sizes.iter().any(|&s| s != part.total()) => {
+                return Err(SolverError::InvalidInitialState(format!(
+                    "the snapshot holds {sizes:?} particles, the distributed run {}",
+                    part.total()
+                )));
+            }
+            None if sizes.iter().any(|&s| s != self.len()) => {
+                return Err(SolverError::InvalidInitialState(format!(
+                    "snapshot sizes {sizes:?} do not match the {} particles of this run",
+                    self.len()
+                )));
+            }
+            _ => {}
         }
         let bad = snap
             .positions
@@ -680,6 +677,26 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
                 "snapshot time or error is not finite".to_owned(),
             ));
         }
+        // A share keeps what it holds: for moving particles, the share is formed again around
+        // the snapshot's reference positions (the run may have had another number of ranks).
+        let snap = match &self.part {
+            Some(_) if self.moving => self.redistribute_snapshot(snap)?,
+            Some(part) => {
+                let pick = |g: &u32| *g as usize;
+                let global = &part.local().global;
+                Snapshot {
+                    positions: global.iter().map(|g| snap.positions[pick(g)]).collect(),
+                    volumes: global.iter().map(|g| snap.volumes[pick(g)]).collect(),
+                    states: global.iter().map(|g| snap.states[pick(g)]).collect(),
+                    reference_positions: global
+                        .iter()
+                        .map(|g| snap.reference_positions[pick(g)])
+                        .collect(),
+                    ..snap
+                }
+            }
+            None => snap,
+        };
         let g = &mut self.geometry;
         g.list(&self.domain, &self.kernel, &snap.reference_positions)?;
         if self.moving {
@@ -869,10 +886,11 @@ impl<V: Vector> Geometry<V> {
         kernel: &Kernel,
         particles: &ParticleSet<V>,
         options: &SolverOptions,
+        moving: bool,
         boundary: Option<(Exterior<V>, Option<CurvedBoundary<V>>)>,
     ) -> Result<Self, SolverError> {
         let x = wrapped(domain, particles.positions().to_vec(), |i| i)?;
-        let (widths, radius) = widths_and_radius(domain, kernel, &x, options, false)?;
+        let (widths, radius) = widths_and_radius(domain, kernel, &x, options, moving)?;
         let (boundary, curved) = match boundary {
             Some((exterior, curved)) => (Some((exterior, BoundaryVectors::default())), curved),
             None => (None, None),
@@ -920,26 +938,44 @@ impl<V: Vector> Geometry<V> {
 /// presence was decided by round-off anyway.
 pub(crate) const EDGE_TOLERANCE: f64 = 1e-9;
 
-/// Rebuilds the neighbour lists when a particle moved more than half the skin since the last
-/// build, then recomputes `B_i` (and `Ã_ij`).
+/// Whether the neighbour lists of stage `s` are due for a rebuild: some particle (of any rank)
+/// moved more than half the skin since the last build.
+fn rebuild_due<V: Vector, const P: usize>(
+    domain: &Domain<V>,
+    kernel: &Kernel,
+    s: &Stage<V, P>,
+    g: &Geometry<V>,
+    part: Option<&Part>,
+) -> bool {
+    let owned = part.map(Part::owned);
+    let max_move =
+        s.x.par_iter()
+            .zip(g.reference.par_iter())
+            .enumerate()
+            .filter(|&(i, _)| owned.is_none_or(|o| o[i]))
+            .map(|(_, (&x, &r))| domain.displacement(x, r).norm())
+            .reduce(|| 0.0, f64::max);
+    let max_move = part.map_or(max_move, |p| p.max(max_move));
+    let skin = g.radius - kernel.support_radius();
+    2.0 * max_move >= skin
+}
+
+/// Rebuilds the neighbour lists when `rebuild` ([`rebuild_due`]), then recomputes `B_i` (and
+/// `Ã_ij`).
 fn refresh_geometry<V: Vector, const P: usize>(
     domain: &Domain<V>,
     kernel: &Kernel,
     s: &Stage<V, P>,
     g: &mut Geometry<V>,
     options: &SolverOptions,
+    (part, rebuild): (Option<&Part>, bool),
 ) -> Result<(), SolverError> {
-    let max_move =
-        s.x.par_iter()
-            .zip(g.reference.par_iter())
-            .map(|(&x, &r)| domain.displacement(x, r).norm())
-            .reduce(|| 0.0, f64::max);
-    let skin = g.radius - kernel.support_radius();
-    if 2.0 * max_move >= skin {
+    if rebuild {
         g.list(domain, kernel, &s.x)?;
         g.reference.clone_from(&s.x);
     }
-    update_renormalization(domain, kernel, (&s.x, &s.w), g, options, None, None)
+    update_renormalization(domain, kernel, (&s.x, &s.w), g, options, part, None)
+        .map_err(|e| rename(e, &|i| part.map_or(i, |p| p.global(i))))
 }
 
 /// A renormalization error naming its particle by `name(i)` (the global index in a

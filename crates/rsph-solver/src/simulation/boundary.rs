@@ -70,6 +70,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
                 &self.kernel,
                 set,
                 &self.options,
+                self.moving,
                 Some((exterior.clone(), self.geometry.curved.clone())),
             )?),
             None => None,

@@ -2,7 +2,7 @@
 //! Euler (the paper's integrator, Lanson & Vila 2005, eq. (8) with the corrections of
 //! `docs/theory.md` §6) and the SSP Runge–Kutta schemes as convex combinations of Euler steps.
 
-use super::{GROWTH_LIMIT, Simulation, Stage, largest, refresh_geometry};
+use super::{GROWTH_LIMIT, Simulation, Stage, largest, rebuild_due, refresh_geometry};
 use crate::boundary::BoundaryFlux;
 use crate::partition::Part;
 use crate::{Integrator, PairCorrection, SolverError, scheme};
@@ -145,19 +145,34 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
                 Src::Stage1 => &mut self.stages[1].u,
             });
         }
-        let from = match src {
-            Src::State => &self.state,
-            Src::Stage1 => &self.stages[1],
-        };
         if self.moving {
+            let from = match src {
+                Src::State => &self.state,
+                Src::Stage1 => &self.stages[1],
+            };
+            let (domain, kernel) = (&self.domain, &self.kernel);
+            let rebuild = rebuild_due(domain, kernel, from, &self.geometry, self.part.as_ref());
+            if rebuild && self.part.is_some() {
+                // The particles migrate and the halo follows them (`crate::partition`).
+                self.redistribute(src)?;
+            }
+            let from = match src {
+                Src::State => &self.state,
+                Src::Stage1 => &self.stages[1],
+            };
             refresh_geometry(
                 &self.domain,
                 &self.kernel,
                 from,
                 &mut self.geometry,
                 &self.options,
+                (self.part.as_ref(), rebuild),
             )?;
         }
+        let from = match src {
+            Src::State => &self.state,
+            Src::Stage1 => &self.stages[1],
+        };
         let p = self.geometry.particles(&self.domain, &self.kernel, from);
         let fr = self.geometry.pairs(p);
         let (model, out) = (&self.model, &mut self.rhs);
@@ -343,7 +358,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
 
 /// Which buffer an Euler stage starts from.
 #[derive(Clone, Copy)]
-enum Src {
+pub(super) enum Src {
     State,
     Stage1,
 }

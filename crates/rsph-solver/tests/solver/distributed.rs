@@ -5,7 +5,9 @@
 
 use rsph_geometry::{DVec2, DVec3, Distribution, Domain, Face, ParticleSet, Region, Role, Vector};
 use rsph_kernels::{Kernel, KernelKind};
-use rsph_models::{Acoustics, Advection, Condition, Model, State};
+use rsph_models::{
+    Acoustics, Advection, CompressiveAdvection, Condition, Model, State, Transported,
+};
 use rsph_operators::{voronoi_volumes, voronoi_volumes_in};
 use rsph_solver::{
     Boundary, Communicator, CorrectionOptions, Integrator, KernelWidth, Limiter, PairCorrection,
@@ -513,7 +515,7 @@ fn what_cannot_be_distributed_is_refused_clearly() {
             .contains("2 particles cannot be shared by 3 ranks"),
         "{e}"
     );
-    // Moving particles.
+    // The consistent coefficients of moving particles.
     let moving = rsph_models::LagrangianAdvection::new(DVec2::new(1.0, 0.5)).unwrap();
     let e = Simulation::new_distributed(
         moving,
@@ -521,15 +523,125 @@ fn what_cannot_be_distributed_is_refused_clearly() {
         problem.kernel,
         problem.set.clone(),
         |_| [0.0],
-        SolverOptions::default(),
+        SolverOptions {
+            pair_correction: PairCorrection::Consistent(CorrectionOptions::default()),
+            ..SolverOptions::default()
+        },
         comm.clone(),
     )
     .err()
     .unwrap();
     assert!(
-        e.to_string()
-            .contains("moving particles are not available in distributed runs"),
+        e.to_string().contains(
+            "`pair_correction`: the consistent pair coefficients of moving particles are not \
+             available in distributed runs yet"
+        ),
         "{e}"
+    );
+}
+
+/// Scalar advection on particles that move with the compressive field `a = 0.2 sin(2π x)`
+/// (spacings change by up to `e^{±0.4π t}`): the lists are rebuilt as they go.
+fn compressive(options: SolverOptions) -> Problem<DVec2, CompressiveAdvection<DVec2>, 1> {
+    let domain = Domain::<DVec2>::unit_periodic();
+    let set = Distribution::Jittered {
+        amplitude: 0.3,
+        seed: 11,
+    }
+    .generate(&domain, &[24, 24])
+    .unwrap();
+    let kernel = Kernel::new(KernelKind::WendlandC2, 2, 1.5 * set.spacing()).unwrap();
+    let model = CompressiveAdvection::new(
+        DVec2::new(1.0, 0.5),
+        0.2,
+        DVec2::splat(std::f64::consts::TAU),
+    )
+    .unwrap();
+    Problem {
+        domain,
+        set,
+        kernel,
+        model,
+        u0: |x| [pulse(x)[0]],
+        options,
+        boundary: None,
+        t_end: 0.5,
+    }
+}
+
+/// Moving particles: the particles migrate between the ranks and the halo follows them at
+/// every rebuild of the lists, and the states stay bitwise the serial run's.
+#[test]
+fn moving_particles_are_bitwise_the_serial_run() {
+    let options = [SolverOptions::default(), muscl(Integrator::SspRk3)];
+    for (what, options) in ["euler", "muscl ssp-rk3"].into_iter().zip(options) {
+        compressive(options).check(&format!("compressive transport, {what}"));
+    }
+    // A uniform flow through a box with walls along it: every particle crosses the seam.
+    let mut problem = acoustics_2d(
+        Distribution::Lattice,
+        false,
+        muscl(Integrator::SspRk2),
+        None,
+    );
+    problem.domain = Domain::new(DVec2::ZERO, DVec2::ONE, [true, false, false]).unwrap();
+    let flow = Transported::new(problem.model, DVec2::new(1.5, 0.0), "moving");
+    let problem = Problem {
+        domain: problem.domain,
+        set: problem.set,
+        kernel: problem.kernel,
+        model: flow.unwrap(),
+        u0: problem.u0,
+        options: problem.options,
+        boundary: Some(|| {
+            Boundary::new()
+                .with(Face::parse("y-", 2).unwrap(), Condition::Wall, None)
+                .with(Face::parse("y+", 2).unwrap(), Condition::Absorbing, None)
+        }),
+        t_end: problem.t_end,
+    };
+    problem.check("transported acoustics between a wall and an absorbing face");
+}
+
+/// What the shares of a moving run do: the lists are rebuilt, owned particles change ranks,
+/// the ranges are cut again when the work drifts apart, and every particle keeps one owner.
+#[test]
+fn moving_particles_migrate_between_the_ranks() {
+    let problem = compressive(muscl(Integrator::SspRk3));
+    let runs = problem.on_ranks(3, |mut sim| {
+        let owned = |sim: &Simulation<DVec2, _, 1>| -> Vec<usize> {
+            let part = sim.part().unwrap();
+            (0..sim.len())
+                .filter(|&i| part.owned()[i])
+                .map(|i| part.global(i))
+                .collect()
+        };
+        let before = owned(&sim);
+        sim.advance_to(problem.t_end, |_| {}).unwrap();
+        let part = sim.part().unwrap();
+        (
+            before,
+            owned(&sim),
+            part.redistributions(),
+            part.imbalance(),
+        )
+    });
+    let mut owners = vec![0; problem.set.len()];
+    for (r, (before, after, (rebuilds, recuts), imbalance)) in runs.iter().enumerate() {
+        assert!(*rebuilds >= 3, "rank {r}: {rebuilds} redistributions");
+        assert!(*recuts >= 1, "rank {r}: the ranges were never cut again");
+        assert!(
+            *imbalance <= rsph_solver::REPARTITION_IMBALANCE,
+            "rank {r}: imbalance {imbalance}"
+        );
+        assert_ne!(before, after, "rank {r}: no particle changed ranks");
+        for &g in after {
+            owners[g] += 1;
+        }
+    }
+    assert!(
+        owners.iter().all(|&c| c == 1),
+        "every particle has one owner"
     );
 }
 
@@ -581,6 +693,52 @@ fn snapshots_continue_on_another_number_of_ranks_bitwise() {
             assert_eq!(
                 u,
                 serial.states()[g],
+                "{first} then {second} ranks: particle {g}"
+            );
+        }
+    }
+}
+
+/// A moving run stopped on some number of ranks continues on another bitwise: the snapshot
+/// holds the positions of the last neighbour build, and the restored shares are formed again
+/// around them.
+#[test]
+fn moving_snapshots_continue_on_another_number_of_ranks_bitwise() {
+    let problem = compressive(muscl(Integrator::SspRk3));
+    let half = 0.43 * problem.t_end;
+    let mut serial = Simulation::new(
+        problem.model.clone(),
+        problem.domain,
+        problem.kernel,
+        problem.set.clone(),
+        problem.u0,
+        problem.options,
+    )
+    .unwrap();
+    serial.advance_to(half, |_| {}).unwrap();
+    serial.advance_to(problem.t_end, |_| {}).unwrap();
+    for (first, second) in [(3, 2), (1, 4)] {
+        let snaps = problem.on_ranks(first, |mut sim| {
+            sim.advance_to(half, |_| {}).unwrap();
+            sim.snapshot()
+        });
+        let snap = &snaps[0];
+        // The last build was not at the stop: the reference positions are not the positions.
+        assert_ne!(snap.reference_positions, snap.positions);
+        let runs = problem.on_ranks(second, |mut sim| {
+            sim.restore(snap.clone()).unwrap();
+            sim.advance_to(problem.t_end, |_| {}).unwrap();
+            (0..sim.len())
+                .filter(|&i| sim.part().unwrap().owned()[i])
+                .map(|i| (sim.part().unwrap().global(i), sim.states()[i]))
+                .collect::<Vec<_>>()
+        });
+        let runs: Vec<_> = runs.into_iter().flatten().collect();
+        assert_eq!(runs.len(), problem.set.len());
+        for (g, u) in runs {
+            assert_eq!(
+                u[0].to_bits(),
+                serial.states()[g][0].to_bits(),
                 "{first} then {second} ranks: particle {g}"
             );
         }
