@@ -156,8 +156,9 @@ fn real_main(cli: Cli, ranks: Option<run::Ranks>) -> Result<()> {
                 );
                 if d.redistributions > 0 {
                     println!(
-                        "moving particles: {} redistributions, {} of them cut the ranges again",
-                        d.redistributions, d.repartitions
+                        "moving particles: {} redistributions ({:.2} s), {} of them cut the \
+                         ranges again",
+                        d.redistributions, d.redistribution_seconds, d.repartitions
                     );
                 }
             }

@@ -78,9 +78,12 @@ pub struct DistributedSummary {
     /// The largest wall time a rank spent in them, seconds (waiting for its peers included).
     pub exchange_seconds: f64,
     /// Moving particles: the shares formed again around the new positions (one per rebuild
-    /// of the neighbour lists), and how many of those cut the Morton ranges again.
+    /// of the neighbour lists).
     pub redistributions: usize,
+    /// How many of those cut the Morton ranges again.
     pub repartitions: usize,
+    /// The largest wall time a rank spent in them, seconds.
+    pub redistribution_seconds: f64,
 }
 
 /// What left through the faces of the box (`docs/theory.md` §12).
@@ -138,7 +141,8 @@ fn distributed(sim: &dyn DynSimulation) -> Option<DistributedSummary> {
     let mut sums = [halo as f64, bytes as f64, messages as f64];
     comm.sum(&mut sums);
     let (exchanges, seconds) = part.exchange_time();
-    let mut slowest = [seconds];
+    let (redistributions, repartitions, moving) = part.redistributions();
+    let mut slowest = [seconds, moving];
     comm.max(&mut slowest);
     Some(DistributedSummary {
         ranks: comm.size(),
@@ -148,8 +152,9 @@ fn distributed(sim: &dyn DynSimulation) -> Option<DistributedSummary> {
         messages_per_exchange: sums[2] as usize,
         exchanges,
         exchange_seconds: slowest[0],
-        redistributions: part.redistributions().0,
-        repartitions: part.redistributions().1,
+        redistributions,
+        repartitions,
+        redistribution_seconds: slowest[1],
     })
 }
 

@@ -69,9 +69,11 @@ pub struct Part {
     /// The Morton keys where the ranks' ranges start, from rank 1 on (moving particles:
     /// `redistribute`); empty until known.
     cuts: Vec<u64>,
-    /// Redistributions of moving particles so far, and how many cut the ranges again.
+    /// Redistributions of moving particles so far, how many cut the ranges again, and the
+    /// wall time they took.
     redistributions: usize,
     repartitions: usize,
+    redistribution_time: std::time::Duration,
 }
 
 impl std::fmt::Debug for Part {
@@ -160,6 +162,7 @@ impl Part {
             cuts: Vec::new(),
             redistributions: 0,
             repartitions: 0,
+            redistribution_time: std::time::Duration::ZERO,
         }
     }
 
@@ -198,10 +201,15 @@ impl Part {
         (values * components * 8, self.local.send.len())
     }
 
-    /// Redistributions of moving particles so far (one per neighbour rebuild), and how many of
-    /// them cut the Morton curve again ([`REPARTITION_IMBALANCE`]).
-    pub fn redistributions(&self) -> (usize, usize) {
-        (self.redistributions, self.repartitions)
+    /// Redistributions of moving particles so far (one per neighbour rebuild), how many of
+    /// them cut the Morton curve again ([`REPARTITION_IMBALANCE`]), and the wall time they
+    /// took on this rank, seconds (waiting for the peers included).
+    pub fn redistributions(&self) -> (usize, usize, f64) {
+        (
+            self.redistributions,
+            self.repartitions,
+            self.redistribution_time.as_secs_f64(),
+        )
     }
 
     /// Halo exchanges so far and the wall time they took on this rank, seconds (waiting for

@@ -48,6 +48,20 @@ impl Part {
         stride: usize,
         work: &[u64],
     ) -> Result<Vec<f64>, GeometryError> {
+        let start = std::time::Instant::now();
+        let out = self.reform(domain, radius, records, stride, work);
+        self.redistribution_time += start.elapsed();
+        out
+    }
+
+    fn reform<V: Vector>(
+        &mut self,
+        domain: &Domain<V>,
+        radius: f64,
+        records: &[f64],
+        stride: usize,
+        work: &[u64],
+    ) -> Result<Vec<f64>, GeometryError> {
         let comm = self.comm.clone();
         let (size, me) = (comm.size(), comm.rank());
         self.redistributions += 1;

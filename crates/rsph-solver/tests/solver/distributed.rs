@@ -627,7 +627,7 @@ fn moving_particles_migrate_between_the_ranks() {
         )
     });
     let mut owners = vec![0; problem.set.len()];
-    for (r, (before, after, (rebuilds, recuts), imbalance)) in runs.iter().enumerate() {
+    for (r, (before, after, (rebuilds, recuts, _), imbalance)) in runs.iter().enumerate() {
         assert!(*rebuilds >= 3, "rank {r}: {rebuilds} redistributions");
         assert!(*recuts >= 1, "rank {r}: the ranges were never cut again");
         assert!(
