@@ -168,8 +168,9 @@ impl<V: Vector, M: Model<V, P> + Clone + Send + Sync, const P: usize> Problem<V,
         }
     }
 
-    fn serial(&self) -> Outcome<P> {
-        let sim = Simulation::new(
+    /// The serial simulation at `t = 0`, without the boundary.
+    fn serial_simulation(&self) -> Simulation<V, M, P> {
+        Simulation::new(
             self.model.clone(),
             self.domain,
             self.kernel,
@@ -177,8 +178,11 @@ impl<V: Vector, M: Model<V, P> + Clone + Send + Sync, const P: usize> Problem<V,
             self.u0,
             self.options,
         )
-        .unwrap();
-        self.finish(sim)
+        .unwrap()
+    }
+
+    fn serial(&self) -> Outcome<P> {
+        self.finish(self.serial_simulation())
     }
 
     /// This rank's simulation of a run over `comm`.
@@ -657,17 +661,10 @@ fn snapshots_continue_on_another_number_of_ranks_bitwise() {
     );
     let half = 0.5 * problem.t_end;
     // The serial run stops at the same time (the step sizes depend on where a run stops).
-    let mut serial = Simulation::new(
-        problem.model,
-        problem.domain,
-        problem.kernel,
-        problem.set.clone(),
-        problem.u0,
-        problem.options,
-    )
-    .unwrap()
-    .with_boundary(walls_and_absorbing())
-    .unwrap();
+    let mut serial = problem
+        .serial_simulation()
+        .with_boundary(walls_and_absorbing())
+        .unwrap();
     serial.advance_to(half, |_| {}).unwrap();
     serial.advance_to(problem.t_end, |_| {}).unwrap();
     for (first, second) in [(3, 2), (2, 4), (4, 1)] {
@@ -706,15 +703,7 @@ fn snapshots_continue_on_another_number_of_ranks_bitwise() {
 fn moving_snapshots_continue_on_another_number_of_ranks_bitwise() {
     let problem = compressive(muscl(Integrator::SspRk3));
     let half = 0.43 * problem.t_end;
-    let mut serial = Simulation::new(
-        problem.model.clone(),
-        problem.domain,
-        problem.kernel,
-        problem.set.clone(),
-        problem.u0,
-        problem.options,
-    )
-    .unwrap();
+    let mut serial = problem.serial_simulation();
     serial.advance_to(half, |_| {}).unwrap();
     serial.advance_to(problem.t_end, |_| {}).unwrap();
     for (first, second) in [(3, 2), (1, 4)] {
