@@ -122,6 +122,19 @@ fn communicators(size: usize) -> Vec<Arc<dyn Communicator>> {
         .collect()
 }
 
+/// The states of the particles `sim` owns (every particle of a serial run), by global index.
+fn owned_states<V: Vector, M: Model<V, P>, const P: usize>(
+    sim: &Simulation<V, M, P>,
+) -> Vec<(usize, State<P>)> {
+    let part = sim.part();
+    sim.states()
+        .iter()
+        .enumerate()
+        .filter(|&(i, _)| part.is_none_or(|p| p.owned()[i]))
+        .map(|(i, u)| (part.map_or(i, |p| p.global(i)), *u))
+        .collect()
+}
+
 /// A problem: the whole particle set, the kernel, and how to make its simulation on a set
 /// (with the rank's share, or serial).
 struct Problem<V: Vector, M, const P: usize> {
@@ -150,14 +163,7 @@ impl<V: Vector, M: Model<V, P> + Clone + Send + Sync, const P: usize> Problem<V,
             sim = sim.with_boundary(b()).unwrap();
         }
         sim.advance_to(self.t_end, |_| {}).unwrap();
-        let owned = sim.part().map(|p| p.owned().to_vec());
-        let states = sim
-            .states()
-            .iter()
-            .enumerate()
-            .filter(|&(i, _)| owned.as_ref().is_none_or(|o| o[i]))
-            .map(|(i, u)| (sim.part().map_or(i, |p| p.global(i)), *u))
-            .collect();
+        let states = owned_states(&sim);
         let d = sim.diagnostics();
         Outcome {
             steps: sim.steps(),
@@ -681,10 +687,7 @@ fn snapshots_continue_on_another_number_of_ranks_bitwise() {
             sim = sim.with_boundary(walls_and_absorbing()).unwrap();
             sim.restore(snap.clone()).unwrap();
             sim.advance_to(problem.t_end, |_| {}).unwrap();
-            (0..sim.len())
-                .filter(|&i| sim.part().unwrap().owned()[i])
-                .map(|i| (sim.part().unwrap().global(i), sim.states()[i]))
-                .collect::<Vec<_>>()
+            owned_states(&sim)
         });
         for (g, u) in runs.into_iter().flatten() {
             assert_eq!(
@@ -717,10 +720,7 @@ fn moving_snapshots_continue_on_another_number_of_ranks_bitwise() {
         let runs = problem.on_ranks(second, |mut sim| {
             sim.restore(snap.clone()).unwrap();
             sim.advance_to(problem.t_end, |_| {}).unwrap();
-            (0..sim.len())
-                .filter(|&i| sim.part().unwrap().owned()[i])
-                .map(|i| (sim.part().unwrap().global(i), sim.states()[i]))
-                .collect::<Vec<_>>()
+            owned_states(&sim)
         });
         let runs: Vec<_> = runs.into_iter().flatten().collect();
         assert_eq!(runs.len(), problem.set.len());
