@@ -593,9 +593,12 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         let mut mine = Vec::with_capacity(stride * self.len());
         for i in (0..self.len()).filter(|&i| part.owned()[i]) {
             mine.push(part.global(i) as f64);
-            mine.extend((0..d).map(|a| self.state.x[i].get(a)));
-            mine.push(self.state.w[i]);
-            mine.extend_from_slice(&self.state.u[i]);
+            migrate::pack(
+                &mut mine,
+                self.state.x[i],
+                self.state.w[i],
+                &self.state.u[i],
+            );
             mine.extend((0..d).map(|a| reference[i].get(a)));
         }
         let all = part.communicator().gather(&mine);

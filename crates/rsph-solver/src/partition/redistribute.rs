@@ -147,17 +147,18 @@ impl Part {
             .collect();
         let global: Vec<u32> = kept.iter().map(|h| h.0 as u32).collect();
         let is_owned: Vec<bool> = kept.iter().map(|h| h.1 == me).collect();
-        let mut receive: Vec<(usize, Vec<u32>)> = Vec::new();
+        // Each halo particle is received from its owner; the owner learns which (in order).
+        let mut from: Vec<Vec<u32>> = vec![Vec::new(); size];
         let mut requests: Mail = vec![Vec::new(); size];
-        for q in (0..size).filter(|&q| q != me) {
-            let from_q: Vec<u32> = (0..kept.len() as u32)
-                .filter(|&l| kept[l as usize].1 == q)
-                .collect();
-            if !from_q.is_empty() {
-                requests[q] = from_q.iter().map(|&l| global[l as usize] as f64).collect();
-                receive.push((q, from_q));
-            }
+        for (l, h) in kept.iter().enumerate().filter(|(_, h)| h.1 != me) {
+            from[h.1].push(l as u32);
+            requests[h.1].push(h.0 as f64);
         }
+        let receive: Vec<(usize, Vec<u32>)> = from
+            .into_iter()
+            .enumerate()
+            .filter(|(_, l)| !l.is_empty())
+            .collect();
         let asked = all_to_all(&*comm, &requests);
         let mut send: Vec<(usize, Vec<u32>)> = Vec::new();
         for (q, ids) in asked.iter().enumerate().filter(|(_, m)| !m.is_empty()) {

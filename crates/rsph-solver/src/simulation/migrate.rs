@@ -7,7 +7,7 @@ use super::{Simulation, Snapshot, Stage};
 use crate::muscl::Slopes;
 use crate::{Integrator, Reconstruction, SolverError};
 use rsph_geometry::Vector;
-use rsph_models::Model;
+use rsph_models::{Model, State};
 
 impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
     /// Before the lists of stage `src` are rebuilt: the owned particles migrate to the ranks
@@ -30,9 +30,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             records.push(part.global(i) as f64);
             records.extend((0..d).map(|a| from.x[i].get(a)));
             for b in &buffers {
-                records.extend((0..d).map(|a| b.x[i].get(a)));
-                records.push(b.w[i]);
-                records.extend_from_slice(&b.u[i]);
+                pack(&mut records, b.x[i], b.w[i], &b.u[i]);
             }
             work.push(1 + self.geometry.neighbors.neighbors(i).len() as u64);
         }
@@ -84,18 +82,20 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
         let Some(part) = self.part.as_mut() else {
             return Ok(snap);
         };
+        // The record's search position is the reference position.
         let d = V::DIM;
-        let stride = 1 + d + (d + 1 + P) + d;
+        let stride = 1 + d + (d + 1 + P);
         let (mut records, mut work) = (Vec::new(), Vec::new());
         for i in (0..part.local().len()).filter(|&i| part.owned()[i]) {
             let g = part.global(i);
             records.push(g as f64);
-            let reference = snap.reference_positions[g];
-            records.extend((0..d).map(|a| reference.get(a)));
-            records.extend((0..d).map(|a| snap.positions[g].get(a)));
-            records.push(snap.volumes[g]);
-            records.extend_from_slice(&snap.states[g]);
-            records.extend((0..d).map(|a| reference.get(a)));
+            records.extend((0..d).map(|a| snap.reference_positions[g].get(a)));
+            pack(
+                &mut records,
+                snap.positions[g],
+                snap.volumes[g],
+                &snap.states[g],
+            );
             work.push(1 + self.geometry.neighbors.neighbors(i).len() as u64);
         }
         let radius = self.geometry.radius;
@@ -107,16 +107,12 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             flux: snap.boundary_flux,
         };
         unpack(&records, stride, 1 + d, &mut local);
-        let at = 1 + d + (d + 1 + P);
         let reference = records
             .chunks_exact(stride)
-            .map(|r| V::from_fn(|a| r[at + a]))
+            .map(|r| V::from_fn(|a| r[1 + a]))
             .collect();
-        let n = local.x.len();
-        self.state.x.resize(n, V::ZERO);
-        self.state.w.resize(n, 0.0);
-        self.state.u.resize(n, [0.0; P]);
-        self.resize_scratch(n, Src::State);
+        // `restore` replaces the state; the scratch buffers follow its new size.
+        self.resize_scratch(local.x.len(), Src::State);
         Ok(Snapshot {
             positions: local.x,
             volumes: local.w,
@@ -125,6 +121,13 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             ..snap
         })
     }
+}
+
+/// Appends one particle's `(x, w, u)` to a record.
+pub(super) fn pack<V: Vector, const P: usize>(records: &mut Vec<f64>, x: V, w: f64, u: &State<P>) {
+    records.extend((0..V::DIM).map(|a| x.get(a)));
+    records.push(w);
+    records.extend_from_slice(u);
 }
 
 /// Fills `s` with the `(x, w, u)` that start at value `at` of each record.

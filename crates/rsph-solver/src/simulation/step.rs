@@ -146,33 +146,28 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             });
         }
         if self.moving {
-            let from = match src {
-                Src::State => &self.state,
-                Src::Stage1 => &self.stages[1],
-            };
-            let (domain, kernel) = (&self.domain, &self.kernel);
-            let rebuild = rebuild_due(domain, kernel, from, &self.geometry, self.part.as_ref());
+            let (domain, kernel, part) = (&self.domain, &self.kernel, self.part.as_ref());
+            let rebuild = rebuild_due(
+                domain,
+                kernel,
+                src.of(&self.state, &self.stages),
+                &self.geometry,
+                part,
+            );
             if rebuild && self.part.is_some() {
                 // The particles migrate and the halo follows them (`crate::partition`).
                 self.redistribute(src)?;
             }
-            let from = match src {
-                Src::State => &self.state,
-                Src::Stage1 => &self.stages[1],
-            };
             refresh_geometry(
                 &self.domain,
                 &self.kernel,
-                from,
+                src.of(&self.state, &self.stages),
                 &mut self.geometry,
                 &self.options,
                 (self.part.as_ref(), rebuild),
             )?;
         }
-        let from = match src {
-            Src::State => &self.state,
-            Src::Stage1 => &self.stages[1],
-        };
+        let from = src.of(&self.state, &self.stages);
         let p = self.geometry.particles(&self.domain, &self.kernel, from);
         let fr = self.geometry.pairs(p);
         let (model, out) = (&self.model, &mut self.rhs);
@@ -361,6 +356,20 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
 pub(super) enum Src {
     State,
     Stage1,
+}
+
+impl Src {
+    /// The buffer a stage from `self` reads: the state, or `stages[1]`.
+    fn of<'a, V: Vector, const P: usize>(
+        self,
+        state: &'a Stage<V, P>,
+        stages: &'a [Stage<V, P>; 2],
+    ) -> &'a Stage<V, P> {
+        match self {
+            Src::State => state,
+            Src::Stage1 => &stages[1],
+        }
+    }
 }
 
 /// `out ← c a + (1 − c) b` in `(x, w, w u)`; positions along the minimum image from `a`. Fixed
