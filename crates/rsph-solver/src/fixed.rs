@@ -28,7 +28,7 @@
 //! acoustics that is 352 B per particle with 8 neighbours (MUSCL: 544 B) and 1188 B with 27.
 
 use crate::muscl::{Slopes, greater, lesser};
-use crate::scheme::{PairStates, finish};
+use crate::scheme::{PairStates, finish, skipped};
 use rayon::prelude::*;
 use rsph_geometry::{Matrix, Vector};
 use rsph_models::{Model, State};
@@ -223,8 +223,9 @@ impl<V: Vector, const P: usize> FixedPairs<V, P> {
             + self.flux.capacity() * 8 * P
     }
 
-    /// `out_i = −R_i + S_i − B0_i u_i` for every particle, bitwise `scheme::rhs` (see the
-    /// module's documentation), for models with constant coefficients.
+    /// `out_i = −R_i + S_i − B0_i u_i` for every particle `rows` flags (zero for the others),
+    /// bitwise `scheme::rhs` (see the module's documentation), for models with constant
+    /// coefficients. The pairs between two particles left out are not evaluated.
     pub(crate) fn rhs<M: Model<V, P>, S: PairStates<V, P>>(
         &mut self,
         pairs: &Pairs<'_, V>,
@@ -232,7 +233,7 @@ impl<V: Vector, const P: usize> FixedPairs<V, P> {
         states: &S,
         t: f64,
         u: &[State<P>],
-        out: &mut [State<P>],
+        (out, rows): (&mut [State<P>], Option<&[bool]>),
     ) {
         let p = &pairs.particles;
         let n = p.positions.len();
@@ -256,6 +257,9 @@ impl<V: Vector, const P: usize> FixedPairs<V, P> {
                     }
                     let [i, j] = ij[e];
                     let (i, j) = (i as usize, j as usize);
+                    if skipped(rows, i) && skipped(rows, j) {
+                        continue;
+                    }
                     let rr = if S::LINEAR { r[e] } else { V::ZERO };
                     let (ul, ur) = states.states(i, j, rr, &u[i], &u[j]);
                     let sum: State<P> = std::array::from_fn(|k| ul[k] + ur[k]);
@@ -269,6 +273,10 @@ impl<V: Vector, const P: usize> FixedPairs<V, P> {
             .with_min_len(MIN_LEN)
             .enumerate()
             .for_each(|(i, o)| {
+                if skipped(rows, i) {
+                    *o = [0.0; P];
+                    return;
+                }
                 let mut acc = [0.0; P];
                 let range = nb.range(i);
                 for (&d, &w) in dir[range.clone()].iter().zip(&sv[range]) {
@@ -285,11 +293,17 @@ impl<V: Vector, const P: usize> FixedPairs<V, P> {
     /// The MUSCL gradients and rooms of `u` from the stored geometry: bitwise
     /// `Slopes::compute` (the same terms `(u_j − u_i) ⊗ r_ij (F_ij w_j)`, or
     /// `(u_j − u_i) ⊗ Ã_ij w_j` with stored vectors, summed in the same order).
-    pub(crate) fn slopes(&self, pairs: &Pairs<'_, V>, u: &[State<P>], slopes: &mut Slopes<V, P>) {
+    /// Only the particles `rows` flags get theirs (all with `None`).
+    pub(crate) fn slopes(
+        &self,
+        pairs: &Pairs<'_, V>,
+        (u, rows): (&[State<P>], Option<&[bool]>),
+        slopes: &mut Slopes<V, P>,
+    ) {
         if slopes.bounded() {
-            slopes.fill::<true>(u, |i| self.gradient::<true>(pairs, u, i));
+            slopes.fill::<true>((u, rows), |i| self.gradient::<true>(pairs, u, i));
         } else {
-            slopes.fill::<false>(u, |i| self.gradient::<false>(pairs, u, i));
+            slopes.fill::<false>((u, rows), |i| self.gradient::<false>(pairs, u, i));
         }
     }
 

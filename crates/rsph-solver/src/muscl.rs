@@ -4,7 +4,7 @@
 //! clipped to the local range.
 
 use crate::SolverError;
-use crate::scheme::PairStates;
+use crate::scheme::{PairStates, skipped};
 use rayon::prelude::*;
 use rsph_geometry::Vector;
 use rsph_models::State;
@@ -212,8 +212,13 @@ impl<V: Vector, const P: usize> Slopes<V, P> {
             + self.room.capacity() * std::mem::size_of::<[[f64; 2]; P]>()
     }
 
-    /// Gradients (and, when bounded, rooms) of the states `u` on the pairs of `pairs`.
-    pub(crate) fn compute(&mut self, pairs: &Pairs<'_, V>, u: &[State<P>]) {
+    /// Gradients (and, when bounded, rooms) of the states `u` on the pairs of `pairs`, at the
+    /// particles `rows` flags (all with `None`; zero gradients at the others).
+    pub(crate) fn compute(
+        &mut self,
+        pairs: &Pairs<'_, V>,
+        (u, rows): (&[State<P>], Option<&[bool]>),
+    ) {
         if !self.bounded {
             self.grad
                 .par_iter_mut()
@@ -221,7 +226,11 @@ impl<V: Vector, const P: usize> Slopes<V, P> {
                 .enumerate()
                 // One scratch block per task: every entry is written before it is read.
                 .for_each_init(PairBlock::default, |g, (i, s)| {
-                    *s = pairs.gradient_at(i, u, g, |_| {});
+                    *s = if skipped(rows, i) {
+                        [V::ZERO; P]
+                    } else {
+                        pairs.gradient_at(i, u, g, |_| {})
+                    };
                 });
             return;
         }
@@ -231,6 +240,10 @@ impl<V: Vector, const P: usize> Slopes<V, P> {
             .with_min_len(MIN_LEN)
             .enumerate()
             .for_each_init(PairBlock::default, |g, (i, (s, room))| {
+                if skipped(rows, i) {
+                    (*s, *room) = ([V::ZERO; P], [[0.0; 2]; P]);
+                    return;
+                }
                 let ui = u[i];
                 let (mut lo, mut hi) = (ui, ui);
                 *s = pairs.gradient_at(i, u, g, |j| {
@@ -248,13 +261,14 @@ impl<V: Vector, const P: usize> Slopes<V, P> {
 }
 
 impl<V: Vector, const P: usize> Slopes<V, P> {
-    /// Sets every particle's gradient from `each(i) = (∇u_i, [m_i, M_i])` (the stored pair
-    /// geometry's pass, `crate::fixed`), in parallel; the range is asked for (`RANGE`) and
-    /// kept as the room `[u_i − M_i, u_i − m_i]` only when bounded.
+    /// Sets the gradient of every particle `rows` flags (all with `None`; zero at the others)
+    /// from `each(i) = (∇u_i, [m_i, M_i])` (the stored pair geometry's pass, `crate::fixed`),
+    /// in parallel; the range is asked for (`RANGE`) and kept as the room
+    /// `[u_i − M_i, u_i − m_i]` only when bounded.
     #[allow(clippy::type_complexity)]
     pub(crate) fn fill<const RANGE: bool>(
         &mut self,
-        u: &[State<P>],
+        (u, rows): (&[State<P>], Option<&[bool]>),
         each: impl Fn(usize) -> ([V; P], [State<P>; 2]) + Sync,
     ) {
         assert_eq!(RANGE, self.bounded, "the range is computed when bounded");
@@ -263,7 +277,13 @@ impl<V: Vector, const P: usize> Slopes<V, P> {
                 .par_iter_mut()
                 .with_min_len(MIN_LEN)
                 .enumerate()
-                .for_each(|(i, s)| *s = each(i).0);
+                .for_each(|(i, s)| {
+                    *s = if skipped(rows, i) {
+                        [V::ZERO; P]
+                    } else {
+                        each(i).0
+                    }
+                });
             return;
         }
         self.grad
@@ -272,6 +292,10 @@ impl<V: Vector, const P: usize> Slopes<V, P> {
             .with_min_len(MIN_LEN)
             .enumerate()
             .for_each(|(i, (s, room))| {
+                if skipped(rows, i) {
+                    (*s, *room) = ([V::ZERO; P], [[0.0; 2]; P]);
+                    return;
+                }
                 let (grad, [lo, hi]) = each(i);
                 *s = grad;
                 let ui = u[i];
@@ -454,7 +478,7 @@ mod tests {
         for limiter in Limiter::ALL {
             for bounded in [false, true] {
                 let mut slopes = Slopes::<DVec2, 2>::new(set.len(), limiter, bounded);
-                slopes.compute(&pairs, &u);
+                slopes.compute(&pairs, (&u, None));
                 let mut pairs = 0;
                 for i in (0..set.len()).filter(|&i| inside(set.positions()[i])) {
                     let xi = set.positions()[i];

@@ -287,6 +287,19 @@ impl Part {
     }
 }
 
+/// The particles within one hop of the `owned` ones in `list`, themselves included: where a
+/// stage needs the MUSCL slopes, since the right-hand side is computed on the owned particles
+/// only (the halo's would be discarded: the next exchange overwrites its states). The lists are
+/// symmetric, so the gather `owned_j ∨ ∃ i ∈ N(j): owned_i` is that set.
+pub(crate) fn near(owned: &[bool], list: &NeighborList) -> Vec<bool> {
+    use rayon::prelude::*;
+    (0..owned.len())
+        .into_par_iter()
+        .with_min_len(rsph_operators::MIN_LEN)
+        .map(|j| owned[j] || list.neighbors(j).iter().any(|&i| owned[i as usize]))
+        .collect()
+}
+
 /// One rank's part of a global reduction: `sum` adds up over the ranks, `min` and `max` take
 /// the extremes.
 pub(crate) fn reduce(part: Option<&Part>, sum: &mut [f64], min: &mut [f64], max: &mut [f64]) {

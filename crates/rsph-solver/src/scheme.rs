@@ -18,15 +18,16 @@ use rsph_geometry::Vector;
 use rsph_models::{Mat, Model, State};
 use rsph_operators::{MIN_LEN, PairBlock, Pairs, split_by_particle};
 
-/// `out_i = −R_i + S_i − B0_i u_i` for every particle (the right-hand side of
-/// `d/dt u_i` at fixed weights; `docs/theory.md` §5–6).
+/// `out_i = −R_i + S_i − B0_i u_i` for every particle that `rows` flags, zero for the others
+/// (all with `None`; the right-hand side of `d/dt u_i` at fixed weights; `docs/theory.md`
+/// §5–6).
 pub(crate) fn rhs<V: Vector, M: Model<V, P>, S: PairStates<V, P>, const P: usize>(
     pairs: &Pairs<'_, V>,
     model: &M,
     states: &S,
     t: f64,
     u: &[State<P>],
-    out: &mut [State<P>],
+    (out, rows): (&mut [State<P>], Option<&[bool]>),
 ) {
     let constant = model.constant_flux();
     let p = &pairs.particles;
@@ -38,6 +39,10 @@ pub(crate) fn rhs<V: Vector, M: Model<V, P>, S: PairStates<V, P>, const P: usize
         .enumerate()
         // One scratch block per task: every entry is written before it is read.
         .for_each_init(PairBlock::default, |g, (i, o)| {
+            if skipped(rows, i) {
+                *o = [0.0; P];
+                return;
+            }
             let xi = p.positions[i];
             let ui = u[i];
             let mut acc = [0.0; P];
@@ -64,6 +69,13 @@ pub(crate) fn rhs<V: Vector, M: Model<V, P>, S: PairStates<V, P>, const P: usize
             }
             *o = finish(model, xi, t, &ui, acc);
         });
+}
+
+/// Whether particle `i` is left out of a pass over the particles `rows` flags (none with
+/// `None`).
+#[inline]
+pub(crate) fn skipped(rows: Option<&[bool]>, i: usize) -> bool {
+    rows.is_some_and(|r| !r[i])
 }
 
 /// For the CFL condition (Lanson & Vila 2005, eq. (9); `docs/theory.md` §7): per particle
@@ -166,7 +178,8 @@ impl<const P: usize> PairCache<P> {
         (self.plus.capacity() + self.minus.capacity()) * std::mem::size_of::<Mat<P>>()
     }
 
-    /// `out_i = −Σ_j (C⁺ u_i→ij + C⁻ u_j→ij) + S_i − B0_i u_i`, with the states of `states`.
+    /// `out_i = −Σ_j (C⁺ u_i→ij + C⁻ u_j→ij) + S_i − B0_i u_i`, with the states of `states`,
+    /// for the particles `rows` flags (zero for the others).
     pub(crate) fn rhs<V: Vector, M: Model<V, P>, S: PairStates<V, P>>(
         &self,
         pairs: &Pairs<'_, V>,
@@ -174,13 +187,17 @@ impl<const P: usize> PairCache<P> {
         states: &S,
         t: f64,
         u: &[State<P>],
-        out: &mut [State<P>],
+        (out, rows): (&mut [State<P>], Option<&[bool]>),
     ) {
         let p = &pairs.particles;
         out.par_iter_mut()
             .with_min_len(MIN_LEN)
             .enumerate()
             .for_each(|(i, o)| {
+                if skipped(rows, i) {
+                    *o = [0.0; P];
+                    return;
+                }
                 let ui = u[i];
                 let xi = p.positions[i];
                 let mut acc = [0.0; P];

@@ -94,6 +94,10 @@ struct Geometry<V: Vector> {
     /// The curved boundary's vectors per particle (the consistent pair coefficients, the
     /// whole set): their shared parts divide by densities summed over every particle.
     curved_vectors: Option<Vec<Vec<rsph_operators::CurvedVector<V>>>>,
+    /// In a distributed run, the particles whose MUSCL slopes a stage needs: the owned ones
+    /// and their neighbours (`crate::partition::near`); empty until formed for the current
+    /// lists.
+    near: Vec<bool>,
 }
 
 /// A run of the scheme on one particle set: the model, the kernel, the particles and their
@@ -876,6 +880,7 @@ impl<V: Vector> Geometry<V> {
             whole: false,
             images: None,
             curved_vectors: None,
+            near: Vec::new(),
         }
     }
 
@@ -913,6 +918,7 @@ impl<V: Vector> Geometry<V> {
     }
 
     fn list(&mut self, domain: &Domain<V>, kernel: &Kernel, x: &[V]) -> Result<(), SolverError> {
+        self.near.clear();
         self.grid
             .build(domain, x, self.radius, &mut self.neighbors)?;
         if let Some(s) = &self.widths {

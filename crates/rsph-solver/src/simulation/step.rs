@@ -167,14 +167,23 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
                 (self.part.as_ref(), rebuild),
             )?;
         }
+        if let Some(part) = &self.part
+            && self.geometry.near.is_empty()
+        {
+            self.geometry.near = crate::partition::near(part.owned(), &self.geometry.neighbors);
+        }
         let from = src.of(&self.state, &self.stages);
         let p = self.geometry.particles(&self.domain, &self.kernel, from);
         let fr = self.geometry.pairs(p);
-        let (model, out) = (&self.model, &mut self.rhs);
+        // A distributed stage computes the right-hand sides of the owned particles and the
+        // slopes they read (`crate::partition::near`).
+        let owned = self.part.as_ref().map(Part::owned);
+        let near = owned.map(|_| &self.geometry.near[..]);
+        let (model, out) = (&self.model, (&mut self.rhs[..], owned));
         if let Some(slopes) = &mut self.slopes {
             match &self.fixed_pairs {
-                Some(fx) => fx.slopes(&fr, &from.u, slopes),
-                None => slopes.compute(&fr, &from.u),
+                Some(fx) => fx.slopes(&fr, (&from.u, near), slopes),
+                None => slopes.compute(&fr, (&from.u, near)),
             }
             if let (Some(c), Some((exterior, vectors))) =
                 (&self.conditions, &self.geometry.boundary)
