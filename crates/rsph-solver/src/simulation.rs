@@ -539,6 +539,7 @@ impl<V: Vector, M: Model<V, P>, const P: usize> Simulation<V, M, P> {
             + self.fixed_pairs.as_ref().map_or(0, |c| c.memory_bytes())
             + self.slopes.as_ref().map_or(0, |s| s.memory_bytes())
             + self.geometry.reference.capacity() * std::mem::size_of::<V>()
+            + self.geometry.near.capacity()
             + self
                 .geometry
                 .widths
